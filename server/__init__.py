@@ -1,0 +1,1 @@
+"""The live service (FastAPI, viser): orchestrates and exposes the spinoza library."""

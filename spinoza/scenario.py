@@ -1,0 +1,324 @@
+"""The scenario format (DESIGN section 4): pydantic models, validation and loading.
+
+A scenario is a JSON file ``scenarios/NAME.json``. Everything is metres, radians and seconds in the
+world frame: the world spans ``[0, size[0]] x [0, size[1]]``. Loading goes through
+:func:`load_scenario`, which takes a shipped name, a ``.json`` path, or a map file (ROS map_server
+``.yaml``/``.pgm``, Moving AI ``.map``; see :mod:`spinoza.mapfiles`). Any problem raises
+:class:`ScenarioError` whose message names the source, the field and the reason.
+
+Decisions beyond DESIGN 4, written down here:
+
+* A texture object may also carry ``brightness`` (0..1, the mean grey as a fraction of 255) so two
+  ``blank`` surfaces can differ; ``scale`` is the side of the texture's tile in metres (each texture
+  has a natural default).
+* ``ceiling`` (height, texture) and ``rig`` (the camera rig, :class:`RigSpec`) are optional sections.
+* ``movers[].loop``: true walks the waypoints as a closed loop, false walks back and forth.
+* ``robot.odometry_noise`` is ``[sigma_translation per metre, sigma_rotation per radian]``.
+* Limits: :data:`MAX_WORLD_SIDE` metres per side, :data:`MAX_GRID_CELLS` grid cells,
+  :data:`MAX_OBSTACLES` obstacles, :data:`MAX_MOVERS` movers, :data:`MAX_WALL_SEGMENTS` wall segments.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from spinoza import geometry
+
+MAX_WORLD_SIDE = 250.0
+MAX_GRID_CELLS = 4096 * 4096
+MAX_OBSTACLES = 2000
+MAX_MOVERS = 100
+MAX_WALL_SEGMENTS = 50_000
+MAX_OBSTACLE_SIDE = 50.0
+MAX_HEIGHT = 10.0
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+TextureName = Literal[
+    "plaster",
+    "brick",
+    "wood",
+    "noise",
+    "checker",
+    "linoleum",
+    "cloth",
+    "poster",
+    "stripes_h",
+    "stripes_v",
+    "blank",
+]
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Unit = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
+Point2 = tuple[Finite, Finite]
+Height = Annotated[float, Field(gt=0, le=MAX_HEIGHT, allow_inf_nan=False)]
+Side = Annotated[float, Field(gt=0, le=MAX_OBSTACLE_SIDE, allow_inf_nan=False)]
+
+
+class ScenarioError(ValueError):
+    """A scenario could not be loaded; the message names the source, the field and the reason."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class TextureSpec(_Model):
+    """A texture by name, with optional tile side (m), contrast and mean brightness."""
+
+    name: TextureName
+    scale: Positive | None = None
+    contrast: Unit = 1.0
+    brightness: Unit | None = None
+
+
+def _texture(value: Any) -> Any:
+    return {"name": value} if isinstance(value, str) else value
+
+
+class _Textured(_Model):
+    texture: TextureSpec = TextureSpec(name="plaster")
+
+    @field_validator("texture", mode="before")
+    @classmethod
+    def _named_texture(cls, value: Any) -> Any:
+        return _texture(value)
+
+
+class RobotSpec(_Model):
+    start: tuple[Finite, Finite, Finite] = (1.0, 1.0, 0.0)
+    radius: Annotated[float, Field(gt=0, le=2.0, allow_inf_nan=False)] = 0.2
+    max_speed: Annotated[float, Field(gt=0, le=2.0, allow_inf_nan=False)] = 0.5
+    odometry_noise: tuple[
+        Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)],
+        Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)],
+    ] = (0.0, 0.0)
+
+
+class FloorSpec(_Textured):
+    texture: TextureSpec = TextureSpec(name="linoleum")
+    reflectivity: Unit = 0.3
+
+
+class CeilingSpec(_Textured):
+    height: Height = 2.5
+
+
+class RigSpec(_Model):
+    """The trinocular rig (DESIGN 3); see :class:`spinoza.render.RigConfig` for the meaning."""
+
+    baseline: Annotated[float, Field(gt=0, le=1.0, allow_inf_nan=False)] = 0.10
+    camera_height: Annotated[float, Field(gt=0, le=3.0, allow_inf_nan=False)] = 0.80
+    tilt: Annotated[float, Field(ge=-0.6, le=0.6, allow_inf_nan=False)] = 0.0
+    hfov_deg: Annotated[float, Field(ge=20, le=120, allow_inf_nan=False)] = 80.0
+    image_size: tuple[Annotated[int, Field(ge=16, le=1024)], Annotated[int, Field(ge=16, le=1024)]] = (
+        128,
+        120,
+    )
+    noise_sigma: Annotated[float, Field(ge=0, le=50, allow_inf_nan=False)] = 1.5
+    gains: tuple[Positive, Positive, Positive] = (1.0, 0.96, 1.04)
+    forward_offset: Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)] = 0.0
+    supersample: Literal[1, 3, 5] = 3
+
+
+class WallSpec(_Textured):
+    points: Annotated[list[Point2], Field(min_length=2)]
+    thickness: Side = 0.1
+    height: Height = 2.5
+
+
+class BoxSpec(_Textured):
+    type: Literal["box"]
+    center: Point2
+    size: tuple[Side, Side]
+    angle: Finite = 0.0
+    height: Height = 1.0
+
+
+class CircleSpec(_Textured):
+    type: Literal["circle"]
+    center: Point2
+    radius: Annotated[float, Field(gt=0, le=MAX_OBSTACLE_SIDE / 2, allow_inf_nan=False)]
+    height: Height = 1.0
+
+
+class PolygonSpec(_Textured):
+    type: Literal["polygon"]
+    points: Annotated[list[Point2], Field(min_length=3, max_length=64)]
+    height: Height = 1.0
+
+    @field_validator("points")
+    @classmethod
+    def _simple(cls, points: list[Point2]) -> list[Point2]:
+        poly = np.asarray(points, dtype=float)
+        if not geometry.polygon_is_simple(poly):
+            raise ValueError("the polygon crosses itself or has no area")
+        span = poly.max(axis=0) - poly.min(axis=0)
+        if float(span.max()) > MAX_OBSTACLE_SIDE:
+            raise ValueError(f"the polygon is wider than {MAX_OBSTACLE_SIDE} m")
+        return points
+
+
+ObstacleSpec = Annotated[BoxSpec | CircleSpec | PolygonSpec, Field(discriminator="type")]
+
+
+class MoverCircle(_Textured):
+    type: Literal["circle"]
+    radius: Annotated[float, Field(gt=0, le=2.0, allow_inf_nan=False)]
+    height: Height = 1.7
+
+
+class MoverBox(_Textured):
+    type: Literal["box"]
+    size: tuple[Annotated[float, Field(gt=0, le=4.0)], Annotated[float, Field(gt=0, le=4.0)]]
+    height: Height = 1.0
+
+
+class MoverSpec(_Model):
+    shape: Annotated[MoverCircle | MoverBox, Field(discriminator="type")]
+    path: Annotated[list[Point2], Field(min_length=1, max_length=256)]
+    speed: Annotated[float, Field(ge=0, le=3.0, allow_inf_nan=False)] = 0.4
+    loop: bool = True
+
+
+def obstacle_polygon(obstacle: BoxSpec | PolygonSpec) -> np.ndarray:
+    """The obstacle's outline, counter-clockwise: float64[N, 2] (m)."""
+    if isinstance(obstacle, BoxSpec):
+        return geometry.box_corners(obstacle.center, obstacle.size, obstacle.angle)
+    return geometry.counter_clockwise(np.asarray(obstacle.points, dtype=float))
+
+
+def obstacle_center(obstacle: BoxSpec | CircleSpec | PolygonSpec) -> tuple[float, float]:
+    """The reference point an edit moves: a box's or circle's centre, a polygon's vertex mean."""
+    if isinstance(obstacle, PolygonSpec):
+        c = np.asarray(obstacle.points, dtype=float).mean(axis=0)
+        return float(c[0]), float(c[1])
+    return obstacle.center
+
+
+def overlaps_disc(
+    obstacle: BoxSpec | CircleSpec | PolygonSpec, center: tuple[float, float], radius: float
+) -> bool:
+    """True when the obstacle and a disc share area."""
+    if isinstance(obstacle, CircleSpec):
+        return math.dist(obstacle.center, center) < obstacle.radius + radius
+    return geometry.circle_overlaps_polygon(center, radius, obstacle_polygon(obstacle))
+
+
+class Scenario(_Model):
+    """A whole world: geometry, robot, rig. Validated as a unit (see the module docstring for limits)."""
+
+    name: Annotated[str, Field(min_length=1, max_length=100)]
+    description: str = ""
+    size: tuple[
+        Annotated[float, Field(gt=0, le=MAX_WORLD_SIDE, allow_inf_nan=False)],
+        Annotated[float, Field(gt=0, le=MAX_WORLD_SIDE, allow_inf_nan=False)],
+    ]
+    grid_resolution: Annotated[float, Field(ge=0.01, le=1.0, allow_inf_nan=False)] = 0.05
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+    robot: RobotSpec = RobotSpec()
+    floor: FloorSpec = FloorSpec()
+    ceiling: CeilingSpec = CeilingSpec()
+    rig: RigSpec = RigSpec()
+    walls: Annotated[list[WallSpec], Field(max_length=MAX_WALL_SEGMENTS)] = []
+    obstacles: Annotated[list[ObstacleSpec], Field(max_length=MAX_OBSTACLES)] = []
+    movers: Annotated[list[MoverSpec], Field(max_length=MAX_MOVERS)] = []
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        width, height = self.size
+        cells = math.ceil(width / self.grid_resolution) * math.ceil(height / self.grid_resolution)
+        if cells > MAX_GRID_CELLS:
+            raise ValueError(
+                f"size: the world needs {cells} grid cells at {self.grid_resolution} m, "
+                f"more than the limit of {MAX_GRID_CELLS}"
+            )
+        segments = sum(len(w.points) - 1 for w in self.walls)
+        if segments > MAX_WALL_SEGMENTS:
+            raise ValueError(f"walls: {segments} wall segments, more than the limit of {MAX_WALL_SEGMENTS}")
+        x, y, _ = self.robot.start
+        r = self.robot.radius
+        if not (r <= x <= width - r and r <= y <= height - r):
+            raise ValueError(
+                f"robot.start: ({x}, {y}) with radius {r} m is outside the world [0, {width}] x [0, {height}]"
+            )
+        for i, wall in enumerate(self.walls):
+            for rect in geometry.wall_rectangles(wall.points, wall.thickness):
+                if geometry.circle_overlaps_polygon((x, y), r, rect):
+                    raise ValueError(f"robot.start: the robot at ({x}, {y}) overlaps walls[{i}]")
+        for i, obstacle in enumerate(self.obstacles):
+            cx, cy = obstacle_center(obstacle)
+            if not (0 <= cx <= width and 0 <= cy <= height):
+                raise ValueError(f"obstacles[{i}]: its centre ({cx}, {cy}) is outside the world")
+            if overlaps_disc(obstacle, (x, y), r):
+                raise ValueError(
+                    f"robot.start: the robot at ({x}, {y}) overlaps obstacles[{i}] ({obstacle.type})"
+                )
+        for i, mover in enumerate(self.movers):
+            for px, py in mover.path:
+                if not (0 <= px <= width and 0 <= py <= height):
+                    raise ValueError(f"movers[{i}].path: waypoint ({px}, {py}) is outside the world")
+        return self
+
+
+def format_validation_error(source: str, error: ValidationError) -> str:
+    """One line per problem: ``source: field.path: reason``."""
+    lines = []
+    for item in error.errors()[:5]:
+        loc = ".".join(str(part) for part in item["loc"]) or "(top level)"
+        msg = item["msg"].removeprefix("Value error, ")
+        lines.append(f"{source}: {loc}: {msg}")
+    more = len(error.errors()) - 5
+    if more > 0:
+        lines.append(f"{source}: ... and {more} more problems")
+    return "\n".join(lines)
+
+
+def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
+    """Validate a decoded JSON object as a scenario; :class:`ScenarioError` on any problem."""
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as error:
+        raise ScenarioError(format_validation_error(source, error)) from None
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the scenarios in ``scenarios/``, sorted."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.json"))
+
+
+def load_scenario(name_or_path: str | Path, resolution: float | None = None) -> Scenario:
+    """Load a shipped scenario by name, a ``.json`` file, or a map file.
+
+    ``resolution`` (m per map pixel or cell) overrides or supplies the scale of a map file: it is
+    required for a ``.pgm`` without its ``.yaml`` and defaults to 0.5 m for Moving AI ``.map`` files.
+    """
+    from spinoza import mapfiles  # map files build scenarios; imported lazily to keep the cycle one-way
+
+    text = str(name_or_path)
+    path = Path(text)
+    suffix = path.suffix.lower()
+    if suffix in mapfiles.MAP_SUFFIXES:
+        return mapfiles.load_map_scenario(path, resolution=resolution)
+    if suffix != ".json" and not path.exists():
+        candidate = SCENARIO_DIR / f"{text}.json"
+        if not candidate.exists():
+            names = ", ".join(shipped_scenarios())
+            raise ScenarioError(f"{text}: no such scenario (shipped: {names}) and no such file")
+        path = candidate
+    try:
+        raw = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ScenarioError(f"{path}: cannot read: {error.strerror}") from None
+    try:
+        data = json.loads(raw)
+    except json.JSONDecodeError as error:
+        raise ScenarioError(f"{path}: not valid JSON: {error.msg} at line {error.lineno}") from None
+    return parse_scenario(data, str(path))

@@ -1,0 +1,495 @@
+"""The simulated world: a pymunk space with static geometry, movers and the robot (DESIGN 3, "World").
+
+This is the only module that imports pymunk. Everything it hands out is plain data:
+:class:`WorldSnapshot` (for the renderer), numpy rasters and ray distances (for metrics and tests).
+The world is the truth: the robot's own stages never read it, only its rendered images and odometry.
+
+Units: metres, seconds, radians; world frame x east, y north, headings counter-clockwise from +x.
+
+Decisions written down here:
+
+* The robot is a dynamic, frictionless circle driven by the commanded unicycle velocity (clamped to the
+  limits and to bounded accelerations) through velocity joints, so pymunk resolves contacts properly.
+* A collision is the start of a contact between the robot and any wall, obstacle or mover; it is
+  counted once per contact, separately for static geometry and movers.
+* Movers are kinematic bodies walking their waypoints at constant speed; ``loop`` closes the path,
+  otherwise they walk back and forth.
+* Edits (add, move, delete an obstacle) are refused with :class:`EditError` when the obstacle would be
+  outside the world or overlap the robot, or when the obstacle limit is reached; an unknown id raises
+  :class:`UnknownObstacleError`. Callers apply edits between steps (the server's runner owns the order).
+* The ground-truth raster marks a cell blocked when an obstacle shares area with it (touching an edge
+  within 1e-9 m does not count).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+
+from spinoza import geometry
+from spinoza.geometry import Pose2
+from spinoza.scenario import (
+    MAX_OBSTACLES,
+    BoxSpec,
+    CeilingSpec,
+    CircleSpec,
+    FloorSpec,
+    MoverSpec,
+    ObstacleSpec,
+    PolygonSpec,
+    Scenario,
+    TextureSpec,
+    obstacle_center,
+    obstacle_polygon,
+    overlaps_disc,
+)
+
+MAX_ANGULAR_SPEED = 1.5  # rad/s, DESIGN 3
+MAX_LINEAR_ACCELERATION = 1.0  # m/s^2
+MAX_ANGULAR_ACCELERATION = 4.0  # rad/s^2
+PHYSICS_SUBSTEPS = 2
+ROBOT_MASS = 20.0  # kg
+DRIVE_MAX_FORCE = 2000.0  # N (and N m for turning): the drive's strength against contacts
+EDGE_TOLERANCE = 1e-9  # m: shapes that only touch a cell's edge do not block it
+
+_ROBOT_CATEGORY = 0b01
+_WORLD_CATEGORY = 0b10
+_COLLISION_ROBOT, _COLLISION_STATIC, _COLLISION_MOVER = 1, 2, 3
+
+
+class EditError(ValueError):
+    """An obstacle edit was refused; nothing changed."""
+
+
+class UnknownObstacleError(KeyError):
+    """No obstacle has this id."""
+
+    def __str__(self) -> str:
+        return f"no obstacle with id {self.args[0]}"
+
+
+@dataclass(frozen=True)
+class Solid:
+    """One extruded body as the renderer sees it.
+
+    ``outline`` (float64[N, 2], m, counter-clockwise) for polygons, or ``center`` and ``radius`` for
+    circles. ``kind`` is ``"wall"``, ``"obstacle"`` or ``"mover"``; ``key`` is the obstacle id, the wall
+    index or the mover index.
+    """
+
+    kind: str
+    key: int
+    height: float
+    texture: TextureSpec
+    outline: np.ndarray | None = None
+    center: tuple[float, float] = (0.0, 0.0)
+    radius: float = 0.0
+
+
+@dataclass(frozen=True)
+class WorldSnapshot:
+    """What the renderer needs at one instant: the solids, floor, ceiling, and the robot's true pose.
+
+    ``static_version`` changes whenever walls or obstacles change, so consumers may cache by it.
+    """
+
+    time: float
+    size: tuple[float, float]
+    static_solids: tuple[Solid, ...]
+    movers: tuple[Solid, ...]
+    floor: FloorSpec
+    ceiling: CeilingSpec
+    T_world_robot: Pose2
+    static_version: int
+
+
+@dataclass
+class _Mover:
+    spec: MoverSpec
+    body: pymunk.Body
+    waypoints: np.ndarray  # float64[K, 2]: the closed or back-and-forth route, m
+    cumulative: np.ndarray  # float64[K]: arc length at each waypoint, m
+    shapes: list[pymunk.Shape] = field(default_factory=list)
+
+
+def _route(spec: MoverSpec) -> tuple[np.ndarray, np.ndarray]:
+    points = np.asarray(spec.path, dtype=float)
+    if len(points) > 1:
+        points = np.vstack([points, points[:1]]) if spec.loop else np.vstack([points, points[-2::-1]])
+    steps = np.hypot(*np.diff(points, axis=0).T) if len(points) > 1 else np.zeros(0)
+    return points, np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def _position_on_route(waypoints: np.ndarray, cumulative: np.ndarray, s: float) -> tuple[float, float]:
+    total = float(cumulative[-1])
+    if total <= 0:
+        return float(waypoints[0, 0]), float(waypoints[0, 1])
+    s = s % total
+    i = int(np.searchsorted(cumulative, s, side="right")) - 1
+    i = min(max(i, 0), len(cumulative) - 2)
+    span = cumulative[i + 1] - cumulative[i]
+    f = 0.0 if span <= 0 else (s - cumulative[i]) / span
+    p = waypoints[i] + f * (waypoints[i + 1] - waypoints[i])
+    return float(p[0]), float(p[1])
+
+
+def _convex_pieces(outline: np.ndarray) -> list[np.ndarray]:
+    return [outline] if geometry.is_convex(outline) else geometry.triangulate(outline)
+
+
+def _move_obstacle_spec(spec: ObstacleSpec, center: tuple[float, float], angle: float | None) -> ObstacleSpec:
+    if isinstance(spec, PolygonSpec):
+        points = np.asarray(spec.points, dtype=float)
+        old = points.mean(axis=0)
+        local = points - old
+        if angle is not None:
+            c, s = math.cos(angle), math.sin(angle)
+            local = local @ np.array([[c, -s], [s, c]]).T
+        moved = local + np.asarray(center)
+        return spec.model_copy(update={"points": [(float(x), float(y)) for x, y in moved]})
+    update: dict[str, object] = {"center": (float(center[0]), float(center[1]))}
+    if angle is not None and isinstance(spec, BoxSpec):
+        update["angle"] = float(angle)
+    return spec.model_copy(update=update)
+
+
+class World:
+    """The pymunk world of one scenario. Deterministic: same scenario and commands, same trajectory."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.size = scenario.size
+        self.time = 0.0
+        self.collisions_static = 0
+        self.collisions_movers = 0
+        self.static_version = 0
+        self._space = pymunk.Space()
+        self._space.gravity = (0.0, 0.0)
+        self._space.collision_slop = 0.0005  # m: pymunk's default (0.1) assumes pixel units
+        self._space.on_collision(_COLLISION_ROBOT, _COLLISION_STATIC, begin=self._count_static)
+        self._space.on_collision(_COLLISION_ROBOT, _COLLISION_MOVER, begin=self._count_mover)
+        self._world_filter = pymunk.ShapeFilter(mask=_WORLD_CATEGORY)
+
+        self._wall_solids: list[Solid] = []
+        for index, wall in enumerate(scenario.walls):
+            for rect in geometry.wall_rectangles(wall.points, wall.thickness):
+                self._add_static_shapes([rect], None)
+                self._wall_solids.append(Solid("wall", index, wall.height, wall.texture, outline=rect))
+
+        self._obstacles: dict[int, ObstacleSpec] = {}
+        self._obstacle_shapes: dict[int, list[pymunk.Shape]] = {}
+        self._next_id = 1
+        for spec in scenario.obstacles:
+            self._insert_obstacle(spec)
+
+        self._movers: list[_Mover] = []
+        for mover in scenario.movers:
+            self._add_mover(mover)
+
+        x, y, theta = scenario.robot.start
+        radius = scenario.robot.radius
+        self._robot = pymunk.Body(ROBOT_MASS, pymunk.moment_for_circle(ROBOT_MASS, 0, radius))
+        self._robot.position = (x, y)
+        self._robot.angle = theta
+        robot_shape = pymunk.Circle(self._robot, radius)
+        robot_shape.friction = 0.0
+        robot_shape.elasticity = 0.0
+        robot_shape.collision_type = _COLLISION_ROBOT
+        robot_shape.filter = pymunk.ShapeFilter(categories=_ROBOT_CATEGORY)
+        # Drive through a kinematic control body and velocity-only joints (max_bias 0): the solver then
+        # weighs the command against contacts, so a robot pushed into a wall stops instead of sinking in.
+        self._control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self._control.position = (x, y)
+        pivot = pymunk.PivotJoint(self._control, self._robot, (0, 0), (0, 0))
+        gear = pymunk.GearJoint(self._control, self._robot, 0.0, 1.0)
+        for joint in (pivot, gear):
+            joint.max_bias = 0.0
+            joint.max_force = DRIVE_MAX_FORCE
+        self._space.add(self._robot, robot_shape, self._control, pivot, gear)
+        self.robot_radius = radius
+        self.max_speed = scenario.robot.max_speed
+        self._v = 0.0
+        self._w = 0.0
+
+    # -- collisions -------------------------------------------------------------------------------
+    def _count_static(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self.collisions_static += 1
+
+    def _count_mover(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self.collisions_movers += 1
+
+    @property
+    def collisions(self) -> int:
+        """Contacts begun between the robot and anything (static geometry or movers)."""
+        return self.collisions_static + self.collisions_movers
+
+    # -- building ----------------------------------------------------------------------------------
+    def _configure(self, shape: pymunk.Shape, collision_type: int) -> pymunk.Shape:
+        shape.friction = 0.0
+        shape.elasticity = 0.0
+        shape.collision_type = collision_type
+        shape.filter = pymunk.ShapeFilter(categories=_WORLD_CATEGORY)
+        return shape
+
+    def _add_static_shapes(
+        self, polygons: Sequence[np.ndarray], circle: tuple[tuple[float, float], float] | None
+    ) -> list[pymunk.Shape]:
+        body = self._space.static_body
+        shapes: list[pymunk.Shape] = []
+        for polygon in polygons:
+            for piece in _convex_pieces(polygon):
+                shapes.append(
+                    self._configure(pymunk.Poly(body, [tuple(p) for p in piece]), _COLLISION_STATIC)
+                )
+        if circle is not None:
+            shapes.append(self._configure(pymunk.Circle(body, circle[1], circle[0]), _COLLISION_STATIC))
+        self._space.add(*shapes)
+        return shapes
+
+    def _insert_obstacle(self, spec: ObstacleSpec) -> int:
+        obstacle_id = self._next_id
+        self._next_id += 1
+        self._place(obstacle_id, spec)
+        return obstacle_id
+
+    def _place(self, obstacle_id: int, spec: ObstacleSpec) -> None:
+        if isinstance(spec, CircleSpec):
+            shapes = self._add_static_shapes([], (spec.center, spec.radius))
+        else:
+            shapes = self._add_static_shapes([obstacle_polygon(spec)], None)
+        self._obstacles[obstacle_id] = spec
+        self._obstacle_shapes[obstacle_id] = shapes
+        self.static_version += 1
+
+    def _remove(self, obstacle_id: int) -> ObstacleSpec:
+        spec = self._obstacles.pop(obstacle_id)
+        self._space.remove(*self._obstacle_shapes.pop(obstacle_id))
+        self.static_version += 1
+        return spec
+
+    def _add_mover(self, spec: MoverSpec) -> None:
+        waypoints, cumulative = _route(spec)
+        body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        body.position = tuple(waypoints[0])
+        shape = spec.shape
+        if shape.type == "circle":
+            shapes: list[pymunk.Shape] = [pymunk.Circle(body, shape.radius)]
+        else:
+            hx, hy = shape.size[0] / 2, shape.size[1] / 2
+            shapes = [pymunk.Poly(body, [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)])]
+        for s in shapes:
+            self._configure(s, _COLLISION_MOVER)
+        self._space.add(body, *shapes)
+        self._movers.append(_Mover(spec, body, waypoints, cumulative, shapes))
+
+    # -- edits -------------------------------------------------------------------------------------
+    def obstacles(self) -> dict[int, ObstacleSpec]:
+        """The current obstacles by id (a copy)."""
+        return dict(self._obstacles)
+
+    def _check_placement(self, spec: ObstacleSpec) -> None:
+        cx, cy = obstacle_center(spec)
+        width, height = self.size
+        if not (0 <= cx <= width and 0 <= cy <= height):
+            raise EditError(f"center: ({cx:g}, {cy:g}) is outside the world [0, {width:g}] x [0, {height:g}]")
+        pose = self.robot_pose()
+        if overlaps_disc(spec, (pose.x, pose.y), self.robot_radius):
+            raise EditError(f"the obstacle would overlap the robot at ({pose.x:.2f}, {pose.y:.2f})")
+
+    def add_obstacle(self, spec: ObstacleSpec) -> int:
+        """Add a validated obstacle; returns its new id. :class:`EditError` if refused."""
+        if len(self._obstacles) >= MAX_OBSTACLES:
+            raise EditError(f"the world already has the maximum of {MAX_OBSTACLES} obstacles")
+        self._check_placement(spec)
+        return self._insert_obstacle(spec)
+
+    def move_obstacle(
+        self, obstacle_id: int, center: tuple[float, float], angle: float | None = None
+    ) -> ObstacleSpec:
+        """Move (and for boxes and polygons, rotate to ``angle``) an obstacle; returns its new spec."""
+        if obstacle_id not in self._obstacles:
+            raise UnknownObstacleError(obstacle_id)
+        if not all(math.isfinite(v) for v in (*center, 0.0 if angle is None else angle)):
+            raise EditError("center and angle must be finite numbers")
+        moved = _move_obstacle_spec(self._obstacles[obstacle_id], center, angle)
+        self._check_placement(moved)
+        self._remove(obstacle_id)
+        self._place(obstacle_id, moved)
+        return moved
+
+    def delete_obstacle(self, obstacle_id: int) -> ObstacleSpec:
+        """Remove an obstacle; returns what was removed."""
+        if obstacle_id not in self._obstacles:
+            raise UnknownObstacleError(obstacle_id)
+        return self._remove(obstacle_id)
+
+    # -- stepping ----------------------------------------------------------------------------------
+    def robot_pose(self) -> Pose2:
+        """The robot's true pose (truth: metrics and tests only)."""
+        p = self._robot.position
+        return Pose2(float(p.x), float(p.y), float(self._robot.angle))
+
+    def robot_velocity(self) -> tuple[float, float]:
+        """The robot's commanded-and-limited (v m/s, w rad/s) of the last step."""
+        return self._v, self._w
+
+    def step(self, v: float, w: float, dt: float) -> None:
+        """Advance the world by ``dt`` seconds with the robot driven by the unicycle command (v, w)."""
+        if not (math.isfinite(v) and math.isfinite(w)) or dt <= 0:
+            raise ValueError("v and w must be finite and dt positive")
+        v = min(max(v, -self.max_speed), self.max_speed)
+        w = min(max(w, -MAX_ANGULAR_SPEED), MAX_ANGULAR_SPEED)
+        self._v += min(max(v - self._v, -MAX_LINEAR_ACCELERATION * dt), MAX_LINEAR_ACCELERATION * dt)
+        self._w += min(max(w - self._w, -MAX_ANGULAR_ACCELERATION * dt), MAX_ANGULAR_ACCELERATION * dt)
+        h = dt / PHYSICS_SUBSTEPS
+        for _ in range(PHYSICS_SUBSTEPS):
+            theta = self._robot.angle
+            self._control.velocity = (self._v * math.cos(theta), self._v * math.sin(theta))
+            self._control.angular_velocity = self._w
+            t_next = self.time + h
+            for mover in self._movers:
+                x, y = _position_on_route(mover.waypoints, mover.cumulative, mover.spec.speed * t_next)
+                p = mover.body.position
+                mover.body.velocity = ((x - p.x) / h, (y - p.y) / h)
+            self._space.step(h)
+            self.time = t_next
+
+    # -- queries -----------------------------------------------------------------------------------
+    def ray_distances(self, origin: tuple[float, float], angles: np.ndarray, max_range: float) -> np.ndarray:
+        """Distance (m) from ``origin`` along each world-frame heading to the first wall, obstacle or
+        mover, ignoring the robot; ``inf`` where nothing lies within ``max_range``. float64[len(angles)]."""
+        out = np.full(len(angles), np.inf)
+        ox, oy = origin
+        for i, a in enumerate(np.asarray(angles, dtype=float)):
+            end = (ox + max_range * math.cos(a), oy + max_range * math.sin(a))
+            hit = self._space.segment_query_first((ox, oy), end, 0.0, self._world_filter)
+            if hit is not None:
+                out[i] = hit.alpha * max_range
+        return out
+
+    def clearance(self, point: tuple[float, float], max_distance: float = 10.0) -> float:
+        """Distance (m) from a point to the nearest wall, obstacle or mover (``inf`` beyond max_distance)."""
+        hit = self._space.point_query_nearest(point, max_distance, self._world_filter)
+        return math.inf if hit is None else float(hit.distance)
+
+    def solids(self) -> list[Solid]:
+        """Walls and obstacles as plain solids (movers excluded)."""
+        solids = list(self._wall_solids)
+        for obstacle_id, spec in self._obstacles.items():
+            if isinstance(spec, CircleSpec):
+                solids.append(
+                    Solid(
+                        "obstacle",
+                        obstacle_id,
+                        spec.height,
+                        spec.texture,
+                        center=spec.center,
+                        radius=spec.radius,
+                    )
+                )
+            else:
+                solids.append(
+                    Solid("obstacle", obstacle_id, spec.height, spec.texture, outline=obstacle_polygon(spec))
+                )
+        return solids
+
+    def mover_solids(self) -> list[Solid]:
+        """Movers at their current positions."""
+        solids = []
+        for index, mover in enumerate(self._movers):
+            p = mover.body.position
+            shape = mover.spec.shape
+            if shape.type == "circle":
+                solids.append(
+                    Solid("mover", index, shape.height, shape.texture, center=(p.x, p.y), radius=shape.radius)
+                )
+            else:
+                outline = geometry.box_corners((p.x, p.y), shape.size, 0.0)
+                solids.append(Solid("mover", index, shape.height, shape.texture, outline=outline))
+        return solids
+
+    def snapshot(self) -> WorldSnapshot:
+        """The plain-data state the renderer consumes."""
+        return WorldSnapshot(
+            time=self.time,
+            size=self.size,
+            static_solids=tuple(self.solids()),
+            movers=tuple(self.mover_solids()),
+            floor=self.scenario.floor,
+            ceiling=self.scenario.ceiling,
+            T_world_robot=self.robot_pose(),
+            static_version=self.static_version,
+        )
+
+    def raster(self, resolution: float, include_movers: bool = False) -> np.ndarray:
+        """Ground truth occupancy: bool[rows, cols], row 0 at y = 0, cell (r, c) covering
+        [c*res, (c+1)*res] x [r*res, (r+1)*res]; True where an obstacle shares area with the cell."""
+        if not (resolution > 0 and math.isfinite(resolution)):
+            raise ValueError("resolution must be a positive number of metres")
+        solids = self.solids() + (self.mover_solids() if include_movers else [])
+        return rasterize(solids, self.size, resolution)
+
+
+def rasterize(solids: Sequence[Solid], size: tuple[float, float], resolution: float) -> np.ndarray:
+    """Cells sharing area with any solid: bool[ceil(H/res), ceil(W/res)], row 0 at y = 0."""
+    rows = math.ceil(size[1] / resolution - 1e-9)
+    cols = math.ceil(size[0] / resolution - 1e-9)
+    blocked = np.zeros((rows, cols), dtype=bool)
+    eps = EDGE_TOLERANCE
+    half = resolution / 2
+    for solid in solids:
+        if solid.outline is None:
+            cx, cy = solid.center
+            lo = np.array([cx - solid.radius, cy - solid.radius])
+            hi = np.array([cx + solid.radius, cy + solid.radius])
+            pieces: list[np.ndarray] = []
+        else:
+            lo, hi = solid.outline.min(axis=0), solid.outline.max(axis=0)
+            pieces = _convex_pieces(solid.outline)
+        c0 = max(math.floor(lo[0] / resolution), 0)
+        c1 = min(math.ceil(hi[0] / resolution), cols)
+        r0 = max(math.floor(lo[1] / resolution), 0)
+        r1 = min(math.ceil(hi[1] / resolution), rows)
+        if c0 >= c1 or r0 >= r1:
+            continue
+        xs = (np.arange(c0, c1) + 0.5) * resolution
+        ys = (np.arange(r0, r1) + 0.5) * resolution
+        X, Y = np.meshgrid(xs, ys)
+        if solid.outline is None:
+            dx = np.maximum(np.abs(X - solid.center[0]) - half, 0.0)
+            dy = np.maximum(np.abs(Y - solid.center[1]) - half, 0.0)
+            hit = dx * dx + dy * dy < (solid.radius - eps) ** 2
+        else:
+            hit = np.zeros(X.shape, dtype=bool)
+            for piece in pieces:
+                hit |= _convex_overlaps_cells(piece, X, Y, half, eps)
+        blocked[r0:r1, c0:c1] |= hit
+    return blocked
+
+
+def _convex_overlaps_cells(
+    piece: np.ndarray, X: np.ndarray, Y: np.ndarray, half: float, eps: float
+) -> np.ndarray:
+    """Separating-axis test of a convex polygon against square cells centred at (X, Y)."""
+    lo, hi = piece.min(axis=0), piece.max(axis=0)
+    overlap = (
+        (X - half < hi[0] - eps)
+        & (X + half > lo[0] + eps)
+        & (Y - half < hi[1] - eps)
+        & (Y + half > lo[1] + eps)
+    )
+    edges = np.roll(piece, -1, axis=0) - piece
+    for ex, ey in edges:
+        norm = math.hypot(ex, ey)
+        if norm < 1e-15:
+            continue
+        nx, ny = -ey / norm, ex / norm
+        projection = piece @ np.array([nx, ny])
+        center = X * nx + Y * ny
+        reach = half * (abs(nx) + abs(ny))
+        overlap &= (center - reach < projection.max() - eps) & (center + reach > projection.min() + eps)
+    return overlap
