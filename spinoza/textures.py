@@ -408,59 +408,11 @@ def build_atlas() -> TextureAtlas:
     return TextureAtlas(TEXTURE_NAMES, *arrays)
 
 
-@numba.njit(cache=True)
-def sample_texel(
-    texels: np.ndarray,
-    level_offset: np.ndarray,
-    level_size: np.ndarray,
-    n_levels: np.ndarray,
-    tex: int,
-    u: float,
-    v: float,
-    footprint_m: float,
-    tile_m: float,
-) -> float:
-    """Anti-aliased grey value (0..255) of texture ``tex`` at surface point (u, v), metres.
-
-    The texture repeats with period ``tile_m`` metres in u and v.  ``footprint_m`` is the side of the pixel's
-    footprint on the surface (metres); the mip level is L = clamp(round(log2(footprint_m / texel_m)), 0,
-    n_levels - 1) with texel_m = tile_m / level_size[tex, 0], and the result is the bilinear, wrapping
-    interpolation of level L between texel centres (texel (r, c) centred at (c + 0.5, r + 0.5) texels).
-    No allocation, no transcendental calls; level sides must be powers of two (wrapping is a bit mask).
-    """
-    ratio = footprint_m * level_size[tex, 0] / tile_m  # footprint in level-0 texels
-    # level = round(log2(ratio)) for tiles up to 4096 texels: a chain of compares compiles to conditional
-    # moves and is ~4x faster than log2 (a libm call) or a halving loop.
-    level = 0
-    if ratio > _SQRT2:
-        level = 1
-    if ratio > 2.0 * _SQRT2:
-        level = 2
-    if ratio > 4.0 * _SQRT2:
-        level = 3
-    if ratio > 8.0 * _SQRT2:
-        level = 4
-    if ratio > 16.0 * _SQRT2:
-        level = 5
-    if ratio > 32.0 * _SQRT2:
-        level = 6
-    if ratio > 64.0 * _SQRT2:
-        level = 7
-    if ratio > 128.0 * _SQRT2:
-        level = 8
-    if ratio > 256.0 * _SQRT2:
-        level = 9
-    if ratio > 512.0 * _SQRT2:
-        level = 10
-    if ratio > 1024.0 * _SQRT2:
-        level = 11
-    if ratio > 2048.0 * _SQRT2:
-        level = 12
-    level = min(level, n_levels[tex] - 1)
-    s = level_size[tex, level]
-    base = level_offset[tex, level]
+@numba.njit(cache=True, inline="always")
+def _bilinear(texels: np.ndarray, base: int, s: int, u: float, v: float, tile_m: float) -> float:
+    """Bilinear, wrapping sample of the level of side ``s`` starting at ``texels[base]``."""
     mask = s - 1
-    scale = s / tile_m  # level-L texels per metre
+    scale = s / tile_m  # level texels per metre
     x = u * scale - 0.5  # texel centres at integers
     y = v * scale - 0.5
     xf = np.floor(x)
@@ -478,6 +430,44 @@ def sample_texel(
     d = texels[row1 + c1]
     top = a + fx * (b - a)
     return float(top + fy * (c + fx * (d - c) - top))
+
+
+@numba.njit(cache=True)
+def sample_texel(
+    texels: np.ndarray,
+    level_offset: np.ndarray,
+    level_size: np.ndarray,
+    n_levels: np.ndarray,
+    tex: int,
+    u: float,
+    v: float,
+    footprint_m: float,
+    tile_m: float,
+) -> float:
+    """Anti-aliased grey value (0..255) of texture ``tex`` at surface point (u, v), metres.
+
+    The texture repeats with period ``tile_m`` metres in u and v. ``footprint_m`` is the side of the
+    pixel's footprint on the surface (metres). With r = footprint_m / texel_m (texel_m = tile_m /
+    level_size[tex, 0]) in level-0 texels, the lower level is L = floor(log2(r)) (0 when r <= 1) and the
+    result blends the bilinear, wrapping samples of levels L and L + 1 with weight r / 2^L - 1 on L + 1
+    (trilinear filtering, linear in r between levels), so the filter changes smoothly with distance and
+    never steps between levels. Texel (r, c) is centred at (c + 0.5, r + 0.5) texels. No allocation, no
+    transcendental calls; level sides must be powers of two (wrapping is a bit mask).
+    """
+    ratio = footprint_m * level_size[tex, 0] / tile_m  # footprint in level-0 texels
+    last = n_levels[tex] - 1
+    level = 0
+    power = 1.0
+    # a short loop of compares beats log2 (a libm call) here
+    while ratio >= 2.0 * power and level < last:
+        level += 1
+        power *= 2.0
+    low = _bilinear(texels, level_offset[tex, level], level_size[tex, level], u, v, tile_m)
+    if level >= last or ratio <= power:
+        return low
+    weight = min(ratio / power - 1.0, 1.0)
+    high = _bilinear(texels, level_offset[tex, level + 1], level_size[tex, level + 1], u, v, tile_m)
+    return low + weight * (high - low)
 
 
 def sample(atlas: TextureAtlas, tex: int, u: float, v: float, footprint_m: float, tile_m: float) -> float:

@@ -52,6 +52,7 @@ MAX_ANGULAR_SPEED = 1.5  # rad/s, DESIGN 3
 MAX_LINEAR_ACCELERATION = 1.0  # m/s^2
 MAX_ANGULAR_ACCELERATION = 4.0  # rad/s^2
 PHYSICS_SUBSTEPS = 2
+DT_DEFAULT = 0.05  # s: the 20 Hz physics and control period (DESIGN 3)
 ROBOT_MASS = 20.0  # kg
 DRIVE_MAX_FORCE = 2000.0  # N (and N m for turning): the drive's strength against contacts
 EDGE_TOLERANCE = 1e-9  # m: shapes that only touch a cell's edge do not block it

@@ -305,7 +305,7 @@ def test_sample_with_huge_footprint_returns_the_mean(atlas: tx.TextureAtlas) -> 
         assert tx.sample(atlas, i, 0.123, -4.56, 100.0, tm) == pytest.approx(atlas.mean[i], abs=1e-3)
 
 
-def test_sample_picks_the_rounded_mip_level(atlas: tx.TextureAtlas) -> None:
+def test_sample_at_a_power_of_two_footprint_is_that_level_alone(atlas: tx.TextureAtlas) -> None:
     i = atlas.index("noise")
     tm = tx.TILE_METRES["noise"]
     texel = tm / SIZE
@@ -313,22 +313,38 @@ def test_sample_picks_the_rounded_mip_level(atlas: tx.TextureAtlas) -> None:
         lv = level(atlas, i, k)
         s = SIZE >> k
         u, v = (7 + 0.5) * tm / s, (3 + 0.5) * tm / s  # centre of level-k texel (3, 7)
-        for fp in (2.0**k * 0.72, 2.0**k, 2.0**k * 1.4):  # log2 rounds to k
-            assert tx.sample(atlas, i, u, v, fp * texel, tm) == pytest.approx(float(lv[3, 7]), abs=1e-3)
-    # log2(2.8) = 1.49 -> level 1, log2(2.9) = 1.54 -> level 2.  At the centre of level-1 texel (9, 9), i.e.
-    # 19 level-0 texels, level 1 gives that texel and level 2 the bilinear mix at level-2 coordinate 4.25.
-    u = v = 19 * texel
-    l1, l2 = level(atlas, i, 1).astype(np.float64), level(atlas, i, 2).astype(np.float64)
-    mix = (l2[4:6, 4:6] * np.outer([0.75, 0.25], [0.75, 0.25])).sum()
-    assert abs(l1[9, 9] - mix) > 0.1
-    assert tx.sample(atlas, i, u, v, 2.8 * texel, tm) == pytest.approx(l1[9, 9], abs=1e-3)
-    assert tx.sample(atlas, i, u, v, 2.9 * texel, tm) == pytest.approx(mix, abs=1e-3)
+        assert tx.sample(atlas, i, u, v, 2.0**k * texel, tm) == pytest.approx(float(lv[3, 7]), abs=1e-3)
+
+
+def test_sample_blends_neighbouring_levels_continuously(atlas: tx.TextureAtlas) -> None:
+    # trilinear: no step in value as the footprint crosses a level boundary
+    i = atlas.index("noise")
+    tm = tx.TILE_METRES["noise"]
+    texel = tm / SIZE
+    u, v = 0.3137, 0.7071
+    below = tx.sample(atlas, i, u, v, 4.0 * texel * (1 - 1e-6), tm)
+    above = tx.sample(atlas, i, u, v, 4.0 * texel * (1 + 1e-6), tm)
+    assert below == pytest.approx(above, abs=1e-3)
+    halfway = tx.sample(atlas, i, u, v, 3.0 * texel, tm)
+    l1 = tx.sample(atlas, i, u, v, 2.0 * texel, tm)
+    l2 = tx.sample(atlas, i, u, v, 4.0 * texel, tm)
+    assert halfway == pytest.approx(0.5 * (l1 + l2), abs=1e-3)
 
 
 def reference_sample(atlas: tx.TextureAtlas, tex: int, u: float, v: float, fp: float, tile_m: float) -> float:
-    """Straightforward restatement of the documented sampling rule (log2 level, modulo wrap, bilinear)."""
+    """Straightforward restatement of the documented sampling rule (trilinear, modulo wrap, bilinear)."""
     size0 = int(atlas.level_size[tex, 0])
-    k = int(np.clip(np.floor(np.log2(max(fp, 1e-300) / (tile_m / size0)) + 0.5), 0, atlas.n_levels[tex] - 1))
+    ratio = max(fp, 1e-300) / (tile_m / size0)
+    last = int(atlas.n_levels[tex]) - 1
+    k = int(np.clip(np.floor(np.log2(ratio)), 0, last)) if ratio >= 2.0 else 0
+    low = bilinear_reference(atlas, tex, k, u, v, tile_m)
+    if k >= last or ratio <= 2.0**k:
+        return low
+    weight = min(ratio / 2.0**k - 1.0, 1.0)
+    return low + weight * (bilinear_reference(atlas, tex, k + 1, u, v, tile_m) - low)
+
+
+def bilinear_reference(atlas: tx.TextureAtlas, tex: int, k: int, u: float, v: float, tile_m: float) -> float:
     lv = level(atlas, tex, k).astype(np.float64)
     s = lv.shape[0]
     x, y = u / tile_m * s - 0.5, v / tile_m * s - 0.5

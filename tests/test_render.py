@@ -1,0 +1,209 @@
+"""Facts about the rendered rig: geometry against pymunk, projection of marked points, textures, seeds."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from spinoza.render import Renderer, RigConfig, RigFrame, make_rig
+from spinoza.scenario import parse_scenario
+from spinoza.world import World
+
+RIG = make_rig(RigConfig())
+
+
+def box_room(
+    texture: object, extra: list[dict[str, object]] | None = None, start: tuple = (1.0, 2.0, 0.0)
+) -> World:
+    """A 6 x 4 m room; the robot looks east at the east wall (inner face x = 5.9) unless told otherwise."""
+    return World(
+        parse_scenario(
+            {
+                "name": "probe",
+                "size": [6.0, 4.0],
+                "robot": {"start": list(start)},
+                "floor": {"texture": "linoleum", "reflectivity": 0.0},
+                "walls": [
+                    {"points": [[0, 0], [6, 0], [6, 4], [0, 4], [0, 0]], "thickness": 0.2, "texture": texture}
+                ],
+                "obstacles": extra or [],
+            }
+        )
+    )
+
+
+def render(world: World, rng: np.random.Generator | None = None) -> RigFrame:
+    return Renderer(RIG).render(world.snapshot(), rng)
+
+
+def test_images_depth_and_disparity_have_the_stereo_stage_shapes() -> None:
+    frame = render(box_room("noise"), np.random.default_rng(1))
+    for name in ("ref", "left", "top"):
+        assert frame.images[name].shape == (120, 128)
+        assert frame.images[name].dtype == np.uint8
+        assert frame.depth[name].shape == (120, 128)
+    assert frame.disparity.dtype == np.float32
+    finite = np.isfinite(frame.depth["ref"])
+    np.testing.assert_allclose(
+        frame.disparity[finite], RIG.focal * 0.10 / frame.depth["ref"][finite], rtol=1e-6
+    )
+
+
+def test_true_depth_on_the_central_rows_equals_pymunk_ray_distance() -> None:
+    world = box_room(
+        "plaster",
+        [
+            {"type": "circle", "center": [3.0, 2.5], "radius": 0.3, "height": 2.5},
+            {"type": "box", "center": [4.0, 1.2], "size": [0.5, 0.8], "angle": 0.4, "height": 2.0},
+        ],
+        start=(1.0, 2.0, 0.1),
+    )
+    frame = render(world)
+    cam = RIG.camera("ref")
+    pose = world.robot_pose()
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    px, py, _ = cam.position
+    origin = (pose.x + c * px - s * py, pose.y + s * px + c * py)
+    xn = (np.arange(cam.width) - cam.cx) / cam.fx
+    azimuth = pose.theta - np.arctan(xn)  # image x grows to the right, headings grow to the left
+    ray = world.ray_distances(origin, azimuth, 20.0)
+    for row in (59, 60):  # the two rows either side of the horizon (cy = 59.5)
+        horizontal = frame.depth["ref"][row] * np.sqrt(1.0 + xn**2)
+        np.testing.assert_allclose(horizontal, ray, atol=1e-3)
+
+
+def checker_corners(world: World) -> np.ndarray:
+    """World points (m) of the inner checker corners on the target built by :func:`target_world`."""
+    # The target's face at x = 3.0 runs from y = 2.8 down to 1.2 along its outline, starting at arc
+    # length 1.64 m: u = 4.44 - y; squares are 0.2 m, so corners sit at u = 0.2 k and z = 0.2 j.
+    ys = [2.24, 2.04, 1.84, 1.64]
+    zs = [0.6, 1.0, 1.2]
+    return np.array([[3.0, y, z] for y in ys for z in zs])
+
+
+def target_world() -> World:
+    return box_room(
+        "blank",
+        [
+            {
+                "type": "box",
+                "center": [3.01, 2.0],
+                "size": [0.02, 1.6],
+                "height": 1.6,
+                "texture": {"name": "checker", "scale": 0.4},
+            }
+        ],
+    )
+
+
+def test_a_marked_point_appears_at_the_predicted_pixel_and_disparity_in_all_three_cameras() -> None:
+    world = target_world()
+    frame = render(world)
+    pose = world.robot_pose()
+    corners_robot = checker_corners(world) - np.array([pose.x, pose.y, 0.0])  # heading 0
+    found = {}
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-4)
+    for name in ("ref", "left", "top"):
+        predicted = RIG.camera(name).project(corners_robot)
+        start = (predicted + 0.6).astype(np.float32).reshape(-1, 1, 2)  # a wrong start, to be refined
+        refined = cv2.cornerSubPix(frame.images[name], start, (3, 3), (-1, -1), criteria).reshape(-1, 2)
+        np.testing.assert_allclose(refined, predicted, atol=0.25)
+        found[name] = refined
+    expected_disparity = RIG.focal * 0.10 / corners_robot[:, 0]  # Z = the forward distance
+    np.testing.assert_allclose(found["left"][:, 0] - found["ref"][:, 0], expected_disparity, atol=0.25)
+    np.testing.assert_allclose(found["top"][:, 1] - found["ref"][:, 1], expected_disparity, atol=0.25)
+    np.testing.assert_allclose(found["left"][:, 1], found["ref"][:, 1], atol=0.1)  # rows are epipolar lines
+    np.testing.assert_allclose(found["top"][:, 0], found["ref"][:, 0], atol=0.1)
+
+
+def wall_region(frame: RigFrame, distance: float) -> np.ndarray:
+    """Pixels of the reference image that see the east wall, eroded away from its edges."""
+    on_wall = np.abs(frame.depth["ref"] - distance) < 1e-3
+    return cv2.erode(on_wall.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+
+
+def test_a_blank_wall_renders_uniform_up_to_the_camera_noise() -> None:
+    world = box_room("blank", start=(3.5, 2.0, 0.0))
+    clean = render(world)
+    region = wall_region(clean, 5.9 - 3.5)
+    assert region.sum() > 2000
+    values = clean.images["ref"][region].astype(int)
+    assert values.max() - values.min() <= 1
+    noisy = render(world, np.random.default_rng(3)).images["ref"][region]
+    assert np.std(noisy) < 1.5 * RIG.cameras[0].noise_sigma + 0.5
+
+
+def test_stripes_h_have_no_horizontal_gradient() -> None:
+    world = box_room("stripes_h", start=(3.5, 2.0, 0.0))
+    frame = render(world)
+    region = wall_region(frame, 5.9 - 3.5)
+    image = frame.images["ref"].astype(float)
+    dx = np.abs(np.diff(image, axis=1))[region[:, 1:] & region[:, :-1]]
+    dy = np.abs(np.diff(image, axis=0))[region[1:, :] & region[:-1, :]]
+    assert dy.mean() > 5.0  # the stripes are there, vertically
+    assert dx.max() <= 1.0  # and nothing changes along a row but rounding
+
+
+def test_a_low_box_in_front_of_a_tall_wall_shows_both() -> None:
+    # a 0.4 m box 1 m ahead hides the lower wall; the wall is seen above the box
+    world = box_room("noise", [{"type": "box", "center": [2.2, 2.0], "size": [0.4, 1.0], "height": 0.4}])
+    depth = render(world).depth["ref"]
+    column = depth[:, 64]
+    assert np.any(np.abs(column - 1.0) < 1e-6)  # the box's front face at x = 2.0
+    assert np.any(np.abs(column - 4.9) < 1e-6)  # the wall at x = 5.9
+    assert np.any(np.abs(column - 1.0) < 1e-6) and np.argmax(np.abs(column - 4.9) < 1e-6) < np.argmax(
+        np.abs(column - 1.0) < 1e-6
+    )  # the wall is above the box in the image
+
+
+def test_the_same_seed_gives_identical_images_and_another_seed_different_noise() -> None:
+    world = box_room("brick")
+    a = render(world, np.random.default_rng(7))
+    b = render(world, np.random.default_rng(7))
+    c = render(world, np.random.default_rng(8))
+    for name in ("ref", "left", "top"):
+        np.testing.assert_array_equal(a.images[name], b.images[name])
+    assert not np.array_equal(a.images["ref"], c.images["ref"])
+
+
+def test_adaptive_supersampling_matches_full_supersampling_at_edges() -> None:
+    world = box_room("noise", [{"type": "circle", "center": [3.0, 2.3], "radius": 0.3, "height": 1.0}])
+    adaptive = Renderer(RIG).render(world.snapshot())
+    full = Renderer(RIG, supersample_all=True).render(world.snapshot())
+    np.testing.assert_array_equal(adaptive.depth["ref"], full.depth["ref"])
+    difference = np.abs(adaptive.images["ref"].astype(int) - full.images["ref"].astype(int))
+    assert np.median(difference) <= 4
+
+
+def test_a_tilted_rig_sees_the_floor_nearer_the_image_centre() -> None:
+    world = box_room("noise", start=(1.0, 2.0, 0.0))
+    level = render(world)
+    rig = make_rig(RigConfig(tilt=0.3))
+    tilted = Renderer(rig).render(world.snapshot())
+    # looking down, the central pixel sees the floor: with d = R (x, y, 1), Z = h / -d_z
+    cam = rig.camera("ref")
+    direction = cam.R_robot_camera @ np.array([(64 - cam.cx) / cam.fx, (60 - cam.cy) / cam.fy, 1.0])
+    assert tilted.depth["ref"][60, 64] == pytest.approx(0.8 / -direction[2], rel=0.005)
+    assert level.depth["ref"][60, 64] == pytest.approx(4.9, rel=1e-3)
+
+
+def test_reflective_floor_mirrors_the_walls_below_the_horizon() -> None:
+    def floor_rows(reflectivity: float) -> np.ndarray:
+        world = World(
+            parse_scenario(
+                {
+                    "name": "mirror",
+                    "size": [6.0, 4.0],
+                    "robot": {"start": [1.0, 2.0, 0.0]},
+                    "floor": {"texture": {"name": "blank", "brightness": 0.5}, "reflectivity": reflectivity},
+                    "walls": [{"points": [[0, 0], [6, 0], [6, 4], [0, 4], [0, 0]], "texture": "stripes_h"}],
+                }
+            )
+        )
+        return render(world).images["ref"][100:].astype(float)
+
+    assert floor_rows(0.0).std() < 1.0  # a blank floor
+    assert floor_rows(0.5).std() > 5.0  # with the stripes mirrored in it
