@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from spinoza import bench, imageio
-from spinoza.geometry import Pose2
 from spinoza.render import CAMERA_NAMES, Renderer, RigConfig, make_rig
 from spinoza.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 from spinoza.world import World
@@ -88,6 +87,8 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    if args.frames < 1:
+        raise CliError(f"--frames: must be at least 1, got {args.frames}")
     results = bench.run(args.target, frames=args.frames)
     if args.json:
         print(json.dumps(results, indent=2))
