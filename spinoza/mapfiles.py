@@ -14,8 +14,9 @@ Formats:
   occupancy ``p = (255 - v) / 255``, or ``v / 255`` with ``negate: 1``; the cell is occupied when
   ``p > occupied_thresh``, free when ``p < free_thresh``, unknown otherwise (map_server's trinary
   rule). ``mode: scale`` is read the same way (we only need three classes); ``mode: raw`` is refused.
-* A bare ``.pgm`` (no yaml): ``negate 0``, ``occupied_thresh 0.65``, ``free_thresh 0.196``,
-  origin (0, 0); it has no scale, so a resolution must be given (``--resolution 0.1``).
+* A bare ``.pgm`` (no yaml): ``negate 0``, ``occupied_thresh 0.65``, ``free_thresh 0.15`` (not
+  map_server's usual 0.196, see below), origin (0, 0); it has no scale, so a resolution must be given
+  (``--resolution 0.1``). A yaml without ``occupied_thresh`` / ``free_thresh`` gets 0.65 / 0.196.
 * Moving AI ``.map``: ``type octile / height H / width W / map`` then H rows of W characters, the
   first row being the top (north) of the map. ``.``, ``G`` and ``S`` are passable, every other
   character is blocked. The format has no scale: :data:`MOVINGAI_RESOLUTION` (0.5 m per cell) unless
@@ -29,8 +30,18 @@ Decisions written down here:
 * Each rectangle of :func:`occupied_rectangles` becomes one wall (height 2.5 m, texture ``plaster``)
   whose square-capped segment covers that rectangle exactly (see :func:`wall_specs`). A rectangle
   whose two sides are both longer than the obstacle limit (``MAX_OBSTACLE_SIDE``) is cut into strips.
+* A bare ``.pgm`` is taken to be a Stage-style bitmap (such as Willow Garage's ``willow-full.pgm``):
+  white 255 free, black occupied, and the area outside the building a light grey 206. At 0.196 that
+  grey (p = 49/255 = 0.192) would read as free and the robot's start (chosen in known-free space)
+  would land outside the building; :data:`PGM_FREE_THRESH` 0.15 makes it unknown (free needs
+  v > 216.75). Stage itself blocks every non-white pixel, and Willow's walls are drawn with
+  anti-aliased greys (128, 153, 170, ...), so in a bare ``.pgm`` every mid grey except
+  :data:`PGM_OUTSIDE_GREY` (206) is occupied: the walls stay closed and only the outside is unknown.
 * Unknown cells are free floor in the world; the robot reaches them only if they connect to its
-  start. The map's outer edge gets no wall (only occupied cells do).
+  start. Only occupied cells become map walls, but every map world gets a closing frame
+  (:func:`frame_walls`): four walls just outside ``[0, W] x [0, H]``, so the robot cannot leave the
+  world where free or unknown cells touch the map's edge. The frame lies wholly outside the world, so
+  the world's occupied cells are exactly the map's.
 * The robot starts, heading 0, at the centre of the *free* cell (unknown cells do not count) with the
   largest clearance: the Euclidean distance transform of the free cells, with the map's edge counted
   as an obstacle, ties broken by the smallest ``(row, col)`` in the bottom-up layout. It must exceed
@@ -61,9 +72,13 @@ MOVINGAI_RESOLUTION = 0.5  # m per cell: the Moving AI format has no scale
 MOVINGAI_PASSABLE = frozenset(".GS")
 PGM_NEGATE = 0
 PGM_OCCUPIED_THRESH = 0.65
-PGM_FREE_THRESH = 0.196
+PGM_FREE_THRESH = 0.15  # not 0.196: a Stage bitmap's grey 206 outside (p = 0.192) must read as unknown
+PGM_OUTSIDE_GREY = 206  # a bare .pgm's one unknown value; its other mid greys are wall outlines
+YAML_OCCUPIED_THRESH = 0.65  # a yaml without occupied_thresh / free_thresh: map_server's usual values
+YAML_FREE_THRESH = 0.196
 WALL_HEIGHT = 2.5  # m
 WALL_TEXTURE = "plaster"
+FRAME_THICKNESS = 0.2  # m: the closing frame's walls, just outside the world (see frame_walls)
 FLOOR_TEXTURE = "linoleum"
 GRID_RESOLUTION = 0.05  # m: the scenario grid when the map is at least this fine
 MIN_GRID_RESOLUTION = 0.01  # m: the scenario validator's lower bound
@@ -178,6 +193,9 @@ def read_ros_map(path: Path, resolution: float | None = None) -> OccupancyMap:
         res = _check_resolution(path, resolution, "the resolution")
         grey = _read_image(path, path)
         occupied, unknown = _classify(grey, bool(PGM_NEGATE), PGM_OCCUPIED_THRESH, PGM_FREE_THRESH)
+        # Stage draws walls in every non-white grey (anti-aliased outlines): all but the outside grey block
+        occupied = occupied | (unknown & (grey != PGM_OUTSIDE_GREY))
+        unknown = unknown & (grey == PGM_OUTSIDE_GREY)
         return _flipped(occupied, unknown, res, (0.0, 0.0), path)
 
     try:
@@ -214,8 +232,8 @@ def read_ros_map(path: Path, resolution: float | None = None) -> OccupancyMap:
     negate = data.get("negate", 0)
     if negate not in (0, 1):
         raise ScenarioError(f"{path}: negate must be 0 or 1, not {negate!r}")
-    occupied_thresh = _number(path, data, "occupied_thresh", PGM_OCCUPIED_THRESH)
-    free_thresh = _number(path, data, "free_thresh", PGM_FREE_THRESH)
+    occupied_thresh = _number(path, data, "occupied_thresh", YAML_OCCUPIED_THRESH)
+    free_thresh = _number(path, data, "free_thresh", YAML_FREE_THRESH)
     if not 0.0 <= free_thresh <= occupied_thresh <= 1.0:
         raise ScenarioError(
             f"{path}: need 0 <= free_thresh <= occupied_thresh <= 1, "
@@ -391,6 +409,24 @@ def wall_specs(rectangles: list[tuple[int, int, int, int]], resolution: float) -
     return walls
 
 
+def frame_walls(width: float, height: float) -> list[dict[str, Any]]:
+    """The closing frame of a ``width`` x ``height`` (m) map world: four walls just outside it.
+
+    Each wall is :data:`FRAME_THICKNESS` thick with its centre line half that outside the world (at
+    ``-t/2`` and ``W + t/2``, ``H + t/2``), so its solid rectangle touches the world only along the
+    border: south ``[-t, W + t] x [-t, 0]``, east ``[W, W + t] x [-t, H + t]``, north
+    ``[-t, W + t] x [H, H + t]``, west ``[-t, 0] x [-t, H + t]`` (the square caps close the corners).
+    Order: south, east, north, west. Height :data:`WALL_HEIGHT`, texture :data:`WALL_TEXTURE`.
+    """
+    h = FRAME_THICKNESS / 2
+    x0, y0, x1, y1 = -h, -h, width + h, height + h
+    lines = [((x0, y0), (x1, y0)), ((x1, y0), (x1, y1)), ((x1, y1), (x0, y1)), ((x0, y1), (x0, y0))]
+    return [
+        {"points": [a, b], "thickness": FRAME_THICKNESS, "height": WALL_HEIGHT, "texture": WALL_TEXTURE}
+        for a, b in lines
+    ]
+
+
 # -- scenario --------------------------------------------------------------------------------------
 
 
@@ -433,10 +469,11 @@ def scenario_from_map(omap: OccupancyMap, name: str, description: str) -> Scenar
             f"more than the limit of {sc.MAX_WORLD_SIDE:g} m per side"
         )
     rectangles = occupied_rectangles(omap.occupied)
-    if len(rectangles) > sc.MAX_WALL_SEGMENTS:
+    frame = frame_walls(width, height)
+    if len(rectangles) + len(frame) > sc.MAX_WALL_SEGMENTS:
         raise ScenarioError(
-            f"{source}: the occupied cells make {len(rectangles)} wall rectangles, "
-            f"more than the limit of {sc.MAX_WALL_SEGMENTS}"
+            f"{source}: the occupied cells make {len(rectangles)} wall rectangles (and the frame "
+            f"{len(frame)} walls), more than the limit of {sc.MAX_WALL_SEGMENTS}"
         )
     radius = sc.RobotSpec().radius
     row, col, clearance = start_cell(omap)
@@ -446,6 +483,12 @@ def scenario_from_map(omap: OccupancyMap, name: str, description: str) -> Scenar
             f"the robot needs more than {radius:g} m + one cell ({res:g} m)"
         )
     walls = wall_specs(rectangles, res)
+    if len(walls) + len(frame) > sc.MAX_WALL_SEGMENTS:  # strips of huge rectangles add walls
+        raise ScenarioError(
+            f"{source}: the occupied cells make {len(walls)} walls (and the frame {len(frame)}), "
+            f"more than the limit of {sc.MAX_WALL_SEGMENTS}"
+        )
+    walls += frame
     data = {
         "name": name[:100] or "map",
         "description": description,
@@ -484,6 +527,7 @@ def load_map_scenario(path: Path, resolution: float | None = None) -> Scenario:
     ox, oy = omap.origin
     description = (
         f"From the {kind} {path.name}: {cols}x{rows} cells at {omap.resolution:g} m, "
-        f"occupied cells as walls; the map's lower-left corner ({ox:g}, {oy:g}) is the world origin"
+        f"occupied cells as walls, closed by a frame; the map's lower-left corner ({ox:g}, {oy:g}) "
+        "is the world origin"
     )
     return scenario_from_map(omap, path.stem, description)

@@ -170,37 +170,71 @@ class RigFrame:
     T_world_robot: Pose2
 
 
+INDEX_CELL = 1.0  # m: side of the uniform grid that indexes static edges and circles for ray casting
+INDEX_MAX_CELLS = 1 << 18  # the cell side grows for worlds that would need more cells
+HIT_FIELDS = 5  # t, solid, u, shade, |cos| per ray hit
+IV_FIELDS = 6  # t_in, t_out, solid, u, shade, |cos| per interval inside a solid
+
+
 @dataclass(frozen=True)
 class _Scene:
-    """The world flattened into arrays for the kernel (see :func:`_flatten`)."""
+    """The world flattened into arrays for the kernel.
 
-    edges: np.ndarray  # float64[E, 4]: x0, y0, x1, y1 (m), outlines counter-clockwise
-    edge_solid: np.ndarray  # int64[E]
-    edge_u0: np.ndarray  # float64[E]: arc length of the edge's start along its outline (m)
-    circles: np.ndarray  # float64[C, 3]: cx, cy, r (m)
-    circle_solid: np.ndarray  # int64[C]
-    solid_height: np.ndarray  # float64[S] (m)
-    solid_texture: np.ndarray  # float64[S, 4]: texture index, tile side (m), contrast, mean grey
+    edges: float64[E, 4] x0, y0, x1, y1 (m) of counter-clockwise outlines; edge_solid int64[E];
+    edge_u0 float64[E] arc length of each edge's start along its outline (m); circles float64[C, 3]
+    cx, cy, r (m); circle_solid int64[C]; solid_height float64[S] (m); solid_texture float64[S, 5]
+    (texture index, tile side m, contrast, mean grey, tile mean grey). The first ``n_indexed_edges``
+    edges and ``n_indexed_circles`` circles (the static world) are found through the grid index
+    (grid = x0, y0, cell, nx, ny; cell_start int64[nx*ny + 1]; cell_items int64[K], an edge's index
+    or E + a circle's index); the rest (movers) are tested by every ray.
+    """
+
+    edges: np.ndarray
+    edge_solid: np.ndarray
+    edge_u0: np.ndarray
+    circles: np.ndarray
+    circle_solid: np.ndarray
+    solid_height: np.ndarray
+    solid_texture: np.ndarray
+    n_indexed_edges: int
+    n_indexed_circles: int
+    grid: np.ndarray
+    cell_start: np.ndarray
+    cell_items: np.ndarray
+
+    def kernel_args(self) -> tuple[object, ...]:
+        return (
+            self.edges, self.edge_solid, self.edge_u0, self.circles, self.circle_solid, self.solid_height,
+            self.solid_texture, self.n_indexed_edges, self.n_indexed_circles, self.grid, self.cell_start,
+            self.cell_items,
+        )  # fmt: skip
 
 
 def _texture_row(spec: TextureSpec, atlas: textures.TextureAtlas) -> list[float]:
     index = atlas.index(spec.name)
     tile = spec.scale if spec.scale is not None else float(atlas.tile_metres[index])
     mean = spec.brightness * 255.0 if spec.brightness is not None else float(atlas.mean[index])
-    return [float(index), tile, spec.contrast, mean]
+    return [float(index), tile, spec.contrast, mean, float(atlas.mean[index])]
 
 
-def _flatten(solids: list[Solid] | tuple[Solid, ...], atlas: textures.TextureAtlas) -> _Scene:
-    edges: list[np.ndarray] = []
-    edge_solid: list[np.ndarray] = []
-    edge_u0: list[np.ndarray] = []
+@dataclass(frozen=True)
+class _Geometry:
+    edges: np.ndarray
+    edge_solid: np.ndarray
+    edge_u0: np.ndarray
+    circles: np.ndarray
+    circle_solid: np.ndarray
+    heights: np.ndarray
+    texture: np.ndarray
+
+
+def _geometry(
+    solids: list[Solid] | tuple[Solid, ...], atlas: textures.TextureAtlas, first: int = 0
+) -> _Geometry:
+    edges, edge_solid, edge_u0 = [], [], []
     circles: list[tuple[float, float, float]] = []
     circle_solid: list[int] = []
-    heights: list[float] = []
-    tex: list[list[float]] = []
-    for index, solid in enumerate(solids):
-        heights.append(solid.height)
-        tex.append(_texture_row(solid.texture, atlas))
+    for index, solid in enumerate(solids, start=first):
         if solid.outline is None:
             circles.append((solid.center[0], solid.center[1], solid.radius))
             circle_solid.append(index)
@@ -211,20 +245,80 @@ def _flatten(solids: list[Solid] | tuple[Solid, ...], atlas: textures.TextureAtl
         edges.append(np.hstack([a, b]))
         edge_solid.append(np.full(len(a), index, dtype=np.int64))
         edge_u0.append(np.concatenate([[0.0], np.cumsum(lengths)[:-1]]))
-    return _Scene(
+    return _Geometry(
         edges=np.vstack(edges) if edges else np.zeros((0, 4)),
         edge_solid=np.concatenate(edge_solid) if edge_solid else np.zeros(0, dtype=np.int64),
         edge_u0=np.concatenate(edge_u0) if edge_u0 else np.zeros(0),
         circles=np.array(circles, dtype=float).reshape(-1, 3),
         circle_solid=np.array(circle_solid, dtype=np.int64),
-        solid_height=np.array(heights, dtype=float),
-        solid_texture=np.array(tex, dtype=float).reshape(-1, 4),
+        heights=np.array([s.height for s in solids], dtype=float),
+        texture=np.array([_texture_row(s.texture, atlas) for s in solids], dtype=float).reshape(-1, 5),
+    )
+
+
+def _grid_index(static: _Geometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bucket the static edges and circles into a uniform grid (see :class:`_Scene`)."""
+    lo_e = np.minimum(static.edges[:, :2], static.edges[:, 2:])
+    hi_e = np.maximum(static.edges[:, :2], static.edges[:, 2:])
+    lo_c = static.circles[:, :2] - static.circles[:, 2:3]
+    hi_c = static.circles[:, :2] + static.circles[:, 2:3]
+    lo, hi = np.vstack([lo_e, lo_c]), np.vstack([hi_e, hi_c])
+    if len(lo) == 0:
+        return np.array([0.0, 0.0, 1.0, 1.0, 1.0]), np.zeros(2, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    pad = 1e-6  # items touching a cell boundary are listed on both sides
+    origin = lo.min(axis=0) - 2 * pad
+    span = hi.max(axis=0) + 2 * pad - origin
+    cell = max(INDEX_CELL, float(np.sqrt(span[0] * span[1] / INDEX_MAX_CELLS)))
+    nx, ny = (int(v) for v in np.maximum(np.ceil(span / cell), 1))
+    c0 = np.clip(np.floor((lo - pad - origin) / cell).astype(np.int64), 0, [nx - 1, ny - 1])
+    c1 = np.clip(np.floor((hi + pad - origin) / cell).astype(np.int64), 0, [nx - 1, ny - 1])
+    counts = (c1[:, 0] - c0[:, 0] + 1) * (c1[:, 1] - c0[:, 1] + 1)
+    item = np.repeat(np.arange(len(lo)), counts)
+    first = np.repeat(np.cumsum(counts) - counts, counts)
+    k = np.arange(len(item)) - first
+    width = (c1[:, 0] - c0[:, 0] + 1)[item]
+    cx = c0[item, 0] + k % width
+    cy = c0[item, 1] + k // width
+    cells = cy * nx + cx
+    order = np.argsort(cells, kind="stable")
+    cell_start = np.zeros(nx * ny + 1, dtype=np.int64)
+    np.add.at(cell_start, cells + 1, 1)
+    return (
+        np.array([origin[0], origin[1], cell, nx, ny], dtype=float),
+        np.cumsum(cell_start),
+        item[order].astype(np.int64),
+    )
+
+
+def _scene(static: _Geometry, index: tuple[np.ndarray, np.ndarray, np.ndarray], movers: _Geometry) -> _Scene:
+    n_static = len(static.heights)
+    circle_items = static.circles.shape[0]
+    grid, cell_start, cell_items = index
+    # circle items are numbered after all edges (static and mover), so renumber them
+    n_edges = static.edges.shape[0] + movers.edges.shape[0]
+    items = np.where(
+        cell_items >= static.edges.shape[0], cell_items - static.edges.shape[0] + n_edges, cell_items
+    )
+    return _Scene(
+        edges=np.vstack([static.edges, movers.edges]),
+        edge_solid=np.concatenate([static.edge_solid, movers.edge_solid + n_static]),
+        edge_u0=np.concatenate([static.edge_u0, movers.edge_u0]),
+        circles=np.vstack([static.circles, movers.circles]),
+        circle_solid=np.concatenate([static.circle_solid, movers.circle_solid + n_static]),
+        solid_height=np.concatenate([static.heights, movers.heights]),
+        solid_texture=np.vstack([static.texture, movers.texture]),
+        n_indexed_edges=static.edges.shape[0],
+        n_indexed_circles=circle_items,
+        grid=grid,
+        cell_start=cell_start,
+        cell_items=items,
     )
 
 
 @numba.njit(cache=True, inline="always")
-def _shade_sample(texels, level_offset, level_size, n_levels, tex, i, u, v, footprint, shade):
+def _shade_sample(atlas, tex, i, u, v, footprint, shade):
     """Grey of texture row ``tex[i]`` (index, tile m, contrast, mean, tile mean) at (u, v) m, x ``shade``."""
+    texels, level_offset, level_size, n_levels = atlas
     value = textures.sample_texel(
         texels, level_offset, level_size, n_levels, int(tex[i, 0]), u, v, footprint, tex[i, 1]
     )
@@ -232,232 +326,224 @@ def _shade_sample(texels, level_offset, level_size, n_levels, tex, i, u, v, foot
 
 
 @numba.njit(cache=True, inline="always")
-def _cast_column(
-    ox,
-    oy,
-    hx,
-    hy,
-    edges,
-    edge_solid,
-    edge_u0,
-    circles,
-    circle_solid,
-    light_x,
-    light_y,
-    open_interval,
-    hit_t,
-    hit_solid,
-    hit_u,
-    hit_shade,
-    hit_cos,
-    iv_in,
-    iv_out,
-    iv_solid,
-    iv_u,
-    iv_shade,
-    iv_cos,
-):
-    """Cast one horizontal ray (unit direction hx, hy) and fill the intervals where it is inside a solid,
-    ordered by entry distance: iv_in/iv_out (m), the solid, the entry face's u (m), shade and |cos| of
-    the horizontal incidence. Returns the interval count. The ray starts outside every solid."""
-    n_hits = 0
-    for e in range(edges.shape[0]):
-        ax, ay, bx, by = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+def _insert_hit(hits, n, t, solid, u, shade, cos_i):
+    """Insert a hit into hits[:, :n] kept sorted by t; returns the new count."""
+    if n >= hits.shape[1]:
+        return n
+    k = n
+    while k > 0 and hits[0, k - 1] > t:
+        for f in range(HIT_FIELDS):
+            hits[f, k] = hits[f, k - 1]
+        k -= 1
+    hits[0, k] = t
+    hits[1, k] = solid
+    hits[2, k] = u
+    hits[3, k] = shade
+    hits[4, k] = cos_i
+    return n + 1
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_item(item, ox, oy, hx, hy, t_lo, t_hi, scene, light, hits, n):
+    """Intersect the ray with one edge or circle; insert hits with t in [t_lo, t_hi)."""
+    edges, edge_solid, edge_u0, circles, circle_solid = scene[0], scene[1], scene[2], scene[3], scene[4]
+    n_edges = edges.shape[0]
+    if item < n_edges:
+        ax, ay, bx, by = edges[item, 0], edges[item, 1], edges[item, 2], edges[item, 3]
         ex, ey = bx - ax, by - ay
         denom = hx * ey - hy * ex
         if denom == 0.0:
-            continue
+            return n
         wx, wy = ax - ox, ay - oy
         t = (wx * ey - wy * ex) / denom
         s = (wx * hy - wy * hx) / denom
-        if t <= 1e-9 or s < 0.0 or s >= 1.0 or n_hits >= MAX_HITS_PER_COLUMN:
-            continue
+        if t <= 1e-9 or t < t_lo or t >= t_hi or s < 0.0 or s >= 1.0:
+            return n
         elen = math.sqrt(ex * ex + ey * ey)
         nx, ny = ey / elen, -ex / elen  # outward normal of a counter-clockwise outline
-        k = n_hits
-        while k > 0 and hit_t[k - 1] > t:  # insertion keeps the hits sorted by t
-            hit_t[k] = hit_t[k - 1]
-            hit_solid[k] = hit_solid[k - 1]
-            hit_u[k] = hit_u[k - 1]
-            hit_shade[k] = hit_shade[k - 1]
-            hit_cos[k] = hit_cos[k - 1]
-            k -= 1
-        hit_t[k] = t
-        hit_solid[k] = edge_solid[e]
-        hit_u[k] = edge_u0[e] + s * elen
-        hit_shade[k] = FACE_AMBIENT + FACE_DIFFUSE * max(0.0, nx * light_x + ny * light_y)
-        hit_cos[k] = abs(nx * hx + ny * hy)
-        n_hits += 1
-    for c in range(circles.shape[0]):
-        cx, cy, r = circles[c, 0], circles[c, 1], circles[c, 2]
-        wx, wy = ox - cx, oy - cy
-        bq = wx * hx + wy * hy
-        cq = wx * wx + wy * wy - r * r
-        disc = bq * bq - cq
-        if disc <= 0.0 or cq <= 0.0:
+        shade = FACE_AMBIENT + FACE_DIFFUSE * max(0.0, nx * light[0] + ny * light[1])
+        return _insert_hit(
+            hits, n, t, edge_solid[item], edge_u0[item] + s * elen, shade, abs(nx * hx + ny * hy)
+        )
+    c = item - n_edges
+    cx, cy, r = circles[c, 0], circles[c, 1], circles[c, 2]
+    wx, wy = ox - cx, oy - cy
+    bq = wx * hx + wy * hy
+    cq = wx * wx + wy * wy - r * r
+    disc = bq * bq - cq
+    if disc <= 0.0 or cq <= 0.0:
+        return n
+    root = math.sqrt(disc)
+    for t in (-bq - root, -bq + root):
+        if t <= 1e-9 or t < t_lo or t >= t_hi:
             continue
-        root = math.sqrt(disc)
-        for t in (-bq - root, -bq + root):
-            if t <= 1e-9 or n_hits >= MAX_HITS_PER_COLUMN:
-                continue
-            nx, ny = (ox + t * hx - cx) / r, (oy + t * hy - cy) / r
-            k = n_hits
-            while k > 0 and hit_t[k - 1] > t:
-                hit_t[k] = hit_t[k - 1]
-                hit_solid[k] = hit_solid[k - 1]
-                hit_u[k] = hit_u[k - 1]
-                hit_shade[k] = hit_shade[k - 1]
-                hit_cos[k] = hit_cos[k - 1]
-                k -= 1
-            hit_t[k] = t
-            hit_solid[k] = circle_solid[c]
-            hit_u[k] = r * (math.atan2(ny, nx) + math.pi)
-            hit_shade[k] = FACE_AMBIENT + FACE_DIFFUSE * max(0.0, nx * light_x + ny * light_y)
-            hit_cos[k] = abs(nx * hx + ny * hy)
-            n_hits += 1
+        nx, ny = (ox + t * hx - cx) / r, (oy + t * hy - cy) / r
+        shade = FACE_AMBIENT + FACE_DIFFUSE * max(0.0, nx * light[0] + ny * light[1])
+        n = _insert_hit(
+            hits, n, t, circle_solid[c], r * (math.atan2(ny, nx) + math.pi), shade, abs(nx * hx + ny * hy)
+        )
+    return n
+
+
+@numba.njit(cache=True, inline="always")
+def _first_blocking(hits, n, solid_height, full_height):
+    """Distance of the first hit on a solid that reaches ``full_height`` (nothing is seen past it)."""
+    for k in range(n):
+        if solid_height[int(hits[1, k])] >= full_height:
+            return hits[0, k]
+    return math.inf
+
+
+@numba.njit(cache=True, inline="always")
+def _cast_column(ox, oy, hx, hy, scene, light, full_height, open_interval, hits, iv):
+    """Cast one horizontal ray (unit direction hx, hy) and fill ``iv[:, :n]`` with the intervals where
+    it is inside a solid, ordered by entry: t_in, t_out (m; inf if the exit lies past the first
+    full-height face), solid, the entry face's u (m), shade and |cos| of the horizontal incidence.
+    Returns n. Static items come from the grid index by a DDA walk that stops behind the first
+    full-height face; movers are tested directly. The ray starts outside every solid."""
+    edges, circles, solid_height = scene[0], scene[3], scene[5]
+    n_idx_e, n_idx_c, grid, cell_start, cell_items = scene[7], scene[8], scene[9], scene[10], scene[11]
+    n_edges = edges.shape[0]
+    n = 0
+    for e in range(n_idx_e, n_edges):
+        n = _hit_item(e, ox, oy, hx, hy, 0.0, math.inf, scene, light, hits, n)
+    for c in range(n_idx_c, circles.shape[0]):
+        n = _hit_item(n_edges + c, ox, oy, hx, hy, 0.0, math.inf, scene, light, hits, n)
+    gx, gy, cell, nx, ny = grid[0], grid[1], grid[2], int(grid[3]), int(grid[4])
+    # clip the ray to the grid's box (slab method)
+    t_enter, t_exit = 0.0, math.inf
+    for o, h, lo, size in ((ox, hx, gx, nx * cell), (oy, hy, gy, ny * cell)):
+        if h == 0.0:
+            if o < lo or o >= lo + size:
+                t_exit = -1.0
+        else:
+            ta, tb = (lo - o) / h, (lo + size - o) / h
+            t_enter = max(t_enter, min(ta, tb))
+            t_exit = min(t_exit, max(ta, tb))
+    if cell_items.shape[0] > 0 and t_enter < t_exit:
+        t = t_enter
+        ix = min(max(math.floor((ox + t * hx - gx) / cell), 0), nx - 1)
+        iy = min(max(math.floor((oy + t * hy - gy) / cell), 0), ny - 1)
+        step_x = 1 if hx > 0.0 else -1
+        step_y = 1 if hy > 0.0 else -1
+        t_next_x = (gx + (ix + (1 if hx > 0.0 else 0)) * cell - ox) / hx if hx != 0.0 else math.inf
+        t_next_y = (gy + (iy + (1 if hy > 0.0 else 0)) * cell - oy) / hy if hy != 0.0 else math.inf
+        dt_x = cell / abs(hx) if hx != 0.0 else math.inf
+        dt_y = cell / abs(hy) if hy != 0.0 else math.inf
+        t_lo = 0.0
+        while True:
+            t_hi = min(t_next_x, t_next_y, t_exit)
+            c = iy * nx + ix
+            for k in range(cell_start[c], cell_start[c + 1]):
+                n = _hit_item(cell_items[k], ox, oy, hx, hy, t_lo, t_hi, scene, light, hits, n)
+            if t_hi >= t_exit or _first_blocking(hits, n, solid_height, full_height) <= t_hi:
+                break
+            t_lo = t_hi
+            if t_next_x < t_next_y:
+                ix += step_x
+                t_next_x += dt_x
+            else:
+                iy += step_y
+                t_next_y += dt_y
+            if ix < 0 or ix >= nx or iy < 0 or iy >= ny:
+                break
     n_iv = 0
-    for k in range(n_hits):
-        sid = hit_solid[k]
+    for k in range(n):
+        sid = int(hits[1, k])
         if open_interval[sid] < 0:
-            iv_in[n_iv] = hit_t[k]
-            iv_out[n_iv] = math.inf
-            iv_solid[n_iv] = sid
-            iv_u[n_iv] = hit_u[k]
-            iv_shade[n_iv] = hit_shade[k]
-            iv_cos[n_iv] = hit_cos[k]
+            iv[0, n_iv] = hits[0, k]
+            iv[1, n_iv] = math.inf
+            for f in range(1, HIT_FIELDS):
+                iv[f + 1, n_iv] = hits[f, k]
             open_interval[sid] = n_iv
             n_iv += 1
         else:
-            iv_out[open_interval[sid]] = hit_t[k]
+            iv[1, open_interval[sid]] = hits[0, k]
             open_interval[sid] = -1
     for k in range(n_iv):
-        open_interval[iv_solid[k]] = -1
+        open_interval[int(iv[2, k])] = -1
     return n_iv
 
 
 @numba.njit(cache=True, inline="always")
-def _shade_ray(
-    slope,
-    pixel_angle,
-    ox,
-    oy,
-    oz,
-    hx,
-    hy,
-    n_iv,
-    iv_in,
-    iv_out,
-    iv_solid,
-    iv_u,
-    iv_shade,
-    iv_cos,
-    solid_height,
-    solid_tex,
-    floor_tex,
-    reflectivity,
-    ceiling_height,
-    ceiling_tex,
-    texels,
-    level_offset,
-    level_size,
-    n_levels,
-):
+def _shade_ray(slope, pixel_angle, ox, oy, oz, hx, hy, n_iv, iv, scene, planes, atlas):
     """What one ray of a column sees: (grey, horizontal distance m, surface key).
 
     ``slope`` is dz per horizontal metre; ``pixel_angle`` the angular size of the sample (rad), which
-    sets the texture footprint. The key tells surfaces apart for edge detection: solid s's face is s,
-    its top s + S, the floor 2S (+ 1 + s when it mirrors solid s), the ceiling 3S + 1, nothing -1.
+    sets the texture footprint; planes = (floor texture row, reflectivity, ceiling height, ceiling
+    texture row). The key tells surfaces apart for edge detection: solid s's face is s, its top s + S,
+    the floor 2S (+ 1 + s when it mirrors solid s), the ceiling 3S + 1, nothing -1.
     """
+    solid_height, solid_tex = scene[5], scene[6]
+    floor_tex, reflectivity, ceiling_height, ceiling_tex = planes
     n_solids = solid_height.shape[0]
     t_floor = oz / -slope if slope < 0.0 else math.inf
     t_ceiling = (ceiling_height - oz) / slope if slope > 0.0 else math.inf
     t_plane = min(t_floor, t_ceiling)
     secant = math.sqrt(1.0 + slope * slope)
+    # the nearest of: a face at an interval's entry, or a solid's top seen from above
+    best_t = t_plane
+    best_k = -1
+    best_top = False
     for k in range(n_iv):
-        t_in = iv_in[k]
-        if t_in >= t_plane:
+        t_in = iv[0, k]
+        if t_in >= best_t:
             break
-        sid = iv_solid[k]
+        sid = int(iv[2, k])
         h = min(solid_height[sid], ceiling_height)
-        z_in = oz + slope * t_in
-        if z_in <= h:
-            footprint = t_in * secant * pixel_angle / max(iv_cos[k] / secant, MIN_COS_INCIDENCE)
-            value = _shade_sample(
-                texels,
-                level_offset,
-                level_size,
-                n_levels,
-                solid_tex,
-                sid,
-                iv_u[k],
-                z_in,
-                footprint,
-                iv_shade[k],
-            )
-            return value, t_in, sid
+        if oz + slope * t_in <= h:
+            best_t, best_k, best_top = t_in, k, False
+            break
         if slope < 0.0:
             t_top = (h - oz) / slope
-            if t_top < iv_out[k]:
-                footprint = t_top * secant * pixel_angle / max(-slope / secant, MIN_COS_INCIDENCE)
-                value = _shade_sample(
-                    texels,
-                    level_offset,
-                    level_size,
-                    n_levels,
-                    solid_tex,
-                    sid,
-                    ox + t_top * hx,
-                    oy + t_top * hy,
-                    footprint,
-                    TOP_SHADE,
-                )
-                return value, t_top, sid + n_solids
+            if t_top < iv[1, k] and t_top < best_t:
+                best_t, best_k, best_top = t_top, k, True
+    if best_k >= 0:
+        sid = int(iv[2, best_k])
+        if best_top:
+            footprint = best_t * secant * pixel_angle / max(-slope / secant, MIN_COS_INCIDENCE)
+            value = _shade_sample(
+                atlas, solid_tex, sid, ox + best_t * hx, oy + best_t * hy, footprint, TOP_SHADE
+            )
+            return value, best_t, sid + n_solids
+        footprint = best_t * secant * pixel_angle / max(iv[5, best_k] / secant, MIN_COS_INCIDENCE)
+        value = _shade_sample(
+            atlas, solid_tex, sid, iv[3, best_k], oz + slope * best_t, footprint, iv[4, best_k]
+        )
+        return value, best_t, sid
     if t_plane == math.inf:
         return floor_tex[0, 3], math.inf, -1
     px, py = ox + t_plane * hx, oy + t_plane * hy
     footprint = t_plane * secant * pixel_angle / max(abs(slope) / secant, MIN_COS_INCIDENCE)
     if t_plane == t_ceiling:
-        value = _shade_sample(
-            texels, level_offset, level_size, n_levels, ceiling_tex, 0, px, py, footprint, CEILING_SHADE
+        return (
+            _shade_sample(atlas, ceiling_tex, 0, px, py, footprint, CEILING_SHADE),
+            t_plane,
+            3 * n_solids + 1,
         )
-        return value, t_plane, 3 * n_solids + 1
-    value = _shade_sample(
-        texels, level_offset, level_size, n_levels, floor_tex, 0, px, py, footprint, FLOOR_SHADE
-    )
+    value = _shade_sample(atlas, floor_tex, 0, px, py, footprint, FLOOR_SHADE)
     key = 2 * n_solids
     if reflectivity > 0.0:
         # the mirrored ray: the same intervals walked with |z|, up to the ceiling's mirror image
         t_top = t_floor + ceiling_height / -slope
         mirrored = -1.0
         for k in range(n_iv):
-            t_in = iv_in[k]
+            t_in = iv[0, k]
             if t_in <= t_floor:
                 continue
             if t_in >= t_top:
                 break
-            sid = iv_solid[k]
+            sid = int(iv[2, k])
             z_in = -(oz + slope * t_in)
             if z_in <= min(solid_height[sid], ceiling_height):
                 mirrored = _shade_sample(
-                    texels,
-                    level_offset,
-                    level_size,
-                    n_levels,
-                    solid_tex,
-                    sid,
-                    iv_u[k],
-                    z_in,
-                    t_in * secant * pixel_angle,
-                    iv_shade[k],
+                    atlas, solid_tex, sid, iv[3, k], z_in, t_in * secant * pixel_angle, iv[4, k]
                 )
                 key += 1 + sid
                 break
         if mirrored < 0.0:
             mirrored = _shade_sample(
-                texels,
-                level_offset,
-                level_size,
-                n_levels,
+                atlas,
                 ceiling_tex,
                 0,
                 ox + t_top * hx,
@@ -470,118 +556,35 @@ def _shade_ray(
 
 
 @numba.njit(cache=True, parallel=True)
-def _render_level(
-    ox,
-    oy,
-    oz,
-    yaw,
-    xn,
-    yn,
-    px_x,
-    px_y,
-    ss,
-    supersample_all,
-    edges,
-    edge_solid,
-    edge_u0,
-    circles,
-    circle_solid,
-    solid_height,
-    solid_tex,
-    floor_tex,
-    reflectivity,
-    ceiling_height,
-    ceiling_tex,
-    texels,
-    level_offset,
-    level_size,
-    n_levels,
-    light_x,
-    light_y,
-    out_value,
-    out_depth,
-):
+def _render_level(ox, oy, oz, yaw, xn, yn, px_x, px_y, ss, supersample_all, scene, planes, atlas, light,
+                  out_value, out_depth):  # fmt: skip
     """Render a level camera with optical centre (ox, oy, oz) m and heading ``yaw`` rad.
 
     xn: float64[W], yn: float64[H]: normalised coordinates (x - cx) / fx, (y - cy) / fy of the pixel
     centres; px_x, px_y: one pixel in those units. Every pixel centre is shaded once with a
-    pixel-sized texture footprint (mip-mapping prefilters the texture); pixels where the surface
-    changes within the 3x3 neighbourhood (or all pixels, with ``supersample_all``) are re-shaded as
-    the box mean of ss x ss sub-samples. Writes out_value float32[H, W] (grey before gain and noise)
-    and out_depth float32[H, W] (Z at the pixel centre, m; inf where nothing is seen).
+    pixel-sized texture footprint (trilinear mip-mapping prefilters the texture); pixels where the
+    surface changes within the 3x3 neighbourhood (or all pixels, with ``supersample_all``) are
+    re-shaded as the box mean of ss x ss sub-samples. Writes out_value float32[H, W] (grey before gain
+    and noise) and out_depth float32[H, W] (Z at the pixel centre, m; inf where nothing is seen).
     """
     n_cols, n_rows = xn.shape[0], yn.shape[0]
+    solid_height = scene[5]
     n_solids = max(solid_height.shape[0], 1)
+    full_height = planes[2]
     key = np.empty((n_rows, n_cols), dtype=np.int64)
-    cy_, sy_ = math.cos(yaw), math.sin(yaw)
+    cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
     for col in numba.prange(n_cols):
         open_interval = np.full(n_solids, -1, dtype=np.int64)
-        hit_t = np.empty(MAX_HITS_PER_COLUMN)
-        hit_solid = np.empty(MAX_HITS_PER_COLUMN, dtype=np.int64)
-        hit_u = np.empty(MAX_HITS_PER_COLUMN)
-        hit_shade = np.empty(MAX_HITS_PER_COLUMN)
-        hit_cos = np.empty(MAX_HITS_PER_COLUMN)
-        iv_in = np.empty(MAX_HITS_PER_COLUMN)
-        iv_out = np.empty(MAX_HITS_PER_COLUMN)
-        iv_solid = np.empty(MAX_HITS_PER_COLUMN, dtype=np.int64)
-        iv_u = np.empty(MAX_HITS_PER_COLUMN)
-        iv_shade = np.empty(MAX_HITS_PER_COLUMN)
-        iv_cos = np.empty(MAX_HITS_PER_COLUMN)
+        hits = np.empty((HIT_FIELDS, MAX_HITS_PER_COLUMN))
+        iv = np.empty((IV_FIELDS, MAX_HITS_PER_COLUMN))
         length = math.sqrt(1.0 + xn[col] * xn[col])
-        hx = (cy_ + xn[col] * sy_) / length
-        hy = (sy_ - xn[col] * cy_) / length
-        n_iv = _cast_column(
-            ox,
-            oy,
-            hx,
-            hy,
-            edges,
-            edge_solid,
-            edge_u0,
-            circles,
-            circle_solid,
-            light_x,
-            light_y,
-            open_interval,
-            hit_t,
-            hit_solid,
-            hit_u,
-            hit_shade,
-            hit_cos,
-            iv_in,
-            iv_out,
-            iv_solid,
-            iv_u,
-            iv_shade,
-            iv_cos,
-        )
-        pixel_angle = px_x / length
+        hx = (cos_yaw + xn[col] * sin_yaw) / length
+        hy = (sin_yaw - xn[col] * cos_yaw) / length
+        n_iv = _cast_column(ox, oy, hx, hy, scene, light, full_height, open_interval, hits, iv)
         for row in range(n_rows):
+            slope = -yn[row] / length
             value, t_hit, k = _shade_ray(
-                -yn[row] / length,
-                pixel_angle,
-                ox,
-                oy,
-                oz,
-                hx,
-                hy,
-                n_iv,
-                iv_in,
-                iv_out,
-                iv_solid,
-                iv_u,
-                iv_shade,
-                iv_cos,
-                solid_height,
-                solid_tex,
-                floor_tex,
-                reflectivity,
-                ceiling_height,
-                ceiling_tex,
-                texels,
-                level_offset,
-                level_size,
-                n_levels,
+                slope, px_x / length, ox, oy, oz, hx, hy, n_iv, iv, scene, planes, atlas
             )
             out_value[row, col] = value
             out_depth[row, col] = t_hit / length
@@ -605,79 +608,24 @@ def _render_level(
         if not any_edge:
             continue
         open_interval = np.full(n_solids, -1, dtype=np.int64)
-        hit_t = np.empty(MAX_HITS_PER_COLUMN)
-        hit_solid = np.empty(MAX_HITS_PER_COLUMN, dtype=np.int64)
-        hit_u = np.empty(MAX_HITS_PER_COLUMN)
-        hit_shade = np.empty(MAX_HITS_PER_COLUMN)
-        hit_cos = np.empty(MAX_HITS_PER_COLUMN)
-        iv_in = np.empty(MAX_HITS_PER_COLUMN)
-        iv_out = np.empty(MAX_HITS_PER_COLUMN)
-        iv_solid = np.empty(MAX_HITS_PER_COLUMN, dtype=np.int64)
-        iv_u = np.empty(MAX_HITS_PER_COLUMN)
-        iv_shade = np.empty(MAX_HITS_PER_COLUMN)
-        iv_cos = np.empty(MAX_HITS_PER_COLUMN)
+        hits = np.empty((HIT_FIELDS, MAX_HITS_PER_COLUMN))
+        iv = np.empty((IV_FIELDS, MAX_HITS_PER_COLUMN))
         total = np.zeros(n_rows)
         for i in range(ss):
             x = xn[col] + (i - (ss - 1) / 2.0) / ss * px_x
             length = math.sqrt(1.0 + x * x)
-            hx = (cy_ + x * sy_) / length
-            hy = (sy_ - x * cy_) / length
-            n_iv = _cast_column(
-                ox,
-                oy,
-                hx,
-                hy,
-                edges,
-                edge_solid,
-                edge_u0,
-                circles,
-                circle_solid,
-                light_x,
-                light_y,
-                open_interval,
-                hit_t,
-                hit_solid,
-                hit_u,
-                hit_shade,
-                hit_cos,
-                iv_in,
-                iv_out,
-                iv_solid,
-                iv_u,
-                iv_shade,
-                iv_cos,
-            )
+            hx = (cos_yaw + x * sin_yaw) / length
+            hy = (sin_yaw - x * cos_yaw) / length
+            n_iv = _cast_column(ox, oy, hx, hy, scene, light, full_height, open_interval, hits, iv)
             pixel_angle = px_x / (ss * length)
             for row in range(n_rows):
                 if not edge[row]:
                     continue
                 for j in range(ss):
                     y = yn[row] + (j - (ss - 1) / 2.0) / ss * px_y
+                    slope = -y / length
                     value, _, _ = _shade_ray(
-                        -y / length,
-                        pixel_angle,
-                        ox,
-                        oy,
-                        oz,
-                        hx,
-                        hy,
-                        n_iv,
-                        iv_in,
-                        iv_out,
-                        iv_solid,
-                        iv_u,
-                        iv_shade,
-                        iv_cos,
-                        solid_height,
-                        solid_tex,
-                        floor_tex,
-                        reflectivity,
-                        ceiling_height,
-                        ceiling_tex,
-                        texels,
-                        level_offset,
-                        level_size,
-                        n_levels,
+                        slope, pixel_angle, ox, oy, oz, hx, hy, n_iv, iv, scene, planes, atlas
                     )
                     total[row] += value
         for row in range(n_rows):
@@ -744,19 +692,35 @@ class Renderer:
         if ss % 2 == 0:
             raise ValueError("supersample must be odd so that a sub-sample sits on every pixel centre")
         self._plans = {cam.name: _plan(cam, ss) for cam in rig.cameras}
+        self._static_key: tuple[int, int] | None = None
+        self._static_cache: tuple[_Geometry, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
     def _tex(self, spec: TextureSpec) -> np.ndarray:
-        row = _texture_row(spec, self._atlas)
-        return np.array([[*row, float(self._atlas.mean[int(row[0])])]])
+        return np.array([_texture_row(spec, self._atlas)])
+
+    def _static(self, snapshot: WorldSnapshot) -> tuple[_Geometry, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        key = (snapshot.world_token, snapshot.static_version)
+        if self._static_key != key or self._static_cache is None:
+            geometry = _geometry(snapshot.static_solids, self._atlas)
+            self._static_cache = (geometry, _grid_index(geometry))
+            self._static_key = key
+        return self._static_cache
 
     def render(self, snapshot: WorldSnapshot, rng: np.random.Generator | None = None) -> RigFrame:
         """Render the three cameras at the snapshot's true robot pose. ``rng`` draws the camera noise
         (None renders noise-free images)."""
         atlas = self._atlas
-        scene = _flatten(list(snapshot.static_solids) + list(snapshot.movers), atlas)
-        tile_mean = atlas.mean[scene.solid_texture[:, 0].astype(np.int64)]
-        tex = np.ascontiguousarray(np.column_stack([scene.solid_texture, tile_mean]).reshape(-1, 5))
-        floor_tex, ceiling_tex = self._tex(snapshot.floor.texture), self._tex(snapshot.ceiling.texture)
+        static, index = self._static(snapshot)
+        scene = _scene(
+            static, index, _geometry(snapshot.movers, atlas, first=len(static.heights))
+        ).kernel_args()
+        planes = (
+            self._tex(snapshot.floor.texture),
+            float(snapshot.floor.reflectivity),
+            float(snapshot.ceiling.height),
+            self._tex(snapshot.ceiling.texture),
+        )
+        atlas_args = (atlas.texels, atlas.level_offset, atlas.level_size, atlas.n_levels)
         pose = snapshot.T_world_robot
         ss = self.rig.config.supersample
         c, s = math.cos(pose.theta), math.sin(pose.theta)
@@ -768,36 +732,10 @@ class Renderer:
             value: np.ndarray = np.empty((len(plan.yn), len(plan.xn)), dtype=np.float32)
             depth: np.ndarray = np.empty((len(plan.yn), len(plan.xn)), dtype=np.float32)
             _render_level(
-                pose.x + c * px - s * py,
-                pose.y + s * px + c * py,
-                pz,
-                pose.theta,
-                plan.xn,
-                plan.yn,
-                plan.px_x,
-                plan.px_y,
-                plan.ss,
-                self.supersample_all,
-                scene.edges,
-                scene.edge_solid,
-                scene.edge_u0,
-                scene.circles,
-                scene.circle_solid,
-                scene.solid_height,
-                tex,
-                floor_tex,
-                snapshot.floor.reflectivity,
-                snapshot.ceiling.height,
-                ceiling_tex,
-                atlas.texels,
-                atlas.level_offset,
-                atlas.level_size,
-                atlas.n_levels,
-                LIGHT_DIRECTION[0],
-                LIGHT_DIRECTION[1],
-                value,
-                depth,
-            )
+                pose.x + c * px - s * py, pose.y + s * px + c * py, pz, pose.theta, plan.xn, plan.yn,
+                plan.px_x, plan.px_y, plan.ss, self.supersample_all, scene, planes, atlas_args,
+                LIGHT_DIRECTION, value, depth,
+            )  # fmt: skip
             if plan.map_x is not None and plan.map_y is not None and plan.z_scale is not None:
                 value = cv2.remap(
                     value, plan.map_x, plan.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE

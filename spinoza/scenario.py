@@ -40,6 +40,8 @@ MAX_HEIGHT = 10.0
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
+# pydantic needs a Literal; spinoza.textures.TEXTURE_NAMES owns the list (atlas order). They are not
+# tied here because importing spinoza.textures pulls in numba; tests/test_scenario.py checks they agree.
 TextureName = Literal[
     "plaster",
     "brick",
@@ -250,6 +252,17 @@ class Scenario(_Model):
                 f"robot.start: ({x}, {y}) with radius {r} m is outside the world [0, {width}] x [0, {height}]"
             )
         for i, wall in enumerate(self.walls):
+            # bounding-box pre-filter: a segment's rectangle lies within thickness / sqrt(2) of its
+            # points' bbox (square caps), so a wall whose bbox grown by that is farther than r is skipped
+            pts = wall.points
+            reach = r + wall.thickness * 0.7072
+            if (
+                min(p[0] for p in pts) - reach > x
+                or max(p[0] for p in pts) + reach < x
+                or min(p[1] for p in pts) - reach > y
+                or max(p[1] for p in pts) + reach < y
+            ):
+                continue
             for rect in geometry.wall_rectangles(wall.points, wall.thickness):
                 if geometry.circle_overlaps_polygon((x, y), r, rect):
                     raise ValueError(f"robot.start: the robot at ({x}, {y}) overlaps walls[{i}]")
@@ -268,13 +281,34 @@ class Scenario(_Model):
         return self
 
 
+_UNION_TAGS = frozenset({"box", "circle", "polygon"})  # pydantic puts a tagged union's tag in the path
+
+
+def _field_path(loc: tuple[int | str, ...]) -> str:
+    """``("obstacles", 0, "circle", "center", 1)`` -> ``obstacles[0].center[1]``."""
+    path = ""
+    for i, part in enumerate(loc):
+        if isinstance(part, int):
+            path += f"[{part}]"
+        elif not (part in _UNION_TAGS and i > 0 and (isinstance(loc[i - 1], int) or loc[i - 1] == "shape")):
+            path += f".{part}" if path else part
+    return path
+
+
 def format_validation_error(source: str, error: ValidationError) -> str:
-    """One line per problem: ``source: field.path: reason``."""
+    """One line per problem: ``source: field.path: reason``, paths as ``walls[0].points``.
+
+    A wrong scalar value is quoted after the reason (``(got 'marble')``).
+    """
     lines = []
     for item in error.errors()[:5]:
-        loc = ".".join(str(part) for part in item["loc"]) or "(top level)"
+        loc = _field_path(item["loc"])
         msg = item["msg"].removeprefix("Value error, ")
-        lines.append(f"{source}: {loc}: {msg}")
+        value = item.get("input")
+        shown = item["type"] not in ("missing", "extra_forbidden")  # the value of a typo'd key is noise
+        if shown and isinstance(value, str | int | float) and len(repr(value)) <= 40:
+            msg += f" (got {value!r})"
+        lines.append(f"{source}: {loc}: {msg}" if loc else f"{source}: {msg}")
     more = len(error.errors()) - 5
     if more > 0:
         lines.append(f"{source}: ... and {more} more problems")
@@ -317,6 +351,8 @@ def load_scenario(name_or_path: str | Path, resolution: float | None = None) -> 
         raw = path.read_text(encoding="utf-8")
     except OSError as error:
         raise ScenarioError(f"{path}: cannot read: {error.strerror}") from None
+    except UnicodeDecodeError as error:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {error.start} cannot be decoded)") from None
     try:
         data = json.loads(raw)
     except json.JSONDecodeError as error:

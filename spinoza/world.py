@@ -23,6 +23,7 @@ Decisions written down here:
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -62,6 +63,9 @@ _WORLD_CATEGORY = 0b10
 _COLLISION_ROBOT, _COLLISION_STATIC, _COLLISION_MOVER = 1, 2, 3
 
 
+_WORLD_TOKENS = itertools.count(1)
+
+
 class EditError(ValueError):
     """An obstacle edit was refused; nothing changed."""
 
@@ -95,7 +99,8 @@ class Solid:
 class WorldSnapshot:
     """What the renderer needs at one instant: the solids, floor, ceiling, and the robot's true pose.
 
-    ``static_version`` changes whenever walls or obstacles change, so consumers may cache by it.
+    ``static_version`` changes whenever walls or obstacles change; with ``world_token`` (unique per
+    :class:`World` in this process) consumers may cache derived data by it.
     """
 
     time: float
@@ -106,6 +111,7 @@ class WorldSnapshot:
     ceiling: CeilingSpec
     T_world_robot: Pose2
     static_version: int
+    world_token: int = 0
 
 
 @dataclass
@@ -168,6 +174,8 @@ class World:
         self.collisions_static = 0
         self.collisions_movers = 0
         self.static_version = 0
+        self.world_token = next(_WORLD_TOKENS)
+        self._solids_cache: tuple[int, tuple[Solid, ...]] | None = None
         self._space = pymunk.Space()
         self._space.gravity = (0.0, 0.0)
         self._space.collision_slop = 0.0005  # m: pymunk's default (0.1) assumes pixel units
@@ -418,13 +426,19 @@ class World:
         return WorldSnapshot(
             time=self.time,
             size=self.size,
-            static_solids=tuple(self.solids()),
+            static_solids=self._static_solids(),
             movers=tuple(self.mover_solids()),
             floor=self.scenario.floor,
             ceiling=self.scenario.ceiling,
             T_world_robot=self.robot_pose(),
             static_version=self.static_version,
+            world_token=self.world_token,
         )
+
+    def _static_solids(self) -> tuple[Solid, ...]:
+        if self._solids_cache is None or self._solids_cache[0] != self.static_version:
+            self._solids_cache = (self.static_version, tuple(self.solids()))
+        return self._solids_cache[1]
 
     def raster(self, resolution: float, include_movers: bool = False) -> np.ndarray:
         """Ground truth occupancy: bool[rows, cols], row 0 at y = 0, cell (r, c) covering
@@ -450,6 +464,15 @@ def rasterize(solids: Sequence[Solid], size: tuple[float, float], resolution: fl
             pieces: list[np.ndarray] = []
         else:
             lo, hi = solid.outline.min(axis=0), solid.outline.max(axis=0)
+            if _axis_aligned_rectangle(solid.outline):
+                # cells strictly overlapping [lo, hi]: index arithmetic instead of a separating-axis test
+                c0 = max(math.floor((lo[0] + eps) / resolution), 0)
+                c1 = min(math.ceil((hi[0] - eps) / resolution), cols)
+                r0 = max(math.floor((lo[1] + eps) / resolution), 0)
+                r1 = min(math.ceil((hi[1] - eps) / resolution), rows)
+                if c0 < c1 and r0 < r1:
+                    blocked[r0:r1, c0:c1] = True
+                continue
             pieces = _convex_pieces(solid.outline)
         c0 = max(math.floor(lo[0] / resolution), 0)
         c1 = min(math.ceil(hi[0] / resolution), cols)
@@ -470,6 +493,13 @@ def rasterize(solids: Sequence[Solid], size: tuple[float, float], resolution: fl
                 hit |= _convex_overlaps_cells(piece, X, Y, half, eps)
         blocked[r0:r1, c0:c1] |= hit
     return blocked
+
+
+def _axis_aligned_rectangle(outline: np.ndarray) -> bool:
+    if len(outline) != 4:
+        return False
+    d = np.roll(outline, -1, axis=0) - outline
+    return bool(np.all((np.abs(d[:, 0]) < 1e-12) | (np.abs(d[:, 1]) < 1e-12)))
 
 
 def _convex_overlaps_cells(

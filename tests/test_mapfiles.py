@@ -10,7 +10,8 @@ import pytest
 from scipy import ndimage
 
 from spinoza import geometry, mapfiles
-from spinoza.scenario import Scenario, ScenarioError, load_scenario
+from spinoza.scenario import Scenario, ScenarioError, WallSpec, load_scenario
+from spinoza.world import World
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 TURTLEBOT = DATA / "ros-map-turtlebot3" / "map.yaml"
@@ -31,10 +32,17 @@ def write_map(path: Path, rows: list[str], height: int | None = None, width: int
     return path
 
 
+def map_walls(scenario: Scenario) -> list[WallSpec]:
+    """The walls made from occupied cells: all but the closing frame, which must be the last four."""
+    frame = [WallSpec.model_validate(w) for w in mapfiles.frame_walls(*scenario.size)]
+    assert scenario.walls[-4:] == frame
+    return scenario.walls[:-4]
+
+
 def raster_walls(scenario: Scenario, resolution: float, shape: tuple[int, int]) -> np.ndarray:
-    """How many walls cover each cell: int[rows, cols] (bottom-up), from the walls' solid rectangles."""
+    """How many map walls cover each cell: int[rows, cols] (bottom-up), from their solid rectangles."""
     cover = np.zeros(shape, dtype=int)
-    for wall in scenario.walls:
+    for wall in map_walls(scenario):
         (rect,) = geometry.wall_rectangles(wall.points, wall.thickness)
         xs, ys = rect[:, 0] / resolution, rect[:, 1] / resolution
         for values in (xs, ys):  # axis-aligned, corners on cell boundaries
@@ -109,7 +117,7 @@ def test_turtlebot3_rows_are_flipped_from_the_image() -> None:
 def test_turtlebot3_walls_rasterise_back_to_the_occupied_pixels() -> None:
     omap = mapfiles.read_ros_map(need(TURTLEBOT))
     scenario = mapfiles.load_map_scenario(TURTLEBOT)
-    assert len(scenario.walls) == len(mapfiles.occupied_rectangles(omap.occupied))
+    assert len(scenario.walls) == len(mapfiles.occupied_rectangles(omap.occupied)) + 4
     cover = raster_walls(scenario, 0.05, omap.occupied.shape)
     assert cover.max() == 1
     np.testing.assert_array_equal(cover.astype(bool), omap.occupied)
@@ -142,14 +150,43 @@ def test_bare_pgm_without_resolution_says_to_pass_one(tmp_path: Path) -> None:
     assert mapfiles.load_map_scenario(pgm, resolution=0.1).size == pytest.approx((3.0, 2.0))
 
 
-def test_pgm_classes_follow_the_trinary_rule(tmp_path: Path) -> None:
-    pgm = tmp_path / "four.pgm"
-    cv2.imwrite(str(pgm), np.array([[0, 254, 205, 100]], dtype=np.uint8))
+def test_bare_pgm_is_a_stage_bitmap_free_below_0_15_and_only_grey_206_unknown(tmp_path: Path) -> None:
+    pgm = tmp_path / "six.pgm"
+    cv2.imwrite(str(pgm), np.array([[0, 254, 217, 216, 206, 100]], dtype=np.uint8))
     omap = mapfiles.read_ros_map(pgm, resolution=1.0)
-    # p = (255 - v) / 255: 1.0 occupied, 0.004 free, 0.196 (not below 0.196) unknown, 0.61 unknown
-    np.testing.assert_array_equal(omap.occupied[0], [True, False, False, False])
-    np.testing.assert_array_equal(omap.free[0], [False, True, False, False])
-    np.testing.assert_array_equal(omap.unknown[0], [False, False, True, True])
+    # p = (255 - v) / 255: 1.0 occupied, 0.004 and 0.149 free; the mid greys 216 and 100 are Stage wall
+    # outlines (occupied); only Stage's outside grey 206 is unknown
+    np.testing.assert_array_equal(omap.occupied[0], [True, False, False, True, False, True])
+    np.testing.assert_array_equal(omap.free[0], [False, True, True, False, False, False])
+    np.testing.assert_array_equal(omap.unknown[0], [False, False, False, False, True, False])
+
+
+def test_yaml_without_thresholds_uses_map_servers_usual_ones(tmp_path: Path) -> None:
+    image = np.array([[0, 89, 90, 206, 205, 254]], dtype=np.uint8)
+    omap = mapfiles.read_ros_map(write_ros(tmp_path, image, occupied_thresh=None, free_thresh=None))
+    # p: 1.0 and 0.651 occupied (> 0.65), 0.647 unknown, 0.192 free (< 0.196), 0.196 unknown, 0.004 free
+    np.testing.assert_array_equal(omap.occupied[0], [True, True, False, False, False, False])
+    np.testing.assert_array_equal(omap.free[0], [False, False, False, True, False, True])
+
+
+def test_willow_start_is_inside_the_building() -> None:
+    # the building is the largest region of known-free cells once streaks narrower than 0.5 m (laser
+    # rays drawn into the outside grey) are opened away; it is closed, so it does not reach the edge
+    scenario = mapfiles.load_map_scenario(need(WILLOW), resolution=0.1)
+    omap = mapfiles.read_ros_map(WILLOW, resolution=0.1)
+    image = cv2.imread(str(WILLOW), cv2.IMREAD_UNCHANGED)[::-1]
+    np.testing.assert_array_equal(omap.unknown[image == 206], True)
+    x, y, _ = scenario.robot.start
+    row, col = int(y / 0.1), int(x / 0.1)
+    assert omap.free[row, col] and image[row, col] == 255
+    labels, _ = ndimage.label(ndimage.binary_opening(omap.free, structure=np.ones((5, 5), dtype=bool)))
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    building = labels == int(np.argmax(sizes))
+    assert building[row, col]
+    edge = np.ones(building.shape, dtype=bool)
+    edge[1:-1, 1:-1] = False
+    assert not (building & edge).any()
 
 
 def write_ros(tmp_path: Path, pixels: np.ndarray, **keys: object) -> Path:
@@ -299,7 +336,7 @@ def test_huge_blocked_block_is_cut_into_walls_within_the_side_limit(tmp_path: Pa
     path = write_map(tmp_path / "block.map", ["@" * 120 + "." * 10] * 120)  # a 60 m x 60 m block
     scenario = load_scenario(path)
     assert max(w.thickness for w in scenario.walls) <= 50.0
-    assert len(scenario.walls) == 2
+    assert len(map_walls(scenario)) == 2
     omap = mapfiles.read_movingai_map(path)
     np.testing.assert_array_equal(raster_walls(scenario, 0.5, (120, 130)), omap.occupied.astype(int))
 
@@ -351,3 +388,59 @@ def test_start_ties_go_to_the_smallest_row_and_column(tmp_path: Path) -> None:
     assert load_scenario(write_map(tmp_path / "pair.map", side_by_side)).robot.start == pytest.approx(
         (2.25, 2.25, 0)
     )
+
+
+# -- the closing frame -----------------------------------------------------------------------------
+
+
+def test_frame_walls_lie_just_outside_the_world_and_close_it() -> None:
+    width, height, t = 3.0, 2.0, 0.2
+    walls = mapfiles.frame_walls(width, height)
+    assert [w["points"] for w in walls] == [
+        [(-0.1, -0.1), (3.1, -0.1)],
+        [(3.1, -0.1), (3.1, 2.1)],
+        [(3.1, 2.1), (-0.1, 2.1)],
+        [(-0.1, 2.1), (-0.1, -0.1)],
+    ]
+    assert all(w["thickness"] == t and w["height"] == 2.5 and w["texture"] == "plaster" for w in walls)
+    bounds = []
+    for wall in walls:
+        (rect,) = geometry.wall_rectangles(wall["points"], wall["thickness"])
+        lo, hi = rect.min(axis=0), rect.max(axis=0)
+        bounds.append((*lo.round(9), *hi.round(9)))
+    # south, east, north, west: each touches the world along one whole side, corners overlapping
+    assert bounds == [
+        (-t, -t, width + t, 0.0),
+        (width, -t, width + t, height + t),
+        (-t, height, width + t, height + t),
+        (-t, -t, 0.0, height + t),
+    ]
+
+
+@pytest.mark.parametrize(
+    ("path", "resolution"),
+    [(TURTLEBOT, None), (ARENA, None), (WILLOW, 0.1)],
+    ids=["turtlebot3", "arena", "willow"],
+)
+def test_map_world_has_the_frame_and_rasterises_to_exactly_the_occupied_cells(
+    path: Path, resolution: float | None
+) -> None:
+    scenario = load_scenario(need(path), resolution=resolution)
+    map_walls(scenario)  # asserts the frame is there
+    if path.suffix == ".map":
+        omap = mapfiles.read_movingai_map(path)
+    else:
+        omap = mapfiles.read_ros_map(path, resolution)
+    raster = World(scenario).raster(omap.resolution)
+    np.testing.assert_array_equal(raster, omap.occupied)
+
+
+def test_frame_closes_a_map_whose_free_cells_touch_the_edge(tmp_path: Path) -> None:
+    scenario = load_scenario(write_map(tmp_path / "open.map", ["." * 8] * 6))  # 4 m x 3 m, no blocked cell
+    assert len(map_walls(scenario)) == 0
+    solids = World(scenario).solids()
+    assert len(solids) == 4
+    # the robot's disc would overlap a frame wall anywhere just beyond each side of the world
+    radius = scenario.robot.radius
+    for x, y in [(2.0, -0.01), (4.01, 1.5), (2.0, 3.01), (-0.01, 1.5), (-0.01, -0.01), (4.01, 3.01)]:
+        assert any(geometry.circle_overlaps_polygon((x, y), radius, s.outline) for s in solids)

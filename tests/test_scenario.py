@@ -1,0 +1,288 @@
+"""The scenario format (spinoza.scenario, DESIGN 4): defaults, and one refusal per kind of bad input.
+
+Every refusal is a :class:`ScenarioError` whose message names the source, the field path (as
+``walls[0].points``) and the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any, get_args
+
+import pytest
+
+from spinoza import geometry, textures
+from spinoza.scenario import (
+    MAX_GRID_CELLS,
+    MAX_OBSTACLES,
+    SCENARIO_DIR,
+    ScenarioError,
+    TextureName,
+    TextureSpec,
+    load_scenario,
+    parse_scenario,
+    shipped_scenarios,
+)
+
+
+def world(**fields: Any) -> dict[str, Any]:
+    """A minimal valid scenario (10 m x 8 m, robot at the default (1, 1)) with ``fields`` added."""
+    return {"name": "t", "size": [10.0, 8.0]} | fields
+
+
+def refused(data: Any) -> str:
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data, "bad.json")
+    return str(info.value)
+
+
+def circle(x: float, y: float, radius: float = 0.3) -> dict[str, Any]:
+    return {"type": "circle", "center": [x, y], "radius": radius}
+
+
+# -- happy paths -----------------------------------------------------------------------------------
+
+
+def test_minimal_scenario_gets_the_design_defaults() -> None:
+    s = parse_scenario({"name": "t", "size": [10, 8]})
+    assert s.size == (10.0, 8.0)
+    assert s.robot.radius == 0.2
+    assert s.grid_resolution == 0.05
+    assert s.floor.texture == TextureSpec(name="linoleum") and s.floor.reflectivity == 0.3
+    assert s.rig.baseline == 0.10 and s.rig.camera_height == 0.80
+    assert s.rig.hfov_deg == 80.0 and s.rig.image_size == (128, 120)
+    assert s.walls == [] and s.obstacles == [] and s.movers == []
+
+
+def test_texture_as_a_string_equals_the_object_form() -> None:
+    wall = {"points": [[0, 5], [10, 5]]}
+    by_name = parse_scenario(world(walls=[wall | {"texture": "brick"}]))
+    by_object = parse_scenario(world(walls=[wall | {"texture": {"name": "brick"}}]))
+    assert by_name == by_object
+    assert by_name.walls[0].texture == TextureSpec(name="brick", scale=None, contrast=1.0, brightness=None)
+
+
+def test_lab_by_name_and_by_path_are_the_same_scenario() -> None:
+    assert "lab" in shipped_scenarios()
+    assert load_scenario("lab") == load_scenario(SCENARIO_DIR / "lab.json")
+    assert load_scenario("lab") == load_scenario(str(SCENARIO_DIR / "lab.json"))
+
+
+def test_texture_literal_names_the_same_textures_as_the_atlas() -> None:
+    assert set(get_args(TextureName)) == set(textures.TEXTURE_NAMES)
+    assert len(get_args(TextureName)) == len(textures.TEXTURE_NAMES)
+
+
+# -- one refusal per kind --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("field", ["name", "size"])
+def test_missing_required_field(field: str) -> None:
+    data = world()
+    del data[field]
+    assert refused(data) == f"bad.json: {field}: Field required"
+
+
+def test_mistyped_size() -> None:
+    assert refused(world(size="big")) == "bad.json: size: Input should be a valid tuple (got 'big')"
+
+
+def test_mistyped_wall_points() -> None:
+    message = refused(world(walls=[{"points": 3}]))
+    assert message == "bad.json: walls[0].points: Input should be a valid list (got 3)"
+
+
+def test_negative_size() -> None:
+    assert refused(world(size=[-1, 8])) == "bad.json: size[0]: Input should be greater than 0 (got -1)"
+
+
+def test_zero_size() -> None:
+    assert refused(world(size=[10, 0])) == "bad.json: size[1]: Input should be greater than 0 (got 0)"
+
+
+def test_nan_coordinate() -> None:
+    message = refused(world(obstacles=[circle(math.nan, 2.0)]))
+    assert message == "bad.json: obstacles[0].center[0]: Input should be a finite number (got nan)"
+
+
+def test_infinite_coordinate() -> None:
+    message = refused(world(walls=[{"points": [[0, 0], [math.inf, 0]]}]))
+    assert message == "bad.json: walls[0].points[1][0]: Input should be a finite number (got inf)"
+
+
+def test_unknown_texture_names_the_bad_value_and_the_known_ones() -> None:
+    message = refused(world(walls=[{"points": [[0, 5], [10, 5]], "texture": "marble"}]))
+    assert message.startswith("bad.json: walls[0].texture.name: Input should be ")
+    assert "(got 'marble')" in message
+    assert all(f"'{name}'" in message for name in textures.TEXTURE_NAMES)
+
+
+@pytest.mark.parametrize(
+    ("fields", "path"),
+    [
+        ({"wals": []}, "wals"),
+        ({"robot": {"strat": [1, 1, 0]}}, "robot.strat"),
+        (
+            {"obstacles": [{"type": "box", "center": [5, 5], "size": [1, 1], "hieght": 1}]},
+            "obstacles[0].hieght",
+        ),
+        ({"floor": {"texture": {"name": "wood", "scael": 1}}}, "floor.texture.scael"),
+        (
+            {"movers": [{"shape": {"type": "circle", "radius": 0.2, "colour": 1}, "path": [[3, 3]]}]},
+            "movers[0].shape.colour",
+        ),
+    ],
+    ids=["top", "robot", "obstacle", "texture", "mover-shape"],
+)
+def test_unknown_key_anywhere(fields: dict[str, Any], path: str) -> None:
+    assert refused(world(**fields)) == f"bad.json: {path}: Extra inputs are not permitted"
+
+
+@pytest.mark.parametrize(
+    ("obstacle", "kind"),
+    [
+        ({"type": "box", "center": [5.25, 5.0], "size": [0.2, 0.2]}, "box"),
+        (circle(5.3, 5.0, 0.15), "circle"),
+        ({"type": "polygon", "points": [[4, 4], [6, 4], [5, 6]]}, "polygon"),
+    ],
+)
+def test_start_inside_an_obstacle(obstacle: dict[str, Any], kind: str) -> None:
+    message = refused(world(robot={"start": [5, 5, 0]}, obstacles=[circle(8, 6), obstacle]))
+    assert message == f"bad.json: robot.start: the robot at (5.0, 5.0) overlaps obstacles[1] ({kind})"
+
+
+def test_start_inside_a_wall() -> None:
+    walls = [{"points": [[0, 7], [10, 7]]}, {"points": [[0, 5.2], [10, 5.2]], "thickness": 0.1}]
+    message = refused(world(robot={"start": [5, 5, 0]}, walls=walls))
+    assert message == "bad.json: robot.start: the robot at (5.0, 5.0) overlaps walls[1]"
+
+
+@pytest.mark.parametrize(
+    ("thickness", "gap", "overlaps"),
+    [(1.0, -1e-6, True), (1.0, 1e-6, False), (0.05, -1e-6, True), (0.05, 1e-6, False)],
+)
+def test_start_against_a_diagonal_walls_cap_corner(thickness: float, gap: float, overlaps: bool) -> None:
+    # a 45-degree wall's square cap puts a corner thickness / sqrt(2) straight below its first point,
+    # as far from the points' bounding box as a wall reaches: the robot just above or below that corner
+    corner_y = 3.0 - thickness / math.sqrt(2)
+    (rect,) = geometry.wall_rectangles([(3, 3), (5, 5)], thickness)
+    assert rect[:, 1].min() == pytest.approx(corner_y)
+    data = world(
+        robot={"start": [3.0, corner_y - 0.2 - gap, 0]},
+        walls=[{"points": [[3, 3], [5, 5]], "thickness": thickness}],
+    )
+    if overlaps:
+        assert "overlaps walls[0]" in refused(data)
+    else:
+        parse_scenario(data)
+
+
+@pytest.mark.parametrize("start", [[0.1, 5, 0], [20, 5, 0], [5, 7.9, 0]])
+def test_start_outside_the_world(start: list[float]) -> None:
+    x, y = float(start[0]), float(start[1])
+    assert refused(world(robot={"start": start})) == (
+        f"bad.json: robot.start: ({x}, {y}) with radius 0.2 m is outside the world [0, 10.0] x [0, 8.0]"
+    )
+
+
+def test_world_side_too_large() -> None:
+    message = refused(world(size=[300, 8]))
+    assert message == "bad.json: size[0]: Input should be less than or equal to 250 (got 300)"
+
+
+def test_world_with_too_many_grid_cells() -> None:
+    message = refused(world(size=[250, 250], grid_resolution=0.01))
+    assert message == (
+        "bad.json: size: the world needs 625000000 grid cells at 0.01 m, "
+        f"more than the limit of {MAX_GRID_CELLS}"
+    )
+
+
+def test_self_crossing_polygon() -> None:
+    bowtie = {"type": "polygon", "points": [[4, 4], [6, 6], [6, 4], [4, 6]]}
+    message = refused(world(obstacles=[bowtie]))
+    assert message == "bad.json: obstacles[0].points: the polygon crosses itself or has no area"
+
+
+@pytest.mark.parametrize(
+    ("obstacle", "message"),
+    [
+        (
+            {"type": "box", "center": [5, 5], "size": [60, 1]},
+            "size[0]: Input should be less than or equal to 50",
+        ),
+        (circle(5, 5, 30), "radius: Input should be less than or equal to 25"),
+        (
+            {"type": "polygon", "points": [[0, 0], [60, 0], [0, 1]]},
+            "points: the polygon is wider than 50.0 m",
+        ),
+    ],
+    ids=["box", "circle", "polygon"],
+)
+def test_too_large_obstacle(obstacle: dict[str, Any], message: str) -> None:
+    assert refused(world(obstacles=[obstacle])).startswith(f"bad.json: obstacles[0].{message}")
+
+
+def test_too_many_obstacles() -> None:
+    message = refused(world(obstacles=[circle(8, 6, 0.1)] * (MAX_OBSTACLES + 1)))
+    assert message == (
+        f"bad.json: obstacles: List should have at most {MAX_OBSTACLES} items after validation, "
+        f"not {MAX_OBSTACLES + 1}"
+    )
+
+
+def test_mover_waypoint_outside_the_world() -> None:
+    mover = {"shape": {"type": "circle", "radius": 0.25}, "path": [[3, 3], [11, 3]]}
+    message = refused(world(movers=[mover]))
+    assert message == "bad.json: movers[0].path: waypoint (11.0, 3.0) is outside the world"
+
+
+def test_obstacle_centre_outside_the_world() -> None:
+    message = refused(world(obstacles=[circle(5, 5), circle(10.5, 3)]))
+    assert message == "bad.json: obstacles[1]: its centre (10.5, 3.0) is outside the world"
+
+
+# -- files and names -------------------------------------------------------------------------------
+
+
+def test_unreadable_file(tmp_path: Path) -> None:
+    folder = tmp_path / "folder.json"
+    folder.mkdir()
+    with pytest.raises(ScenarioError, match=rf"^{re.escape(str(folder))}: cannot read: Is a directory$"):
+        load_scenario(folder)
+    missing = tmp_path / "missing.json"
+    with pytest.raises(ScenarioError, match=rf"^{re.escape(str(missing))}: cannot read: No such file"):
+        load_scenario(missing)
+
+
+def test_file_that_is_not_utf8(tmp_path: Path) -> None:
+    path = tmp_path / "latin.json"
+    path.write_bytes(b'{"name": "caf\xe9", "size": [3, 3]}')
+    with pytest.raises(ScenarioError, match=rf"^{re.escape(str(path))}: not UTF-8 text"):
+        load_scenario(path)
+
+
+def test_invalid_json_names_the_line(tmp_path: Path) -> None:
+    path = tmp_path / "broken.json"
+    path.write_text('{\n  "name": "t",\n  "size": [1, 2,]\n}\n', encoding="utf-8")
+    with pytest.raises(ScenarioError, match=rf"^{re.escape(str(path))}: not valid JSON: .* at line 3$"):
+        load_scenario(path)
+
+
+def test_bad_field_in_a_file_names_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "typo.json"
+    path.write_text(json.dumps(world(sise=[1, 2])), encoding="utf-8")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert str(info.value) == f"{path}: sise: Extra inputs are not permitted"
+
+
+def test_unknown_scenario_name_lists_the_shipped_ones() -> None:
+    with pytest.raises(ScenarioError) as info:
+        load_scenario("no_such_world")
+    names = ", ".join(shipped_scenarios())
+    assert str(info.value) == f"no_such_world: no such scenario (shipped: {names}) and no such file"
+    assert "lab" in names
