@@ -711,9 +711,7 @@ class Renderer:
         (None renders noise-free images)."""
         atlas = self._atlas
         static, index = self._static(snapshot)
-        scene = _scene(
-            static, index, _geometry(snapshot.movers, atlas, first=len(static.heights))
-        ).kernel_args()
+        scene = _scene(static, index, _geometry(snapshot.movers, atlas)).kernel_args()
         planes = (
             self._tex(snapshot.floor.texture),
             float(snapshot.floor.reflectivity),

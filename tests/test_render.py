@@ -207,3 +207,32 @@ def test_reflective_floor_mirrors_the_walls_below_the_horizon() -> None:
 
     assert floor_rows(0.0).std() < 1.0  # a blank floor
     assert floor_rows(0.5).std() > 5.0  # with the stripes mirrored in it
+
+
+def test_movers_are_rendered_where_the_world_has_walked_them() -> None:
+    world = World(
+        parse_scenario(
+            {
+                "name": "walker",
+                "size": [6.0, 4.0],
+                "robot": {"start": [1.0, 2.0, 0.0]},
+                "walls": [{"points": [[0, 0], [6, 0], [6, 4], [0, 4], [0, 0]], "texture": "noise"}],
+                "obstacles": [{"type": "circle", "center": [4.5, 3.2], "radius": 0.2, "height": 2.5}],
+                "movers": [
+                    {
+                        "shape": {"type": "circle", "radius": 0.25, "height": 1.7},
+                        "path": [[3.0, 0.5], [3.0, 3.5]],
+                    },
+                    {"shape": {"type": "box", "size": [0.4, 0.4]}, "path": [[5.0, 0.6]]},
+                ],
+            }
+        )
+    )
+    for _ in range(50):  # 2.5 s at 0.4 m/s: the walker is at (3.0, 1.5)
+        world.step(0.0, 0.0, 0.05)
+    depth = render(world).depth["ref"]
+    pose = world.robot_pose()
+    cam = RIG.camera("ref")
+    point = np.array([[3.0 - 0.25 - pose.x, 1.5 - pose.y, 0.8]])  # the walker's front, robot frame
+    col = round(float(cam.project(point)[0, 0]))
+    assert depth[60, col] == pytest.approx(1.75, abs=0.02)  # the walker's front, not the wall at 4.9
