@@ -1,0 +1,637 @@
+"""The occupancy grid (DESIGN 3 "Occupancy grid", paper 4): ray updates from planar maps, classes, files.
+
+A functional core over plain arrays: it knows nothing of the world, the renderer, stereo or the planner.
+The stereo stage's planar map comes in as its arrays (``bearing``, ``range_near``, ``range_far``,
+``valid``), and the planner gets plain bool grids from :func:`classify`.
+
+Layout (DESIGN 2): ``values[row, col]``, row 0 at the world's minimum y, column 0 at the minimum x;
+:attr:`OccupancyGrid.origin` is the world position (m) of cell (0, 0)'s lower-left corner. Cell
+``(row, col)`` covers ``[ox + col r, ox + (col + 1) r) x [oy + row r, oy + (row + 1) r)``. Exported images
+(:func:`to_ros`, :func:`to_png`) flip the rows so that north is up.
+
+Values are ``uint8``: 0 is certainly free, 255 certainly occupied, :data:`INITIAL_VALUE` 128 is the
+paper's 50 % "unknown". Each reading steps cells by :data:`STEP` (the paper's 30), clamped to 0..255.
+
+The update rule (:func:`update`), decisions written down here:
+
+* Every valid column casts a ray from the robot's centre ``(pose.x, pose.y)`` at heading
+  ``pose.theta + bearing``; the ray is walked with Amanatides and Woo's exact traversal, so every cell
+  the ray passes through is visited once, in order, with the distances ``[t_enter, t_exit)`` (m) at
+  which the ray enters and leaves it. Cells are half-open, so a point on a boundary belongs to the cell
+  the ray enters there; a ray through a cell corner steps along x first and visits one of the two cells
+  that touch the corner.
+* A cell is *marked* (stepped up) when its piece of the ray meets the range interval
+  ``[range_near, min(range_far, max_range)]``: ``t_enter <= far`` and ``t_exit > near``. The cell
+  holding the near point is therefore marked, not cleared.
+* A cell is *cleared* (stepped down) when the ray leaves it before the near point: ``t_exit <= near``.
+  Only cells the free part of the ray crosses completely are cleared; a partly crossed cell may hold the
+  surface.
+* A reading whose near edge lies beyond ``max_range`` marks nothing and clears the cells the ray leaves
+  before ``max_range`` (``t_exit <= max_range``); the cell holding the point at ``max_range`` is left
+  alone, by the same rule as above. A far edge beyond ``max_range`` (or ``inf``) is clipped to it.
+* Each cell changes at most once per frame, by one step. When one ray clears a cell and another marks
+  it in the same frame, *marking wins* (the cell steps up): a missed obstacle can hit the robot, a
+  phantom one only costs a detour, and the next frame will clear it if it is not there.
+* Cells lying wholly inside the robot's footprint (a disc of ``footprint_radius`` about its centre: all
+  four corners within the radius), and the cell holding the centre itself, are then *set* to 0 (not
+  stepped): the robot stands there, so nothing else can, and this overrides any mark of the same frame.
+  Only wholly covered cells, so that a cell the robot shares with a wall it touches is not called free.
+  ``footprint_radius = 0`` turns footprint clearing off.
+* Invalid columns change nothing (their arrays may hold NaN). Parts of a ray outside the grid are
+  dropped; a robot outside the grid still updates the cells its rays cross.
+
+The maximum mapping range (:data:`MAX_RANGE`, 4 m), like Nav2's ``obstacle_max_range``: a stereo range
+is ``Z = f b / d``, so a disparity error of ``dd`` px is a range error of ``Z^2 dd / (f b)``. On
+Spinoza's rig (128 px across an 80 deg field, ``f = 64 / tan 40 deg = 76.3 px``, ``b = 0.10 m``,
+``f b = 7.63 px m``) the disparity at 4 m is 1.9 px, so one pixel of error is 50 % of the range (2.1 m)
+and the quantisation interval ``[d + 0.5, d - 0.5]`` alone spans 3.2 m to 5.5 m. Integer disparity 2
+(3.8 m, interval 3.05 to 5.09 m) is the last one whose interval is narrower than the range itself; with
+``d = 1`` it is 5.1 to 15 m, which tells the grid nothing about where the surface is. With 4 m those
+far readings still clear the 4 m nearest the robot (the surface is at least 5.1 m away), a ``d = 2``
+reading marks 3.05 to 4 m (clipped), and every nearer one is mapped whole, its blocked band at most
+about 1 m deep (0.5 m at d = 4, 1.9 m). Chosen by this reasoning, not yet by measurement on the loop:
+re-measure with the planar-map range error (DESIGN 6) once the whole loop runs.
+
+Files: :func:`to_ros` writes a ROS map_server PGM + YAML (``trinary`` or ``scale``), :func:`from_ros`
+reads one back (through :func:`spinoza.mapfiles.read_ros_map`), :func:`to_png` gives the picture.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final, Literal
+
+import cv2
+import numba
+import numpy as np
+import yaml
+
+from spinoza import mapfiles
+from spinoza.geometry import Pose2
+
+# -- named values (as Nav2's costmap constants) ----------------------------------------------------
+
+RESOLUTION: Final = 0.05  # m per cell (DESIGN 3)
+INITIAL_VALUE: Final = 128  # every cell at the start: 50 %, unknown (paper 4)
+STEP: Final = 30  # the paper's increment / decrement per reading
+VALUE_MIN: Final = 0  # certainly free; also what the footprint sets
+VALUE_MAX: Final = 255  # certainly occupied (uint8)
+BLOCKED_THRESHOLD: Final = INITIAL_VALUE + STEP  # 158: values >= this are blocked
+CLEAR_THRESHOLD: Final = INITIAL_VALUE - STEP  # 98: values <= this are clear
+MAX_RANGE: Final = 4.0  # m: see the module docstring for why
+FOOTPRINT_RADIUS: Final = 0.20  # m: the robot's radius (DESIGN 3 "World")
+
+# classes of classify(): int8
+BLOCKED: Final = 1
+CLEAR: Final = 0
+UNKNOWN: Final = -1
+
+# ROS map_server trinary pixels and thresholds (map_saver's): p = (255 - pixel) / 255
+ROS_OCCUPIED: Final = 0
+ROS_FREE: Final = 254
+ROS_UNKNOWN: Final = 205  # p = 0.19608: just above free_thresh 0.196, below occupied_thresh 0.65
+ROS_OCCUPIED_THRESH: Final = 0.65
+ROS_FREE_THRESH: Final = 0.196
+
+# the kernel's per-frame flags
+_UNTOUCHED: Final = 0
+_CLEARED: Final = 1
+_MARKED: Final = 2
+
+RosMode = Literal["trinary", "scale"]
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)
+
+
+def _is_real(value: object) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """Parameters of the occupancy grid; the defaults are the paper's numbers where it gives one.
+
+    Attributes:
+        resolution: cell side (m) of grids made by :meth:`OccupancyGrid.empty`. An existing grid keeps
+            its own :attr:`OccupancyGrid.resolution`; :func:`update` uses that one.
+        initial: the value of every cell of a new grid (128: 50 %, unknown).
+        step: how far one reading moves a cell (the paper's 30).
+        blocked_threshold: values ``>=`` this are :data:`BLOCKED` (128 + 30).
+        clear_threshold: values ``<=`` this are :data:`CLEAR` (128 - 30); between the two, unknown.
+        max_range: maximum mapping range (m), as Nav2's ``obstacle_max_range``: range intervals are
+            clipped to it and readings beyond it only clear (module docstring for the 4 m default).
+        footprint_radius: radius (m) of the robot's disc, whose wholly covered cells are set free
+            every frame; 0 turns footprint clearing off.
+
+    Raises:
+        ValueError: naming the field, when a value is out of range (``0 <= clear_threshold < initial <
+            blocked_threshold <= 255``, ``1 <= step <= 255``, positive finite lengths).
+    """
+
+    resolution: float = RESOLUTION
+    initial: int = INITIAL_VALUE
+    step: int = STEP
+    blocked_threshold: int = BLOCKED_THRESHOLD
+    clear_threshold: int = CLEAR_THRESHOLD
+    max_range: float = MAX_RANGE
+    footprint_radius: float = FOOTPRINT_RADIUS
+
+    def __post_init__(self) -> None:
+        for name in ("resolution", "max_range"):
+            value = getattr(self, name)
+            if not _is_real(value) or not math.isfinite(value) or value <= 0:
+                raise ValueError(
+                    f"GridConfig.{name} must be a positive finite number of metres, not {value!r}"
+                )
+        radius = self.footprint_radius
+        if not _is_real(radius) or not math.isfinite(radius) or radius < 0:
+            raise ValueError(f"GridConfig.footprint_radius must be a finite number >= 0 m, not {radius!r}")
+        for name in ("initial", "step", "blocked_threshold", "clear_threshold"):
+            value = getattr(self, name)
+            if not _is_int(value) or not VALUE_MIN <= value <= VALUE_MAX:
+                raise ValueError(f"GridConfig.{name} must be an integer in 0..255, not {value!r}")
+        if self.step < 1:
+            raise ValueError(f"GridConfig.step must be at least 1, not {self.step}")
+        if not self.clear_threshold < self.initial < self.blocked_threshold:
+            raise ValueError(
+                "GridConfig needs clear_threshold < initial < blocked_threshold (a new grid is unknown), got "
+                f"{self.clear_threshold}, {self.initial}, {self.blocked_threshold}"
+            )
+
+
+@dataclass(frozen=True)
+class OccupancyGrid:
+    """An occupancy grid: values in the DESIGN 2 layout and where it lies in the world.
+
+    Attributes:
+        values: uint8[rows, cols], row 0 at the world's minimum y; read-only (a writeable array given
+            here is copied, so a grid never changes under its holder).
+        resolution: cell side (m).
+        origin: world position (x, y) in m of cell (0, 0)'s lower-left corner.
+
+    Raises:
+        ValueError: a non-2-D, empty or non-uint8 ``values``, a bad resolution or origin.
+    """
+
+    values: np.ndarray
+    resolution: float
+    origin: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        values = self.values
+        if not isinstance(values, np.ndarray) or values.ndim != 2 or values.size == 0:
+            shape = getattr(values, "shape", None)
+            raise ValueError(f"values must be a non-empty 2-D array [rows, cols], got shape {shape}")
+        if values.dtype != np.uint8:
+            raise ValueError(f"values must be uint8, got dtype {values.dtype}")
+        if values.flags.writeable or not values.flags.c_contiguous:
+            values = np.array(values, dtype=np.uint8, order="C")
+            values.setflags(write=False)
+            object.__setattr__(self, "values", values)
+        res = self.resolution
+        if not _is_real(res) or not math.isfinite(res) or res <= 0:
+            raise ValueError(f"resolution must be a positive finite number of metres, not {res!r}")
+        origin = self.origin
+        if len(origin) != 2 or not all(_is_real(v) and math.isfinite(v) for v in origin):
+            raise ValueError(f"origin must be two finite numbers (x, y) in metres, not {origin!r}")
+        object.__setattr__(self, "resolution", float(res))
+        object.__setattr__(self, "origin", (float(origin[0]), float(origin[1])))
+
+    @classmethod
+    def empty(
+        cls,
+        size_m: tuple[float, float],
+        config: GridConfig | None = None,
+        origin: tuple[float, float] = (0.0, 0.0),
+    ) -> OccupancyGrid:
+        """A grid covering ``size_m = (width along x, height along y)`` metres, every cell ``initial``.
+
+        It has ``ceil(height / resolution)`` rows and ``ceil(width / resolution)`` columns (a size within
+        1e-9 cells of a whole number is taken as that number), at ``config.resolution``.
+        """
+        cfg = GridConfig() if config is None else config
+        if len(size_m) != 2 or not all(_is_real(v) and math.isfinite(v) and v > 0 for v in size_m):
+            raise ValueError(
+                f"size_m must be two positive finite lengths (width, height) in m, not {size_m!r}"
+            )
+        counts = []
+        for length in (size_m[1], size_m[0]):
+            n = length / cfg.resolution
+            counts.append(max(1, round(n) if abs(n - round(n)) < 1e-9 else math.ceil(n)))
+        values = np.full((counts[0], counts[1]), cfg.initial, dtype=np.uint8)
+        values.setflags(write=False)
+        return cls(values=values, resolution=cfg.resolution, origin=origin)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, cols)."""
+        rows, cols = self.values.shape
+        return int(rows), int(cols)
+
+    @property
+    def size(self) -> tuple[float, float]:
+        """(width along x, height along y) in metres."""
+        rows, cols = self.shape
+        return cols * self.resolution, rows * self.resolution
+
+    def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
+        """The ``(row, col)`` of the cell holding the world point (x, y) (m); it may lie outside the
+        grid (see :meth:`contains`). A point on a boundary belongs to the cell above / right of it."""
+        return (
+            math.floor((y - self.origin[1]) / self.resolution),
+            math.floor((x - self.origin[0]) / self.resolution),
+        )
+
+    def cell_to_world(self, row: int, col: int) -> tuple[float, float]:
+        """The world position (x, y) in m of the centre of cell ``(row, col)``."""
+        return (
+            self.origin[0] + (col + 0.5) * self.resolution,
+            self.origin[1] + (row + 0.5) * self.resolution,
+        )
+
+    def contains(self, row: int, col: int) -> bool:
+        """True when ``(row, col)`` is a cell of this grid."""
+        rows, cols = self.shape
+        return 0 <= row < rows and 0 <= col < cols
+
+
+def classify(values: np.ndarray, config: GridConfig | None = None) -> np.ndarray:
+    """The class of every cell: int8[rows, cols] of :data:`BLOCKED` (1, ``>= blocked_threshold``),
+    :data:`CLEAR` (0, ``<= clear_threshold``) and :data:`UNKNOWN` (-1, between), from uint8[rows, cols]
+    values (any shape is classified elementwise)."""
+    cfg = GridConfig() if config is None else config
+    v = np.asarray(values)
+    out = np.full(v.shape, UNKNOWN, dtype=np.int8)
+    out[v >= cfg.blocked_threshold] = BLOCKED
+    out[v <= cfg.clear_threshold] = CLEAR
+    return out
+
+
+# -- the ray update --------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _trace(
+    flags,
+    fr0,
+    fc0,
+    touched,
+    n_touched,
+    rows,
+    cols,
+    x0,
+    y0,
+    ox,
+    oy,
+    res,
+    heading,
+    t_near,
+    t_mark,
+    t_clear,
+    marking,
+):  # pragma: no cover - compiled
+    """Walk one ray through the grid (Amanatides and Woo) and flag the cells it clears or marks.
+
+    The grid has ``rows`` x ``cols`` cells; ``flags`` uint8[wr, wc] is the window of it starting at cell
+    ``(fr0, fc0)`` that holds every cell within reach (0 untouched, 1 cleared, 2 marked this frame),
+    ``touched`` int64[K] the window's flat indices flagged so far (``n_touched`` of them). Distances along
+    the ray in m. With ``marking`` the cells meeting ``[t_near, t_mark]`` are marked and those left before
+    ``t_near`` cleared; without it the cells left before ``t_clear`` are cleared. A ray that only grazes
+    the grid's edge, or has zero length, flags nothing. Returns the new ``n_touched``.
+    """
+    wr, wc = flags.shape
+    dx, dy = math.cos(heading), math.sin(heading)
+    t_end = t_mark if marking else t_clear
+    # clip the ray [0, t_end] to the grid's box (slab method)
+    t_lo, t_hi = 0.0, t_end
+    x_min, x_max = ox, ox + cols * res
+    y_min, y_max = oy, oy + rows * res
+    if dx != 0.0:
+        ta, tb = (x_min - x0) / dx, (x_max - x0) / dx
+        t_lo, t_hi = max(t_lo, min(ta, tb)), min(t_hi, max(ta, tb))
+    elif not x_min <= x0 < x_max:
+        return n_touched
+    if dy != 0.0:
+        ta, tb = (y_min - y0) / dy, (y_max - y0) / dy
+        t_lo, t_hi = max(t_lo, min(ta, tb)), min(t_hi, max(ta, tb))
+    elif not y_min <= y0 < y_max:
+        return n_touched
+    if t_lo >= t_hi:
+        return n_touched
+    # the cell holding the first point, nudged inside the grid against rounding
+    col = min(max(math.floor((x0 + t_lo * dx - ox) / res), 0), cols - 1)
+    row = min(max(math.floor((y0 + t_lo * dy - oy) / res), 0), rows - 1)
+    step_c, step_r = (1 if dx > 0.0 else -1), (1 if dy > 0.0 else -1)
+    inf = math.inf
+    if dx != 0.0:
+        t_next_x = (ox + (col + (1 if dx > 0.0 else 0)) * res - x0) / dx
+        t_delta_x = res / abs(dx)
+    else:
+        t_next_x, t_delta_x = inf, inf
+    if dy != 0.0:
+        t_next_y = (oy + (row + (1 if dy > 0.0 else 0)) * res - y0) / dy
+        t_delta_y = res / abs(dy)
+    else:
+        t_next_y, t_delta_y = inf, inf
+    t_enter = t_lo
+    capacity = touched.shape[0]
+    while True:
+        t_exit = min(t_next_x, t_next_y)
+        if marking:
+            if t_enter > t_mark:
+                break
+            flag = _MARKED if t_exit > t_near else _CLEARED
+        else:
+            if t_exit > t_clear:
+                break
+            flag = _CLEARED
+        fr, fc = row - fr0, col - fc0
+        if fr < 0 or fr >= wr or fc < 0 or fc >= wc or n_touched >= capacity:
+            break  # cannot happen (the window and buffer hold every reachable cell); never write outside
+        old = flags[fr, fc]
+        if old == _UNTOUCHED:
+            touched[n_touched] = fr * wc + fc
+            n_touched += 1
+            flags[fr, fc] = flag
+        elif flag == _MARKED:
+            flags[fr, fc] = _MARKED  # marking wins over an earlier clear
+        if t_next_x <= t_next_y:  # a corner: x first
+            col += step_c
+            t_enter = t_next_x
+            t_next_x += t_delta_x
+            if col < 0 or col >= cols:
+                break
+        else:
+            row += step_r
+            t_enter = t_next_y
+            t_next_y += t_delta_y
+            if row < 0 or row >= rows:
+                break
+    return n_touched
+
+
+@numba.njit(cache=True)
+def _update_kernel(
+    values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, max_range, step
+):  # pragma: no cover - compiled
+    """Trace every valid reading, then step each flagged cell once: uint8[rows, cols] in, a new one out.
+
+    Every ray ends within ``max_range`` of the robot, so the per-frame flags cover only the cells within
+    ``max_range`` (plus a cell against rounding) of it: the cost does not grow with the grid, beyond the
+    copy of its values.
+    """
+    rows, cols = values.shape
+    out = values.copy()
+    fc0 = min(max(math.floor((x0 - max_range - ox) / res) - 1, 0), cols)
+    fc1 = min(max(math.floor((x0 + max_range - ox) / res) + 2, 0), cols)
+    fr0 = min(max(math.floor((y0 - max_range - oy) / res) - 1, 0), rows)
+    fr1 = min(max(math.floor((y0 + max_range - oy) / res) + 2, 0), rows)
+    wr, wc = fr1 - fr0, fc1 - fc0
+    if wr <= 0 or wc <= 0:
+        return out  # the robot is farther than max_range from every cell
+    flags = np.zeros((wr, wc), dtype=np.uint8)
+    per_ray = min(math.ceil(2.0 * max_range / res), rows + cols) + 4  # > cells a ray of max_range visits
+    touched = np.empty(bearing.shape[0] * per_ray, dtype=np.int64)
+    n = 0
+    for i in range(bearing.shape[0]):
+        if not valid[i]:
+            continue
+        marking = near[i] <= max_range
+        t_mark = min(far[i], max_range)
+        n = _trace(
+            flags,
+            fr0,
+            fc0,
+            touched,
+            n,
+            rows,
+            cols,
+            x0,
+            y0,
+            ox,
+            oy,
+            res,
+            theta + bearing[i],
+            near[i],
+            t_mark,
+            max_range,
+            marking,
+        )
+    for k in range(n):
+        fr, fc = divmod(touched[k], wc)
+        v = np.int32(out[fr + fr0, fc + fc0])
+        up = flags[fr, fc] == _MARKED
+        out[fr + fr0, fc + fc0] = min(v + step, VALUE_MAX) if up else max(v - step, VALUE_MIN)
+    return out
+
+
+def _reading(name: str, array: object) -> np.ndarray:
+    a = np.asarray(array)
+    if a.ndim != 1:
+        raise ValueError(
+            f"{name} must be a 1-D array [N] (one entry per planar-map column), got shape {a.shape}"
+        )
+    return a
+
+
+def _footprint(values: np.ndarray, grid: OccupancyGrid, x: float, y: float, radius: float) -> None:
+    """Set to :data:`VALUE_MIN`, in place, the cells wholly inside the disc and the cell holding (x, y)."""
+    rows, cols = values.shape
+    res = grid.resolution
+    ox, oy = grid.origin
+    c0 = max(math.floor((x - radius - ox) / res), 0)
+    c1 = min(math.floor((x + radius - ox) / res) + 1, cols)
+    r0 = max(math.floor((y - radius - oy) / res), 0)
+    r1 = min(math.floor((y + radius - oy) / res) + 1, rows)
+    if c0 < c1 and r0 < r1:
+        xs = ox + np.arange(c0, c1 + 1) * res  # cell edges
+        ys = oy + np.arange(r0, r1 + 1) * res
+        far_x = np.maximum(np.abs(xs[:-1] - x), np.abs(xs[1:] - x))  # farthest corner, per axis
+        far_y = np.maximum(np.abs(ys[:-1] - y), np.abs(ys[1:] - y))
+        inside = far_y[:, None] ** 2 + far_x[None, :] ** 2 <= radius * radius
+        values[r0:r1, c0:c1][inside] = VALUE_MIN
+    row, col = grid.world_to_cell(x, y)
+    if grid.contains(row, col):
+        values[row, col] = VALUE_MIN
+
+
+def update(
+    grid: OccupancyGrid,
+    pose: Pose2,
+    bearing: np.ndarray,
+    range_near: np.ndarray,
+    range_far: np.ndarray,
+    valid: np.ndarray,
+    config: GridConfig | None = None,
+) -> OccupancyGrid:
+    """One frame's update of the grid from a planar map (rules in the module docstring).
+
+    Args:
+        grid: the grid before the frame; not changed.
+        pose: the robot's pose in the world (m, rad); the rays start at ``(pose.x, pose.y)``.
+        bearing: float64[N] (rad), robot frame, counter-clockwise from forward.
+        range_near: float64[N] (m), horizontal from the robot's centre: the near edge of each reading's
+            range interval (disparity d + 0.5).
+        range_far: float64[N] (m), the far edge (d - 0.5); may be ``inf``.
+        valid: bool[N]; invalid entries are ignored, whatever the other arrays hold there.
+        config: step, max_range and footprint_radius are used; the grid's own resolution is.
+
+    Returns:
+        A new grid with the same shape, resolution and origin.
+
+    Raises:
+        ValueError: arrays of different or non-1-D shapes, a non-finite pose, and for a valid entry a
+            non-finite bearing, a negative or NaN ``range_near``, or a ``range_far`` under ``range_near``
+            (the message names the field and the index).
+    """
+    cfg = GridConfig() if config is None else config
+    if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.theta)):
+        raise ValueError(f"pose must be finite, got ({pose.x}, {pose.y}, {pose.theta})")
+    arrays = {
+        "bearing": _reading("bearing", bearing),
+        "range_near": _reading("range_near", range_near),
+        "range_far": _reading("range_far", range_far),
+        "valid": _reading("valid", valid),
+    }
+    shapes = {name: a.shape for name, a in arrays.items()}
+    if len(set(shapes.values())) != 1:
+        raise ValueError(f"the reading arrays must have one shape, got {shapes}")
+    if arrays["valid"].dtype != np.bool_:
+        raise ValueError(f"valid must be a bool array, got dtype {arrays['valid'].dtype}")
+    ok = np.ascontiguousarray(arrays["valid"])
+    b, near, far = (
+        np.ascontiguousarray(arrays[name], dtype=np.float64)
+        for name in ("bearing", "range_near", "range_far")
+    )
+    checks = (
+        ("bearing", ~np.isfinite(b), "is not finite"),
+        ("range_near", ~(near >= 0) | ~np.isfinite(near), "is negative or not finite"),
+        ("range_far", ~(far >= near), "is under range_near (or NaN)"),
+    )
+    shown = {"bearing": b, "range_near": near, "range_far": far}
+    for name, bad, reason in checks:
+        index = np.flatnonzero(bad & ok)
+        if index.size:
+            i = int(index[0])
+            raise ValueError(f"{name}[{i}] = {float(shown[name][i])!r} {reason} (valid readings only)")
+    values = _update_kernel(
+        grid.values,
+        float(pose.x),
+        float(pose.y),
+        float(pose.theta),
+        grid.origin[0],
+        grid.origin[1],
+        grid.resolution,
+        b,
+        near,
+        far,
+        ok,
+        float(cfg.max_range),
+        int(cfg.step),
+    )
+    if cfg.footprint_radius > 0:
+        _footprint(values, grid, float(pose.x), float(pose.y), float(cfg.footprint_radius))
+    values.setflags(write=False)
+    return OccupancyGrid(values=values, resolution=grid.resolution, origin=grid.origin)
+
+
+# -- files and pictures ----------------------------------------------------------------------------
+
+
+def _scale_thresholds(config: GridConfig) -> tuple[float, float]:
+    """(occupied_thresh, free_thresh) that make map_server's ``p = value / 255`` rule give our classes:
+    occupied iff ``value > blocked - 0.5``, free iff ``value < clear + 0.5``."""
+    return (config.blocked_threshold - 0.5) / 255.0, (config.clear_threshold + 0.5) / 255.0
+
+
+def to_ros(
+    grid: OccupancyGrid,
+    path_stem: str | Path,
+    mode: RosMode = "trinary",
+    config: GridConfig | None = None,
+) -> tuple[Path, Path]:
+    """Write the grid as a ROS map_server map: ``<stem>.pgm`` (binary P5, rows flipped so north is up)
+    and ``<stem>.yaml`` (``image`` relative to the yaml, ``resolution``, ``origin [x, y, 0]``,
+    ``negate 0``, ``occupied_thresh``, ``free_thresh``, ``mode``).
+
+    ``trinary``: pixels :data:`ROS_OCCUPIED` 0 (blocked), :data:`ROS_FREE` 254 (clear),
+    :data:`ROS_UNKNOWN` 205 (unknown), with map_saver's thresholds 0.65 / 0.196. ``scale``: pixel
+    ``255 - value``, so map_server's occupancy ``p = value / 255``, with thresholds that reproduce
+    ``config``'s classes exactly (see :func:`_scale_thresholds`).
+
+    Returns:
+        (pgm_path, yaml_path).
+
+    Raises:
+        ValueError: an unknown mode. OSError: the files cannot be written.
+    """
+    cfg = GridConfig() if config is None else config
+    stem = Path(path_stem)
+    if mode == "trinary":
+        classes = classify(grid.values, cfg)
+        pixels = np.full(grid.shape, ROS_UNKNOWN, dtype=np.uint8)
+        pixels[classes == BLOCKED] = ROS_OCCUPIED
+        pixels[classes == CLEAR] = ROS_FREE
+        occupied_thresh, free_thresh = ROS_OCCUPIED_THRESH, ROS_FREE_THRESH
+    elif mode == "scale":
+        pixels = (VALUE_MAX - grid.values).astype(np.uint8)
+        occupied_thresh, free_thresh = _scale_thresholds(cfg)
+    else:
+        raise ValueError(f"mode must be 'trinary' or 'scale', not {mode!r}")
+    pgm_path = stem.with_name(stem.name + ".pgm")
+    yaml_path = stem.with_name(stem.name + ".yaml")
+    if not cv2.imwrite(str(pgm_path), np.ascontiguousarray(pixels[::-1])):
+        raise OSError(f"cannot write the map image {pgm_path}")
+    meta = {
+        "image": pgm_path.name,
+        "mode": mode,
+        "resolution": grid.resolution,
+        "origin": [grid.origin[0], grid.origin[1], 0.0],
+        "negate": 0,
+        "occupied_thresh": occupied_thresh,
+        "free_thresh": free_thresh,
+    }
+    yaml_path.write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
+    return pgm_path, yaml_path
+
+
+def from_ros(yaml_path: str | Path, config: GridConfig | None = None) -> OccupancyGrid:
+    """Read a ROS map_server map (yaml + image) back into a grid, rows flipped to DESIGN 2's layout.
+
+    The yaml is read and checked by :func:`spinoza.mapfiles.read_ros_map` (origin, yaw 0, thresholds,
+    map_server's trinary classes). ``trinary`` maps become :data:`VALUE_MAX` where occupied,
+    :data:`VALUE_MIN` where free and ``config.initial`` where unknown, so :func:`classify` gives back the
+    file's classes exactly. ``scale`` maps keep their grey levels: value ``round(255 p)`` with
+    ``p = (255 - pixel) / 255`` (``pixel / 255`` with ``negate: 1``), so a map written by
+    :func:`to_ros` comes back value for value.
+
+    Raises:
+        ValueError (:class:`spinoza.scenario.ScenarioError`): a missing or bad file, naming it.
+    """
+    cfg = GridConfig() if config is None else config
+    path = Path(yaml_path)
+    omap = mapfiles.read_ros_map(path)
+    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    if data.get("mode", "trinary") == "scale":
+        image = cv2.imread(str(path.parent / data["image"]), cv2.IMREAD_GRAYSCALE)
+        if image is None or image.shape != omap.occupied.shape:
+            raise mapfiles.ScenarioError(f"{path}: cannot read the map image {data['image']} as grey")
+        grey = image[::-1].astype(np.float64)
+        p = grey / 255.0 if data.get("negate", 0) else (255.0 - grey) / 255.0
+        values = np.clip(np.rint(p * 255.0), VALUE_MIN, VALUE_MAX).astype(np.uint8)
+    else:
+        values = np.full(omap.occupied.shape, cfg.initial, dtype=np.uint8)
+        values[omap.free] = VALUE_MIN
+        values[omap.occupied] = VALUE_MAX
+    values.setflags(write=False)
+    return OccupancyGrid(values=values, resolution=omap.resolution, origin=omap.origin)
+
+
+def to_png(grid: OccupancyGrid) -> np.ndarray:
+    """The grid as a picture: uint8[rows, cols] grey, north up (image row 0 is the grid's last row),
+    ``255 - value``: white free (0 -> 255), black blocked (255 -> 0), grey unknown (128 -> 127)."""
+    return np.ascontiguousarray((VALUE_MAX - grid.values)[::-1]).astype(np.uint8)

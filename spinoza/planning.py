@@ -1,0 +1,703 @@
+"""Path planning (DESIGN 3 "Planning", paper 5.1): obstacle distance, cost multiplier, wavefront, descent.
+
+A functional core over plain numpy arrays in the DESIGN 2 grid layout (``[row, col]``, row 0 at the
+world's minimum y). The grid stage hands in a bool ``blocked`` array (and a bool ``unknown`` array);
+nothing here knows about the world, the renderer, stereo or the occupancy grid.
+
+The pipeline, each step a public function so that it can be tested on its own:
+
+1. :func:`obstacle_distance` ``o(i)``: the exact (1, sqrt 2) chamfer distance, in metres, from every
+   cell to the nearest blocked cell.
+2. :func:`alpha` ``alpha(o)``: the cost multiplier, ``inf`` (impassable) closer than the robot radius,
+   ``alpha_max`` at the radius, falling linearly to 1 at the safe distance.
+3. :func:`wavefront` ``d(i)``: Dijkstra from the goal cells (``d = 0``); a step from ``j`` into ``i``
+   costs ``alpha(o(i)) * c(i, j)`` with ``c = resolution * (1 or sqrt 2)``, 8-connected, with no
+   corner cutting.
+4. :func:`descend`: the path from the start, always to the neighbour of minimum ``d``, until ``d = 0``
+   (or, on request, back along the wave: see below).
+
+:func:`plan` chains them for one goal; :func:`explore_field` is the paper's 5.2 many-source wave from
+every unknown cell the robot could stand on.
+
+Decisions written down here:
+
+* Distances are computed in cell units (steps 1 and :data:`SQRT2`) and multiplied by the resolution
+  once, so that whole-cell distances are exact floats (``o = 4 * 0.05`` is exactly ``0.2``).
+* A blocked cell has ``o = 0`` and is impassable whatever the robot radius, also with radius 0.
+* The step cost is ``multiplier[i] * step`` where ``step`` is ``resolution`` or
+  ``resolution * SQRT2`` computed once (the same float for every step of a kind); a peer that builds
+  its graph the same way gets bit-equal distances.
+* "Passable" means a finite multiplier. A diagonal step between ``j`` and ``i`` needs both cells
+  beside it (the two orthogonal neighbours shared by ``i`` and ``j``) passable.
+* Goal cells that are impassable are not sources: they keep ``d = inf`` like every impassable cell
+  (a goal closer to an obstacle than the robot radius cannot be reached).
+* :func:`descend` follows the neighbour of minimum ``d`` (the paper's literal rule), ties
+  broken by the fixed order :data:`NEIGHBOURS`; it treats cells of infinite ``d`` as impassable for
+  the corner rule, which is the same rule as the wave's (a passable cell orthogonally next to a
+  reached cell is reached). That rule ignores the step's length: where the wave arrives from two
+  sides it can take a diagonal when two straight steps were cheaper, so the walked cost can exceed
+  ``d(start)`` (on the Moving AI sets with multiplier 1: 24 of 1791 tasks, by at most 0.35 cells).
+  Given the multiplier, :func:`descend` instead follows the wave back (least
+  ``d(neighbour) + multiplier * step``), which walks exactly ``d(start)``: the steepest descent of
+  DESIGN 3 measured per metre walked. :func:`plan` offers both as ``descent="exact"`` (the default:
+  the robot and ``spinoza plan`` walk true shortest paths under the cost model) and
+  ``descent="paper"``.
+* :func:`plan` treats unknown cells as passable (DESIGN 3) and stops the wave as soon as the start is
+  settled, unless asked for the full field.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numba
+import numpy as np
+
+SQRT2 = math.sqrt(2.0)
+IMPASSABLE = math.inf  # the multiplier and the distance of a cell the robot cannot enter
+
+# The eight neighbours (d_row, d_col) in the fixed order that breaks ties in descend: the four
+# orthogonal ones first (counter-clockwise from +col), then the diagonals.
+NEIGHBOURS: tuple[tuple[int, int], ...] = (
+    (0, 1),
+    (1, 0),
+    (0, -1),
+    (-1, 0),
+    (1, 1),
+    (1, -1),
+    (-1, -1),
+    (-1, 1),
+)
+
+Cell = tuple[int, int]
+DescentRule = Literal["paper", "exact"]
+DESCENT_RULES: tuple[str, ...] = ("paper", "exact")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Parameters of the cost model (DESIGN 3 defaults, the paper's where it gives one).
+
+    Attributes:
+        resolution: cell side, m per cell (> 0).
+        robot_radius: m (>= 0); cells with obstacle distance under it are impassable.
+        safe_distance: m (> robot_radius); from here on the multiplier is 1.
+        alpha_max: the multiplier at the robot radius (finite, >= 1).
+    """
+
+    resolution: float = 0.05
+    robot_radius: float = 0.20
+    safe_distance: float = 0.60
+    alpha_max: float = 8.0
+
+    def __post_init__(self) -> None:
+        _check_resolution(self.resolution)
+        r, s, a = self.robot_radius, self.safe_distance, self.alpha_max
+        if not _is_real(r) or not math.isfinite(r) or r < 0:
+            raise ValueError(f"robot_radius must be a finite number of metres >= 0, not {_show(r)}")
+        if not _is_real(s) or not math.isfinite(s):
+            raise ValueError(f"safe_distance must be a finite number of metres, not {_show(s)}")
+        if s <= r:
+            raise ValueError(f"safe_distance {s:g} m must be greater than robot_radius {r:g} m")
+        if not _is_real(a) or not math.isfinite(a) or a < 1:
+            raise ValueError(f"alpha_max must be a finite number >= 1, not {_show(a)}")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned path and the fields it came from.
+
+    Attributes:
+        cost: ``d(start)``, the least alpha-weighted cost from the start to the goal, in metres; the
+            ``"exact"`` descent walks exactly this, the paper's may walk a little more
+            (:func:`path_cost` of ``path`` with ``multiplier``).
+        length: geometric length of ``path`` in metres (steps of 1 or sqrt 2 cells).
+        path: cells ``(row, col)`` from the start to the goal, both included.
+        wave: float64[R, C] the wave ``d`` (m, weighted). If the wave was stopped at the start,
+            cells with ``d > cost`` hold tentative values (upper bounds) or ``inf``.
+        clearance: float64[R, C] ``o``, metres to the nearest blocked cell.
+        multiplier: float64[R, C] ``alpha(o)``, ``inf`` where impassable.
+    """
+
+    cost: float
+    length: float
+    path: list[Cell]
+    wave: np.ndarray = field(compare=False, repr=False)
+    clearance: np.ndarray = field(compare=False, repr=False)
+    multiplier: np.ndarray = field(compare=False, repr=False)
+
+
+# -- validation ------------------------------------------------------------------------------------
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+
+
+def _show(value: Any) -> str:
+    """A number as Python writes it (``0.05``, not ``np.float64(0.05)``); anything else by repr."""
+    return repr(float(value)) if _is_real(value) else repr(value)
+
+
+def _check_resolution(resolution: Any) -> float:
+    if not _is_real(resolution) or not math.isfinite(resolution) or resolution <= 0:
+        raise ValueError(f"resolution must be a positive number of metres per cell, not {_show(resolution)}")
+    return float(resolution)
+
+
+def _check_grid(array: Any, name: str) -> np.ndarray:
+    grid = np.asarray(array)
+    if grid.ndim != 2 or grid.size == 0:
+        raise ValueError(f"{name} must be a non-empty 2-D grid [rows, cols], got shape {grid.shape}")
+    if grid.dtype != np.bool_:
+        raise ValueError(f"{name} must be a bool array, got dtype {grid.dtype}")
+    return np.ascontiguousarray(grid)
+
+
+def _check_same_shape(shape: tuple[int, ...], other: np.ndarray, name: str, reference: str) -> None:
+    if other.shape != shape:
+        raise ValueError(f"{name} has shape {other.shape} but {reference} has shape {shape}")
+
+
+def _check_cell(cell: Any, shape: tuple[int, ...], name: str) -> Cell:
+    try:
+        row, col = cell
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (row, col) pair of ints, not {cell!r}") from None
+    if not all(isinstance(v, int | np.integer) and not isinstance(v, bool) for v in (row, col)):
+        raise ValueError(f"{name} must be a (row, col) pair of ints, not {cell!r}")
+    row, col = int(row), int(col)
+    if not (0 <= row < shape[0] and 0 <= col < shape[1]):
+        raise ValueError(f"{name} {(row, col)} is outside the grid of {shape[0]} rows x {shape[1]} cols")
+    return row, col
+
+
+# -- obstacle distance -----------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _chamfer(blocked: np.ndarray, resolution: float) -> np.ndarray:  # pragma: no cover - compiled
+    """float64[R, C] (1, sqrt 2) chamfer distance: two raster sweeps in cells, then times resolution.
+
+    The sweeps run on a buffer with an ``inf`` border, so no neighbour needs a bounds test.
+    """
+    rows, cols = blocked.shape
+    s = np.sqrt(2.0)
+    d = np.full((rows + 2, cols + 2), np.inf)
+    for r in range(1, rows + 1):  # forward: left, up-left, up, up-right
+        up = d[r - 1]
+        cur = d[r]
+        line = blocked[r - 1]
+        left = np.inf
+        for c in range(1, cols + 1):
+            if line[c - 1]:
+                left = 0.0
+            else:
+                v = min(left + 1.0, up[c] + 1.0)
+                left = min(v, min(up[c - 1], up[c + 1]) + s)
+            cur[c] = left
+    out = np.empty((rows, cols))
+    for r in range(rows, 0, -1):  # backward: right, down-right, down, down-left
+        down = d[r + 1]
+        cur = d[r]
+        right = np.inf
+        for c in range(cols, 0, -1):
+            v = cur[c]
+            if v != 0.0:
+                v = min(v, right + 1.0, down[c] + 1.0)
+                v = min(v, min(down[c - 1], down[c + 1]) + s)
+                cur[c] = v
+            right = v
+            out[r - 1, c - 1] = v * resolution
+    return out
+
+
+def obstacle_distance(blocked: np.ndarray, resolution: float) -> np.ndarray:
+    """``o(i)``: the exact (1, sqrt 2) chamfer distance from each cell to the nearest blocked cell.
+
+    The distance is the length of the shortest 8-connected chain of cells from the cell to a blocked
+    cell, steps of 1 (orthogonal) and sqrt 2 (diagonal) cells; nothing obstructs it and the grid's
+    border is not an obstacle. Two raster sweeps (Borgefors' 3x3 mask) compute it exactly: every
+    shortest chain can be reordered into straight runs handled by the first sweep and the second.
+
+    Args:
+        blocked: bool[R, C], True where the cell is an obstacle.
+        resolution: m per cell (> 0).
+
+    Returns:
+        float64[R, C] metres: 0 on blocked cells, ``+inf`` everywhere if nothing is blocked.
+    """
+    res = _check_resolution(resolution)
+    grid = _check_grid(blocked, "blocked")
+    return _chamfer(grid, res)
+
+
+# -- cost multiplier -------------------------------------------------------------------------------
+
+
+def alpha(o: np.ndarray, config: PlannerConfig) -> np.ndarray:
+    """The cost multiplier ``alpha(o)`` of the paper's 5.1 (any shape).
+
+    ``inf`` where ``o < robot_radius`` or ``o == 0`` (a blocked cell, also with radius 0);
+    ``alpha_max`` at ``o = robot_radius``, falling linearly to 1 at ``o = safe_distance``; 1 beyond
+    (and where ``o = inf``, nothing blocked).
+
+    Args:
+        o: float64[...] obstacle distance in metres (from :func:`obstacle_distance`), no NaN, >= 0.
+        config: the radius, safe distance and ``alpha_max``.
+
+    Returns:
+        float64[...] of the same shape, values in ``[1, alpha_max]`` or ``inf``.
+    """
+    dist = np.asarray(o, dtype=np.float64)
+    if np.isnan(dist).any() or (dist < 0).any():
+        raise ValueError("o must hold obstacle distances >= 0 in metres (no NaN, no negative value)")
+    r, s, a_max = config.robot_radius, config.safe_distance, config.alpha_max
+    with np.errstate(invalid="ignore"):
+        ramp = a_max - (a_max - 1.0) * (dist - r) / (s - r)
+    out = np.where(dist >= s, 1.0, ramp)
+    out[(dist < r) | (dist == 0.0)] = IMPASSABLE
+    return out
+
+
+# -- wavefront -------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True, inline="always")
+def _sift_up(keys: np.ndarray, nodes: np.ndarray, pos: np.ndarray, i: int) -> None:  # pragma: no cover
+    key = keys[i]
+    node = nodes[i]
+    while i > 0:
+        parent = (i - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[i] = keys[parent]
+        nodes[i] = nodes[parent]
+        pos[nodes[i]] = i
+        i = parent
+    keys[i] = key
+    nodes[i] = node
+    pos[node] = i
+
+
+@numba.njit(cache=True, inline="always")
+def _sift_down(keys: np.ndarray, nodes: np.ndarray, pos: np.ndarray, n: int) -> None:  # pragma: no cover
+    i = 0
+    key = keys[0]
+    node = nodes[0]
+    while True:
+        child = 2 * i + 1
+        if child >= n:
+            break
+        if child + 1 < n and keys[child + 1] < keys[child]:
+            child += 1
+        if keys[child] >= key:
+            break
+        keys[i] = keys[child]
+        nodes[i] = nodes[child]
+        pos[nodes[i]] = i
+        i = child
+    keys[i] = key
+    nodes[i] = node
+    pos[node] = i
+
+
+@numba.njit(cache=True)
+def _dijkstra(
+    mult: np.ndarray, width: int, sources: np.ndarray, straight: float, diagonal: float, stop: int
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Dijkstra with an indexed binary heap (decrease-key) on the padded, flattened grid.
+
+    Args:
+        mult: float64[(R + 2) * (C + 2)] padded multipliers, row-major, ``inf`` on the one-cell border
+            (so no neighbour test needs a bounds check).
+        width: C + 2.
+        sources: int64[K] padded flat indices of passable source cells.
+        straight, diagonal: step lengths in metres (``resolution`` and ``resolution * sqrt 2``).
+        stop: padded flat index at which to stop once it is settled, or -1 for the full wave.
+
+    Returns:
+        float64[(R + 2) * (C + 2)] distances, ``inf`` where not reached.
+    """
+    n = mult.size
+    d = np.full(n, np.inf)
+    pos = np.full(n, -1, dtype=np.int32)  # heap position of a cell, -1 if not in the heap
+    keys = np.empty(n)
+    nodes = np.empty(n, dtype=np.int32)
+    size = 0
+    for k in range(sources.size):
+        v = sources[k]
+        if d[v] == 0.0:
+            continue
+        d[v] = 0.0
+        keys[size] = 0.0
+        nodes[size] = v
+        pos[v] = size
+        size += 1  # all keys equal: already a heap
+    orth = (1, width, -1, -width)
+    while size > 0:
+        j = nodes[0]
+        dj = keys[0]
+        pos[j] = -1
+        size -= 1
+        if size > 0:
+            keys[0] = keys[size]
+            nodes[0] = nodes[size]
+            _sift_down(keys, nodes, pos, size)
+        if j == stop:
+            break
+        for t in range(4):
+            i = j + orth[t]
+            m = mult[i]
+            if m == np.inf:
+                continue
+            nd = dj + m * straight
+            if nd < d[i]:
+                d[i] = nd
+                p = pos[i]
+                if p < 0:
+                    p = size
+                    size += 1
+                keys[p] = nd
+                nodes[p] = i
+                _sift_up(keys, nodes, pos, p)
+        for t in range(4):
+            # diagonal (dr, dc) = orth[t] + orth[t + 1]: both orthogonal side cells must be passable
+            a = orth[t]
+            b = orth[(t + 1) & 3]
+            if mult[j + a] == np.inf or mult[j + b] == np.inf:
+                continue
+            i = j + a + b
+            m = mult[i]
+            if m == np.inf:
+                continue
+            nd = dj + m * diagonal
+            if nd < d[i]:
+                d[i] = nd
+                p = pos[i]
+                if p < 0:
+                    p = size
+                    size += 1
+                keys[p] = nd
+                nodes[p] = i
+                _sift_up(keys, nodes, pos, p)
+    return d
+
+
+def _padded(array: np.ndarray, fill: float) -> np.ndarray:
+    rows, cols = array.shape
+    out = np.full((rows + 2, cols + 2), fill)
+    out[1:-1, 1:-1] = array
+    return out
+
+
+def wavefront(
+    cost_multiplier: np.ndarray,
+    goals: np.ndarray | Sequence[Cell],
+    resolution: float,
+    stop_at: Cell | None = None,
+) -> np.ndarray:
+    """The alpha-weighted wave ``d`` from the goal cells (Dijkstra, exact).
+
+    ``d(goal) = 0``; a step from ``j`` into its 8-neighbour ``i`` costs ``multiplier[i] * step``
+    with ``step = resolution`` (orthogonal) or ``resolution * sqrt 2`` (diagonal); a diagonal step
+    needs both cells beside it passable (no corner cutting). Every goal cell starts at 0 at once (the
+    many-source wave of exploration). Impassable cells (multiplier ``inf``), impassable goals among
+    them, and cells that cannot be reached get ``inf``.
+
+    Args:
+        cost_multiplier: float64[R, C], each value > 0 or ``inf`` (from :func:`alpha`).
+        goals: bool[R, C] mask of goal cells, or a sequence of ``(row, col)`` cells (an int[K, 2]
+            array counts as one).
+        resolution: m per cell (> 0).
+        stop_at: if given, stop as soon as this cell is settled. ``d`` is then final (and equal to
+            the full wave's) on every cell with ``d < d(stop_at)``, so :func:`descend` from
+            ``stop_at`` gives the same path; cells with larger ``d`` (and some with equal ``d``)
+            are left at tentative values (upper bounds) or ``inf``. A ``stop_at`` that is never
+            reached runs the full wave.
+
+    Returns:
+        float64[R, C] ``d`` in weighted metres.
+    """
+    res = _check_resolution(resolution)
+    mult = np.asarray(cost_multiplier)
+    if mult.ndim != 2 or mult.size == 0:
+        raise ValueError(f"cost_multiplier must be a non-empty 2-D grid [rows, cols], got shape {mult.shape}")
+    if not np.issubdtype(mult.dtype, np.floating):
+        raise ValueError(f"cost_multiplier must be a float array, got dtype {mult.dtype}")
+    mult = mult.astype(np.float64, copy=False)
+    if not (mult > 0).all():  # also catches NaN
+        bad = np.argwhere(~(mult > 0))[0]
+        raise ValueError(
+            f"cost_multiplier must be > 0 or inf everywhere; cell {tuple(int(v) for v in bad)} "
+            f"holds {_show(mult[tuple(bad)])}"
+        )
+    shape = mult.shape
+    rows, cols = shape
+    width = cols + 2
+    if isinstance(goals, np.ndarray) and goals.dtype == np.bool_:
+        mask = _check_grid(goals, "goals")
+        _check_same_shape(shape, mask, "goals", "cost_multiplier")
+        goal_rows, goal_cols = np.nonzero(mask)
+    else:
+        cells = [_check_cell(g, shape, f"goal {k}") for k, g in enumerate(goals)]
+        goal_rows = np.array([c[0] for c in cells], dtype=np.int64)
+        goal_cols = np.array([c[1] for c in cells], dtype=np.int64)
+    passable = np.isfinite(mult[goal_rows, goal_cols])
+    sources = ((goal_rows[passable] + 1) * width + goal_cols[passable] + 1).astype(np.int64)
+    stop = -1
+    if stop_at is not None:
+        r, c = _check_cell(stop_at, shape, "stop_at")
+        stop = (r + 1) * width + c + 1
+    d = _dijkstra(_padded(mult, IMPASSABLE).ravel(), width, sources, res, res * SQRT2, stop)
+    return d.reshape(rows + 2, width)[1:-1, 1:-1].copy()
+
+
+# -- descent ---------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _descend(
+    d: np.ndarray, mult: np.ndarray, width: int, start: int, offsets: np.ndarray, steps: np.ndarray
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Padded flat indices from ``start`` to a cell with d == 0; empty if some cell has no lower neighbour.
+
+    Args:
+        d: float64[(R + 2) * (C + 2)] padded wave, ``inf`` on the border.
+        mult: same layout; the key of neighbour ``t`` of cell ``j`` is ``d[nb] + mult[j] * steps[t]``
+            (all zeros: the paper's rule, the key is ``d[nb]``).
+        width: C + 2.
+        start: padded flat index.
+        offsets: int64[8, 3] per neighbour in tie order: flat offset, then the two side-cell offsets
+            (0, 0 for orthogonal neighbours).
+        steps: float64[8] step lengths in metres.
+    """
+    path = [start]
+    j = start
+    while d[j] != 0.0:
+        best = -1
+        best_key = np.inf
+        scale = mult[j]
+        for t in range(8):
+            i = j + offsets[t, 0]
+            di = d[i]
+            if di >= d[j]:
+                continue
+            if offsets[t, 1] != 0 and (d[j + offsets[t, 1]] == np.inf or d[j + offsets[t, 2]] == np.inf):
+                continue
+            key = di + scale * steps[t]
+            if key < best_key:
+                best = i
+                best_key = key
+        if best < 0:
+            return np.empty(0, dtype=np.int64)
+        path.append(best)
+        j = best
+    return np.array(path, dtype=np.int64)
+
+
+def descend(
+    d: np.ndarray,
+    start: Cell,
+    cost_multiplier: np.ndarray | None = None,
+    resolution: float | None = None,
+) -> list[Cell] | None:
+    """The steepest-descent path on a wave ``d`` from ``start`` to a cell with ``d == 0``.
+
+    The paper's rule (the default): each step goes to the 8-neighbour of smallest ``d``. With
+    ``cost_multiplier`` and ``resolution`` (those the wave was made with), each step goes instead to
+    the neighbour minimising ``d(neighbour) + multiplier(current) * step``, i.e. back along the wave
+    (Bellman's equation holds with equality there), so that ``path_cost(path) == d(start)`` and, with
+    multiplier 1, the path length is ``d(start)``. The paper's rule can be a little longer where the
+    wave arrives from two sides: it takes a diagonal to a lower cell when two straight steps would
+    have been cheaper (on the Moving AI sets in 24 of 1791 tasks, by at most 0.35 cells).
+
+    Either way only neighbours with ``d`` strictly below the current cell's count, ties go to the
+    first in :data:`NEIGHBOURS` order, and no step passes diagonally by a cell of infinite ``d`` (the
+    wave's corner rule: a passable cell orthogonally next to a reached cell is itself reached). On a
+    field from :func:`wavefront` every step descends, since the cell the wave came from is lower, so
+    the walk ends at a goal; a wave stopped at ``start`` gives the same path as the full wave.
+
+    Args:
+        d: float64[R, C] from :func:`wavefront` (no NaN).
+        start: ``(row, col)``.
+        cost_multiplier: optional float64[R, C], the wave's multiplier (selects the exact rule).
+        resolution: m per cell; required with ``cost_multiplier``.
+
+    Returns:
+        The cells from ``start`` to the goal, both included (``[start]`` if ``d(start) == 0``);
+        None if ``d(start)`` is ``inf``.
+
+    Raises:
+        ValueError: bad input, or a cell with no lower neighbour (``d`` is not a wave).
+    """
+    wave = np.asarray(d)
+    if wave.ndim != 2 or wave.size == 0 or not np.issubdtype(wave.dtype, np.floating):
+        raise ValueError(f"d must be a non-empty 2-D float grid, got shape {wave.shape} dtype {wave.dtype}")
+    if np.isnan(wave).any():
+        raise ValueError("d must not hold NaN")
+    row, col = _check_cell(start, wave.shape, "start")
+    if wave[row, col] == np.inf:
+        return None
+    width = wave.shape[1] + 2
+    if cost_multiplier is None:
+        if resolution is not None:
+            raise ValueError("resolution is only used with cost_multiplier (the exact descent rule)")
+        mult = np.zeros((wave.shape[0] + 2) * width)
+        res = 1.0
+    else:
+        if resolution is None:
+            raise ValueError("the exact descent rule needs the resolution the wave was made with")
+        res = _check_resolution(resolution)
+        m = np.asarray(cost_multiplier, dtype=np.float64)
+        _check_same_shape(wave.shape, m, "cost_multiplier", "d")
+        mult = _padded(m, IMPASSABLE).ravel()
+    offsets = np.array(
+        [(dr * width + dc, (dr * width) if dc else 0, dc if dr else 0) for dr, dc in NEIGHBOURS],
+        dtype=np.int64,
+    )
+    steps = np.array([res * SQRT2 if (dr and dc) else res for dr, dc in NEIGHBOURS])
+    flat = _descend(
+        _padded(wave.astype(np.float64), IMPASSABLE).ravel(),
+        mult,
+        width,
+        (row + 1) * width + col + 1,
+        offsets,
+        steps,
+    )
+    if flat.size == 0:
+        raise ValueError(
+            f"d is not a wave field: the descent from {(row, col)} reached a cell with no lower neighbour"
+        )
+    rows, cols = np.divmod(flat, width)
+    return [(int(r) - 1, int(c) - 1) for r, c in zip(rows.tolist(), cols.tolist(), strict=True)]
+
+
+def path_length(path: Sequence[Cell], resolution: float) -> float:
+    """Geometric length in metres of a chain of 8-neighbour cells (steps 1 or sqrt 2 cells)."""
+    res = _check_resolution(resolution)
+    straight = diagonal = 0
+    for (r0, c0), (r1, c1) in itertools.pairwise(path):
+        dr, dc = abs(r1 - r0), abs(c1 - c0)
+        if max(dr, dc) != 1:
+            raise ValueError(f"path steps from {(r0, c0)} to {(r1, c1)}, which are not 8-neighbours")
+        if dr and dc:
+            diagonal += 1
+        else:
+            straight += 1
+    return straight * res + diagonal * (res * SQRT2)
+
+
+def path_cost(path: Sequence[Cell], cost_multiplier: np.ndarray, resolution: float) -> float:
+    """The wave's cost of walking ``path``: sum over steps of ``multiplier(cell left) * step``.
+
+    The wave steps from ``j`` into ``i`` at ``multiplier[i] * step``; walked the other way (the robot
+    leaves ``i`` for ``j``) each step costs the multiplier of the cell it leaves. On a path from
+    :func:`descend` this is ``d(start)`` exactly when every step goes to a cell the wave came from.
+    """
+    res = _check_resolution(resolution)
+    mult = np.asarray(cost_multiplier, dtype=np.float64)
+    total = 0.0
+    for (r0, c0), (r1, c1) in itertools.pairwise(path):
+        if max(abs(r1 - r0), abs(c1 - c0)) != 1:
+            raise ValueError(f"path steps from {(r0, c0)} to {(r1, c1)}, which are not 8-neighbours")
+        step = res * SQRT2 if (r1 != r0 and c1 != c0) else res
+        total += float(mult[r0, c0]) * step
+    return total
+
+
+# -- planning and exploration ----------------------------------------------------------------------
+
+
+def _inputs(
+    blocked: np.ndarray, unknown: np.ndarray | None, config: PlannerConfig
+) -> tuple[np.ndarray, np.ndarray | None]:
+    if not isinstance(config, PlannerConfig):
+        raise ValueError(f"config must be a PlannerConfig, not {type(config).__name__}")
+    grid = _check_grid(blocked, "blocked")
+    if unknown is None:
+        return grid, None
+    unk = _check_grid(unknown, "unknown")
+    _check_same_shape(grid.shape, unk, "unknown", "blocked")
+    if (grid & unk).any():
+        cell = tuple(int(v) for v in np.argwhere(grid & unk)[0])
+        raise ValueError(f"cell {cell} is both blocked and unknown; the classes must be disjoint")
+    return grid, unk
+
+
+def plan(
+    blocked: np.ndarray,
+    start: Cell,
+    goal: Cell,
+    config: PlannerConfig | None = None,
+    unknown: np.ndarray | None = None,
+    full_field: bool = False,
+    descent: DescentRule = "exact",
+) -> Plan | None:
+    """Plan from ``start`` to ``goal`` on the alpha-weighted wave (paper 5.1).
+
+    Args:
+        blocked: bool[R, C], True on obstacle cells.
+        start, goal: ``(row, col)`` cells inside the grid, not blocked.
+        config: the cost model (default :class:`PlannerConfig`).
+        unknown: optional bool[R, C], disjoint from ``blocked``; unknown cells are passable
+            (DESIGN 3), so it only has to agree in shape.
+        full_field: compute ``d`` everywhere (for display) instead of stopping at the start.
+        descent: ``"paper"``, to the neighbour of least ``d``; or ``"exact"``, back along the wave, so
+            that the path's cost is ``cost`` (see :func:`descend`).
+
+    Returns:
+        The plan, or None when the goal cannot be reached: walled off, or the start or the goal
+        closer to an obstacle than the robot radius.
+    """
+    cfg = PlannerConfig() if config is None else config
+    grid, _ = _inputs(blocked, unknown, cfg)
+    s = _check_cell(start, grid.shape, "start")
+    g = _check_cell(goal, grid.shape, "goal")
+    for name, cell in (("start", s), ("goal", g)):
+        if grid[cell]:
+            raise ValueError(f"{name} {cell} is inside a blocked cell")
+    o = obstacle_distance(grid, cfg.resolution)
+    mult = alpha(o, cfg)
+    d = wavefront(mult, [g], cfg.resolution, stop_at=None if full_field else s)
+    if descent not in DESCENT_RULES:
+        raise ValueError(f"descent must be one of {', '.join(DESCENT_RULES)}, not {descent!r}")
+    path = descend(d, s, mult, cfg.resolution) if descent == "exact" else descend(d, s)
+    if path is None:
+        return None
+    return Plan(
+        cost=float(d[s]),
+        length=path_length(path, cfg.resolution),
+        path=path,
+        wave=d,
+        clearance=o,
+        multiplier=mult,
+    )
+
+
+def explore_field(
+    blocked: np.ndarray, unknown: np.ndarray, config: PlannerConfig | None = None
+) -> np.ndarray:
+    """The exploration wave (paper 5.2): ``d = 0`` at once on every unknown cell the robot could stand on.
+
+    Sources are the unknown cells whose multiplier is finite (at least the robot radius from every
+    blocked cell); unknown cells are passable, blocked ones define ``o``. :func:`descend` on the
+    result leads to the nearest reachable unknown region.
+
+    Args:
+        blocked: bool[R, C]; unknown: bool[R, C], disjoint from ``blocked``.
+        config: the cost model (default :class:`PlannerConfig`).
+
+    Returns:
+        float64[R, C] ``d`` in weighted metres; ``inf`` everywhere when no such cell exists, and on
+        every cell from which none can be reached.
+    """
+    cfg = PlannerConfig() if config is None else config
+    grid, unk = _inputs(blocked, unknown, cfg)
+    assert unk is not None
+    mult = alpha(obstacle_distance(grid, cfg.resolution), cfg)
+    return wavefront(mult, unk & np.isfinite(mult), cfg.resolution)

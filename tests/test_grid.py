@@ -1,0 +1,349 @@
+"""The occupancy grid (spinoza.grid): exact values of ray updates on tiny hand-made grids, classes, files.
+
+Most grids here are 10 x 10 cells of 1 m (Nav2's costmap tests do the same), so the cells a ray crosses
+can be worked out by hand: cell (row, col) covers x in [col, col + 1), y in [row, row + 1).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+from spinoza import grid, mapfiles
+from spinoza.geometry import Pose2
+
+# 1 m cells, footprint clearing off, a long mapping range: only what the rays do
+CFG = grid.GridConfig(resolution=1.0, max_range=20.0, footprint_radius=0.0)
+
+
+def empty10(config: grid.GridConfig = CFG) -> grid.OccupancyGrid:
+    return grid.OccupancyGrid.empty((10.0, 10.0), config)
+
+
+def readings(*rows: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(bearing, range_near, range_far, valid) arrays from (bearing, near, far) triples, all valid."""
+    b, near, far = (np.array([r[i] for r in rows], dtype=float) for i in range(3))
+    return b, near, far, np.ones(len(rows), dtype=bool)
+
+
+def expected_row5(cleared: range, marked: range) -> np.ndarray:
+    values = np.full((10, 10), 128, dtype=np.uint8)
+    values[5, list(cleared)] = 98
+    values[5, list(marked)] = 158
+    return values
+
+
+EAST = readings((0.0, 4.2, 6.3))  # from (2.5, 5.5): near point in col 6, far point in col 8
+
+
+# -- the ray update --------------------------------------------------------------------------------
+
+
+def test_a_single_reading_east_clears_up_to_the_near_cell_and_marks_the_interval() -> None:
+    out = grid.update(empty10(), Pose2(2.5, 5.5, 0.0), *EAST, CFG)
+    # cols 2..5 are left (t_exit 0.5 .. 3.5) before the near point 4.2; cols 6..8 meet [4.2, 6.3]
+    np.testing.assert_array_equal(out.values, expected_row5(range(2, 6), range(6, 9)))
+
+
+def test_two_frames_of_the_same_reading_step_twice() -> None:
+    once = grid.update(empty10(), Pose2(2.5, 5.5, 0.0), *EAST, CFG)
+    twice = grid.update(once, Pose2(2.5, 5.5, 0.0), *EAST, CFG)
+    assert twice.values[5, 2:6].tolist() == [68] * 4
+    assert twice.values[5, 6:9].tolist() == [188] * 3
+    assert twice.values[5, 9] == 128 and twice.values[4, 5] == 128
+
+
+def test_values_clamp_at_0_and_255() -> None:
+    g = empty10()
+    for _ in range(4):
+        g = grid.update(g, Pose2(2.5, 5.5, 0.0), *EAST, CFG)
+    assert (g.values[5, 2], g.values[5, 7]) == (8, 248)
+    for _ in range(3):
+        g = grid.update(g, Pose2(2.5, 5.5, 0.0), *EAST, CFG)
+        assert (g.values[5, 2], g.values[5, 7]) == (0, 255)
+
+
+def test_heading_is_pose_theta_plus_bearing_and_westward_rays_work() -> None:
+    # theta pi/2 + bearing pi/2 = west, from (7.5, 5.5): cols 7..4 left before 4.2, cols 3..1 meet it
+    out = grid.update(empty10(), Pose2(7.5, 5.5, math.pi / 2), *readings((math.pi / 2, 4.2, 6.3)), CFG)
+    np.testing.assert_array_equal(out.values, expected_row5(range(4, 8), range(1, 4)))
+
+
+def test_a_diagonal_ray_visits_exactly_the_cells_of_amanatides_woo() -> None:
+    # slope 1/2 from (0.5, 0.5): y = x / 2 + 0.25 meets x = 1, 2, ... and y = 1 at x = 1.5, 3.5, 5.5,
+    # 7.5, 9.5 and never passes a corner; beyond max_range, so it clears every cell to the grid's edge
+    visited = [(0, 0), (0, 1), (1, 1), (1, 2), (1, 3), (2, 3), (2, 4), (2, 5)]
+    visited += [(3, 5), (3, 6), (3, 7), (4, 7), (4, 8), (4, 9), (5, 9)]
+    out = grid.update(empty10(), Pose2(0.5, 0.5, math.atan2(1.0, 2.0)), *readings((0.0, 50.0, 60.0)), CFG)
+    expected = np.full((10, 10), 128, dtype=np.uint8)
+    expected[tuple(np.array(visited).T)] = 98
+    np.testing.assert_array_equal(out.values, expected)
+
+
+def test_each_cell_changes_once_per_frame_when_rays_share_cells() -> None:
+    # bearing 0.05 rad stays in row 5 over the grid and its interval lands in cols 6..8 as well
+    pose = Pose2(2.5, 5.5, 0.0)
+    out = grid.update(empty10(), pose, *readings((0.0, 4.2, 6.3), (0.05, 4.2, 6.3), (0.0, 4.2, 6.3)), CFG)
+    np.testing.assert_array_equal(out.values, expected_row5(range(2, 6), range(6, 9)))
+
+
+def test_marking_wins_over_clearing_in_the_same_frame_in_either_order() -> None:
+    # from (0.5, 5.5): the short reading marks cols 3, 4 ([2.5, 4.5) meets [3.2, 3.8]); the long one
+    # clears cols 0..6 and marks cols 7, 8; cols 3, 4 are both, and marked
+    short, long_ = (0.0, 3.2, 3.8), (0.0, 7.2, 7.8)
+    expected = np.full((10, 10), 128, dtype=np.uint8)
+    expected[5, [0, 1, 2, 5, 6]] = 98
+    expected[5, [3, 4, 7, 8]] = 158
+    for order in ((short, long_), (long_, short)):
+        out = grid.update(empty10(), Pose2(0.5, 5.5, 0.0), *readings(*order), CFG)
+        np.testing.assert_array_equal(out.values, expected)
+
+
+def test_a_reading_beyond_max_range_only_clears_the_cells_left_before_it() -> None:
+    config = grid.GridConfig(resolution=1.0, max_range=5.0, footprint_radius=0.0)
+    out = grid.update(empty10(config), Pose2(0.5, 5.5, 0.0), *readings((0.0, 7.2, 8.3)), config)
+    # cols 0..4 are left by t = 4.5 <= 5; col 5 holds the 5 m point and is left alone
+    np.testing.assert_array_equal(out.values, expected_row5(range(5), range(0)))
+
+
+def test_the_interval_is_clipped_at_max_range_and_an_infinite_far_edge_is_allowed() -> None:
+    config = grid.GridConfig(resolution=1.0, max_range=5.0, footprint_radius=0.0)
+    out = grid.update(empty10(config), Pose2(0.5, 5.5, 0.0), *readings((0.0, 3.2, math.inf)), config)
+    np.testing.assert_array_equal(out.values, expected_row5(range(3), range(3, 6)))
+
+
+def test_invalid_readings_change_nothing() -> None:
+    nan = np.full(3, np.nan)
+    invalid = (nan, nan, nan, np.zeros(3, dtype=bool))
+    g = empty10()
+    assert np.array_equal(grid.update(g, Pose2(2.5, 5.5, 0.0), *invalid, CFG).values, g.values)
+    # with footprint clearing on, exactly what a frame without readings does
+    config = grid.GridConfig(resolution=1.0, footprint_radius=0.3)
+    none = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
+    a = grid.update(g, Pose2(2.5, 5.5, 0.0), *invalid, config)
+    b = grid.update(g, Pose2(2.5, 5.5, 0.0), *none, config)
+    assert np.array_equal(a.values, b.values)
+
+
+def test_an_invalid_reading_among_valid_ones_is_ignored() -> None:
+    b, near, far, _ = readings((0.0, 4.2, 6.3), (1.0, -1.0, np.nan))
+    out = grid.update(empty10(), Pose2(2.5, 5.5, 0.0), b, near, far, np.array([True, False]), CFG)
+    np.testing.assert_array_equal(out.values, expected_row5(range(2, 6), range(6, 9)))
+
+
+def test_footprint_sets_the_cells_wholly_inside_the_disc_to_zero() -> None:
+    config = grid.GridConfig(resolution=1.0, footprint_radius=2.3)
+    # centred on a corner: the 4 cells round it (far corner at 1.41 m) and their 8 neighbours along the
+    # axes (2.24 m); the diagonal ones (2.83 m) stick out of the disc
+    cells = [(r, c) for r in (4, 5) for c in (4, 5)]
+    cells += [(3, 4), (3, 5), (6, 4), (6, 5), (4, 3), (5, 3), (4, 6), (5, 6)]
+    out = grid.update(empty10(config), Pose2(5.0, 5.0, 0.0), *readings(), config)
+    expected = np.full((10, 10), 128, dtype=np.uint8)
+    expected[tuple(np.array(cells).T)] = 0
+    np.testing.assert_array_equal(out.values, expected)
+
+
+def test_footprint_overrides_a_mark_of_the_same_frame() -> None:
+    config = grid.GridConfig(resolution=1.0, footprint_radius=2.3)
+    out = grid.update(empty10(config), Pose2(5.0, 5.0, 0.0), *readings((0.0, 0.2, 0.8)), config)
+    assert out.values[5, 5] == 0  # the reading marks it, the robot stands on it
+
+
+def test_a_footprint_smaller_than_a_cell_clears_only_the_cell_under_the_centre() -> None:
+    config = grid.GridConfig(resolution=1.0, footprint_radius=0.3)
+    out = grid.update(empty10(config), Pose2(5.5, 5.5, 0.0), *readings(), config)
+    assert np.argwhere(out.values != 128).tolist() == [[5, 5]]
+    assert out.values[5, 5] == 0
+
+
+def test_a_robot_outside_the_grid_updates_the_cells_its_ray_crosses() -> None:
+    # from (-2.5, 5.5) the ray enters at t = 2.5: col 0 is left at 3.5 < 4.2, cols 1..3 meet [4.2, 6.3]
+    out = grid.update(empty10(), Pose2(-2.5, 5.5, 0.0), *EAST, CFG)
+    np.testing.assert_array_equal(out.values, expected_row5(range(1), range(1, 4)))
+
+
+def test_update_returns_a_new_read_only_grid_and_leaves_the_input_alone() -> None:
+    g = empty10()
+    before = g.values.copy()
+    out = grid.update(g, Pose2(2.5, 5.5, 0.0), *EAST, CFG)
+    assert out is not g and np.array_equal(g.values, before)
+    assert (out.resolution, out.origin) == (g.resolution, g.origin)
+    with pytest.raises(ValueError):
+        out.values[0, 0] = 1
+
+
+def test_the_default_config_is_the_papers_numbers() -> None:
+    c = grid.GridConfig()
+    assert (c.resolution, c.initial, c.step) == (0.05, 128, 30)
+    assert (c.blocked_threshold, c.clear_threshold) == (158, 98)
+    assert (c.max_range, c.footprint_radius) == (4.0, 0.20)
+
+
+# -- grids and classes -----------------------------------------------------------------------------
+
+
+def test_empty_grid_has_the_size_and_initial_value() -> None:
+    g = grid.OccupancyGrid.empty((0.5, 0.3), grid.GridConfig(), origin=(1.0, -2.0))
+    assert g.shape == (6, 10) and g.resolution == 0.05 and g.origin == (1.0, -2.0)
+    assert np.all(g.values == 128) and g.values.dtype == np.uint8
+    assert grid.OccupancyGrid.empty((0.52, 0.3)).shape == (6, 11)  # a part cell is a cell
+
+
+def test_world_to_cell_and_cell_to_world() -> None:
+    g = grid.OccupancyGrid.empty((1.0, 1.0), origin=(-0.5, 2.0))
+    assert g.world_to_cell(-0.5, 2.0) == (0, 0)
+    assert g.world_to_cell(-0.26, 2.11) == (2, 4)
+    assert g.world_to_cell(-0.52, 2.0) == (0, -1) and not g.contains(0, -1)
+    x, y = g.cell_to_world(2, 4)
+    assert (x, y) == pytest.approx((-0.275, 2.125))
+    assert g.world_to_cell(x, y) == (2, 4)
+
+
+def test_classify_thresholds_at_158_and_98() -> None:
+    values = np.array([[0, 98, 99, 128], [157, 158, 255, 97]], dtype=np.uint8)
+    expected = [[grid.CLEAR, grid.CLEAR, grid.UNKNOWN, grid.UNKNOWN], [grid.UNKNOWN, grid.BLOCKED, 1, 0]]
+    out = grid.classify(values)
+    assert out.dtype == np.int8 and out.tolist() == expected
+    assert grid.classify(values, grid.GridConfig(blocked_threshold=200, clear_threshold=50))[1].tolist() == [
+        -1,
+        -1,
+        1,
+        -1,
+    ]
+
+
+# -- files and pictures ----------------------------------------------------------------------------
+
+
+def asymmetric() -> grid.OccupancyGrid:
+    """3 rows x 4 cols: blocked in the south-west corner (row 0, col 0), clear in the north-east."""
+    values = np.full((3, 4), 128, dtype=np.uint8)
+    values[0, 0] = 255
+    values[0, 1] = 158
+    values[2, 3] = 0
+    values[1, 2] = 98
+    values[2, 0] = 157
+    return grid.OccupancyGrid(values=values, resolution=0.25, origin=(-1.5, 2.0))
+
+
+def read_pgm(path: Path) -> np.ndarray:
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    assert image is not None, f"cannot read {path}"
+    return image
+
+
+def test_ros_trinary_round_trip_keeps_the_classes_and_flips_rows(tmp_path: Path) -> None:
+    g = asymmetric()
+    pgm, yml = grid.to_ros(g, tmp_path / "map")
+    assert (pgm.name, yml.name) == ("map.pgm", "map.yaml")
+    image = read_pgm(pgm)
+    assert image.shape == (3, 4) and image.dtype == np.uint8
+    assert image[2, 0] == 0 and image[0, 0] == 205 and image[0, 3] == 254  # north up: row 0 is on the bottom
+    meta = yaml.safe_load(yml.read_text())
+    assert meta["image"] == "map.pgm" and meta["mode"] == "trinary" and meta["negate"] == 0
+    assert meta["resolution"] == 0.25 and meta["origin"] == [-1.5, 2.0, 0.0]
+    back = grid.from_ros(yml)
+    assert np.array_equal(grid.classify(back.values), grid.classify(g.values))
+    assert (back.resolution, back.origin) == (0.25, (-1.5, 2.0))
+    omap = mapfiles.read_ros_map(yml)  # the thresholds agree with map_server's reading of the pixels
+    assert np.array_equal(omap.occupied, grid.classify(g.values) == grid.BLOCKED)
+    assert np.array_equal(omap.unknown, grid.classify(g.values) == grid.UNKNOWN)
+
+
+def test_ros_scale_round_trip_keeps_values_within_1(tmp_path: Path) -> None:
+    values = np.random.default_rng(3).integers(0, 256, size=(7, 5), dtype=np.uint8)
+    values[0, 0], values[6, 4] = 255, 0
+    g = grid.OccupancyGrid(values=values, resolution=0.05, origin=(0.0, 0.0))
+    pgm, yml = grid.to_ros(g, tmp_path / "scaled", mode="scale")
+    image = read_pgm(pgm)
+    assert image[6, 0] == 0 and image[0, 4] == 255  # 255 - value, rows flipped
+    assert yaml.safe_load(yml.read_text())["mode"] == "scale"
+    back = grid.from_ros(yml)
+    assert np.max(np.abs(back.values.astype(int) - values.astype(int))) <= 1
+    classes = grid.classify(values)
+    assert np.array_equal(grid.classify(back.values), classes)
+    omap = mapfiles.read_ros_map(yml)  # map_server's trinary reading of a scale map: our classes
+    assert np.array_equal(omap.occupied, classes == grid.BLOCKED)
+    assert np.array_equal(omap.unknown, classes == grid.UNKNOWN)
+
+
+def test_to_png_is_north_up_white_free_black_blocked_grey_unknown() -> None:
+    image = grid.to_png(asymmetric())
+    assert image.dtype == np.uint8 and image.shape == (3, 4)
+    assert image[2, 0] == 0 and image[0, 3] == 255 and image[1, 3] == 127
+
+
+def test_to_ros_rejects_an_unknown_mode(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="mode"):
+        grid.to_ros(asymmetric(), tmp_path / "m", mode="raw")  # type: ignore[arg-type]
+
+
+def test_from_ros_of_a_missing_file_names_it(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"nope\.yaml"):
+        grid.from_ros(tmp_path / "nope.yaml")
+
+
+# -- bad input -------------------------------------------------------------------------------------
+
+
+def test_reading_arrays_of_different_shapes_are_refused() -> None:
+    b, near, far, valid = readings((0.0, 1.0, 2.0), (0.1, 1.0, 2.0))
+    with pytest.raises(ValueError, match="one shape"):
+        grid.update(empty10(), Pose2(2.5, 5.5, 0.0), b, near[:1], far, valid, CFG)
+    with pytest.raises(ValueError, match="1-D"):
+        grid.update(empty10(), Pose2(2.5, 5.5, 0.0), b[None], near, far, valid, CFG)
+    with pytest.raises(ValueError, match="bool"):
+        grid.update(empty10(), Pose2(2.5, 5.5, 0.0), b, near, far, valid.astype(int), CFG)
+
+
+@pytest.mark.parametrize(
+    "pose", [Pose2(math.nan, 1.0, 0.0), Pose2(1.0, math.inf, 0.0), Pose2(1.0, 1.0, math.nan)]
+)
+def test_a_non_finite_pose_is_refused(pose: Pose2) -> None:
+    with pytest.raises(ValueError, match="pose"):
+        grid.update(empty10(), pose, *EAST, CFG)
+
+
+@pytest.mark.parametrize(
+    ("reading", "field"),
+    [
+        ((0.0, -0.5, 2.0), r"range_near\[1\]"),
+        ((0.0, math.nan, 2.0), r"range_near\[1\]"),
+        ((0.0, 2.0, 1.0), r"range_far\[1\]"),
+        ((0.0, 1.0, -2.0), r"range_far\[1\]"),
+        ((math.inf, 1.0, 2.0), r"bearing\[1\]"),
+    ],
+)
+def test_bad_readings_are_refused_naming_the_field(reading: tuple[float, float, float], field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        grid.update(empty10(), Pose2(2.5, 5.5, 0.0), *readings((0.0, 1.0, 2.0), reading), CFG)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"resolution": 0.0}, "resolution"),
+        ({"max_range": math.inf}, "max_range"),
+        ({"footprint_radius": -0.1}, "footprint_radius"),
+        ({"step": 0}, "step"),
+        ({"initial": 300}, "initial"),
+        ({"blocked_threshold": 120}, "blocked_threshold"),
+    ],
+)
+def test_bad_config_is_refused_naming_the_field(kwargs: dict[str, float], field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        grid.GridConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_a_grid_of_the_wrong_type_is_refused() -> None:
+    with pytest.raises(ValueError, match="uint8"):
+        grid.OccupancyGrid(values=np.zeros((2, 2), dtype=np.int16), resolution=0.05)
+    with pytest.raises(ValueError, match="2-D"):
+        grid.OccupancyGrid(values=np.zeros(4, dtype=np.uint8), resolution=0.05)
+    with pytest.raises(ValueError, match="resolution"):
+        grid.OccupancyGrid(values=np.zeros((2, 2), dtype=np.uint8), resolution=-1.0)
