@@ -2,6 +2,13 @@
 
 Tests never time things; this module does, for ``spinoza bench``. Each target returns plain JSON data.
 
+* ``stereo``: our matcher (trinocular and binocular, with validation) against ``cv2.StereoBM``
+  (blockSize 5, one pair, numDisparities rounded up to a multiple of 16) on the same rendered frame,
+  at 128x120 with 20 disparities and at 640x480 with 64; StereoBM once on one thread (the reference
+  conditions of DESIGN 7) and once with OpenCV's default threads. Then accuracy: density and
+  bad-pixel rate (|d - d_true| > 1 among valid pixels) on rendered frames of the shipped worlds
+  against the renderer's truth, binocular and trinocular, and on Middlebury Tsukuba.
+
 * ``render``: one rig frame (three 128x120 images with true depth) on the default world ``lab`` from
   several poses along its free space; the median time, its share of the paper's 500 ms frame period,
   and the ratio to the peer renderer that supersamples every pixel (what adaptive supersampling saves).
@@ -9,15 +16,22 @@ Tests never time things; this module does, for ``spinoza bench``. Each target re
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import statistics
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
+import cv2
+import numba
 import numpy as np
 
-from spinoza.render import Renderer, RigConfig, make_rig
-from spinoza.scenario import load_scenario
+from spinoza import metrics, stereo
+from spinoza.render import Renderer, RigConfig, RigFrame, make_rig
+from spinoza.robot import rig_geometry, stereo_views
+from spinoza.scenario import load_scenario, shipped_scenarios
 from spinoza.world import World
 
 FRAME_PERIOD_MS = 500.0  # the paper's 2 Hz stereo rate
@@ -66,7 +80,105 @@ def bench_render(frames: int = 30) -> dict[str, Any]:
     }
 
 
-TARGETS: dict[str, Callable[..., dict[str, Any]]] = {"render": bench_render}
+TSUKUBA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "tsukuba"
+ACCURACY_POSES = 4  # rendered frames per world for the accuracy report
+
+
+def _stereo_speed(
+    frame: RigFrame, geometry: stereo.RigGeometry, disparities: int, repeats: int
+) -> dict[str, Any]:
+    config = stereo.StereoConfig(disparities=disparities)
+    ref, tri = stereo_views(frame, "trinocular")
+    _, bino = stereo_views(frame, "binocular")
+    ours_tri = _median_ms(lambda: stereo.match(ref, tri, config, geometry), repeats)
+    ours_bino = _median_ms(lambda: stereo.match(ref, bino, config, geometry), repeats)
+    bm = cv2.StereoBM_create(  # type: ignore[attr-defined]
+        numDisparities=16 * math.ceil(disparities / 16), blockSize=5
+    )
+    left, right = frame.images["left"], frame.images["ref"]
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        bm_one = _median_ms(lambda: bm.compute(left, right), repeats)
+    finally:
+        cv2.setNumThreads(threads)
+    bm_default = _median_ms(lambda: bm.compute(left, right), repeats)
+    h, w = ref.shape
+    return {
+        "size": f"{w}x{h}x{disparities}",
+        "trinocular_ms": round(ours_tri, 3),
+        "binocular_ms": round(ours_bino, 3),
+        "stereobm_1_thread_ms": round(bm_one, 3),
+        "stereobm_default_threads_ms": round(bm_default, 3),
+        "trinocular_over_stereobm_1_thread": round(ours_tri / bm_one, 3),
+        "trinocular_over_stereobm_default": round(ours_tri / bm_default, 3),
+    }
+
+
+def _render(scenario_name: str, config: RigConfig) -> tuple[RigFrame, stereo.RigGeometry]:
+    scenario = load_scenario(scenario_name)
+    rig = make_rig(config)
+    geometry = rig_geometry(rig)
+    frame = Renderer(rig).render(World(scenario).snapshot(), np.random.default_rng(scenario.seed))
+    return frame, geometry
+
+
+def world_accuracy(name: str, poses: int = ACCURACY_POSES, seed: int = 0) -> dict[str, Any]:
+    """Binocular and trinocular accuracy over ``poses`` rendered frames of one shipped world."""
+    scenario = load_scenario(name)
+    world = World(scenario)
+    rig = make_rig(RigConfig.from_spec(scenario.rig))
+    geometry = rig_geometry(rig)
+    renderer = Renderer(rig)
+    rng = np.random.default_rng(seed)
+    totals: dict[str, metrics.StereoAccuracy] = {}
+    for pose in metrics.free_poses(world, poses, rng):
+        snapshot = dataclasses.replace(world.snapshot(), T_world_robot=pose)
+        frame = renderer.render(snapshot, rng)
+        mask = metrics.obstacle_pixels(frame.depth["ref"], geometry)
+        for views in ("binocular", "trinocular"):
+            ref, others = stereo_views(frame, views)
+            result = stereo.match(ref, others, stereo.StereoConfig(), geometry)
+            accuracy = metrics.stereo_accuracy(result.disparity, frame.disparity, mask)
+            totals[views] = totals[views] + accuracy if views in totals else accuracy
+    return {views: acc.as_dict() for views, acc in totals.items()}
+
+
+def tsukuba_accuracy() -> dict[str, Any] | None:
+    """Tsukuba (reference col3; col4 at (-1, 0), col2 at (1, 0)); None when the data is absent."""
+    if not TSUKUBA.is_dir():
+        return None
+    from spinoza import imageio
+
+    ref = imageio.read_grey(TSUKUBA / "scene1.row3.col3.ppm")
+    col4 = imageio.read_grey(TSUKUBA / "scene1.row3.col4.ppm")
+    col2 = imageio.read_grey(TSUKUBA / "scene1.row3.col2.ppm")
+    truth_raw = imageio.read_grey(TSUKUBA / "truedisp.row3.col3.pgm").astype(np.float32)
+    truth = np.where(truth_raw > 0, truth_raw / 16.0, np.nan)
+    out = {}
+    for name, views in (
+        ("binocular", [stereo.View(col4, (-1.0, 0.0))]),
+        ("trinocular", [stereo.View(col4, (-1.0, 0.0)), stereo.View(col2, (1.0, 0.0))]),
+    ):
+        result = stereo.match(ref, views, stereo.StereoConfig())
+        out[name] = metrics.stereo_accuracy(result.disparity, truth).as_dict()
+    return out
+
+
+def bench_stereo(frames: int = 30) -> dict[str, Any]:
+    small = _render("lab", RigConfig())
+    large = _render("lab", RigConfig(image_size=(640, 480)))
+    worlds = {name: world_accuracy(name) for name in shipped_scenarios() if name != "calibration"}
+    return {
+        "speed_128x120x20": _stereo_speed(*small, 20, frames),
+        "speed_640x480x64": _stereo_speed(*large, 64, max(frames // 3, 3)),
+        "numba_threads": numba.get_num_threads(),
+        "accuracy_rendered": worlds,
+        "accuracy_tsukuba": tsukuba_accuracy(),
+    }
+
+
+TARGETS: dict[str, Callable[..., dict[str, Any]]] = {"render": bench_render, "stereo": bench_stereo}
 
 
 def run(target: str, frames: int = 30) -> dict[str, Any]:
@@ -76,8 +188,17 @@ def run(target: str, frames: int = 30) -> dict[str, Any]:
 
 
 def format_results(results: dict[str, Any]) -> str:
-    lines = []
+    lines: list[str] = []
+
+    def walk(prefix: str, values: dict[str, Any], depth: int) -> None:
+        for key, value in values.items():
+            if isinstance(value, dict):
+                lines.append(f"{'  ' * depth}{key}:")
+                walk(prefix, value, depth + 1)
+            else:
+                lines.append(f"{'  ' * depth}{key:34s} {value}")
+
     for name, values in results.items():
         lines.append(f"[{name}]")
-        lines.extend(f"  {key:24s} {value}" for key, value in values.items())
+        walk(name, values, 1)
     return "\n".join(lines)

@@ -1,8 +1,10 @@
 """The ``spinoza`` command line (DESIGN 5).
 
 Exit codes: 0 success, 1 bad input (a one-line reason on stderr), 3 task not completed.
-Subcommands so far: ``render`` (what the robot's cameras see, with the truth beside it) and
-``bench`` (timings as ratios against a peer in the same process).
+Subcommands: ``render`` (what the robot's cameras see, with the truth beside it), ``stereo`` (our
+stereo and validation on anyone's image files), ``run`` (the closed loop, headless, with metrics),
+``plan`` (the safe wavefront on a map) and ``bench`` (timings as ratios against a peer in the same
+process).
 """
 
 from __future__ import annotations
@@ -11,17 +13,21 @@ import argparse
 import json
 import math
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from spinoza import bench, imageio
+from spinoza import bench, grid, imageio, mapfiles, metrics, planning, stereo
 from spinoza.render import CAMERA_NAMES, Renderer, RigConfig, make_rig
+from spinoza.robot import Robot, RobotConfig
 from spinoza.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 from spinoza.world import World
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_COMPLETED = 0, 1, 3
+DEFAULT_MAX_SIM_TIME = 1200.0  # s
 
 
 class CliError(ValueError):
@@ -86,6 +92,212 @@ def cmd_render(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _view(text: str) -> tuple[Path, tuple[float, float]]:
+    path, sep, offset = text.rpartition(":")
+    if not sep or not path:
+        raise CliError(f"--view: expected FILE:OX,OY, got {text!r}")
+    ox, oy = _floats(offset, 2, f"--view {text}")
+    if ox == 0 and oy == 0:
+        raise CliError(f"--view {text}: the offset per unit disparity must not be 0,0")
+    return Path(path), (ox, oy)
+
+
+def cmd_stereo(args: argparse.Namespace) -> int:
+    if not args.view:
+        raise CliError("--view: give at least one FILE:OX,OY")
+    if args.disparities < 2:
+        raise CliError(f"--disparities: must be at least 2, got {args.disparities}")
+    out = Path(args.out) if args.out else None
+    if out is not None and out.suffix.lower() not in (".pfm", ".png"):
+        raise CliError(f"--out: must end in .pfm or .png, got {out.name!r}")
+    reference = imageio.read_grey(Path(args.ref))
+    views = []
+    for text in args.view:
+        path, offset = _view(text)
+        image = imageio.read_grey(path)
+        if image.shape != reference.shape:
+            got, want = f"{image.shape[1]}x{image.shape[0]}", f"{reference.shape[1]}x{reference.shape[0]}"
+            raise CliError(f"--view {path}: size {got} differs from the reference's {want}")
+        views.append(stereo.View(image, offset))
+    config = stereo.StereoConfig(disparities=args.disparities)
+    stereo.match(reference, views, config)  # the first call compiles; time the second
+    t0 = time.perf_counter()
+    result = stereo.match(reference, views, config)
+    elapsed = (time.perf_counter() - t0) * 1000.0
+    if out is not None:
+        if out.suffix.lower() == ".pfm":
+            imageio.write_pfm(out, result.disparity)
+        else:
+            imageio.write_png(out, imageio.disparity_to_png16(result.disparity))
+    reasons = {reason.name.lower(): int(np.sum(result.reason == reason)) for reason in stereo.Reason}
+    summary = {
+        "width": int(reference.shape[1]),
+        "height": int(reference.shape[0]),
+        "views": len(views),
+        "disparities": args.disparities,
+        "density": round(result.density, 4),
+        "ms": round(elapsed, 3),
+        "reasons": reasons,
+        "out": str(out) if out else None,
+    }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(
+            f"{summary['width']}x{summary['height']}, {len(views)} view(s), {args.disparities} disparities: "
+            f"density {summary['density']:.3f} in {elapsed:.2f} ms" + (f"; wrote {out}" if out else "")
+        )
+    return EXIT_OK
+
+
+def _write_run_outputs(out: Path, robot: Robot, trajectory: list[tuple[float, ...]]) -> list[str]:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise CliError(f"--out: cannot create {out}: {error.strerror}") from None
+    pgm, yaml_path = grid.to_ros(robot.grid, out / "map", "trinary", robot.grid_config)
+    imageio.write_png(out / "map.png", grid.to_png(robot.grid))
+    with open(out / "trajectory.csv", "w", encoding="utf-8") as f:
+        f.write("t,x,y,theta,odom_x,odom_y,odom_theta\n")
+        f.writelines(",".join(f"{v:.4f}" for v in row) + "\n" for row in trajectory)
+    written = [pgm.name, yaml_path.name, "map.png", "trajectory.csv"]
+    if robot.last is not None:
+        frame = robot.last.frame
+        for name, image in frame.images.items():
+            imageio.write_png(out / f"{name}.png", image)
+            written.append(f"{name}.png")
+        if robot.last.stereo is not None:
+            disparity = robot.last.stereo.disparity
+            imageio.write_pfm(out / "disparity.pfm", disparity)
+            imageio.write_png(
+                out / "depth.png",
+                imageio.depth_to_grey(robot.geometry.fx * robot.geometry.baseline / disparity),
+            )
+            written += ["disparity.pfm", "depth.png"]
+    return written
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    scenario = _load(args)
+    if args.max_sim_time is not None and not (math.isfinite(args.max_sim_time) and args.max_sim_time > 0):
+        raise CliError(f"--max-sim-time: must be a positive number of seconds, got {args.max_sim_time}")
+    goal = _floats(args.goal, 2, "--goal") if args.goal is not None else None
+    robot = Robot(RobotConfig(views=args.views, truth_sensor=args.truth_sensor))
+    robot.reset(scenario, args.seed)
+    try:
+        if goal is not None:
+            robot.set_goal(goal[0], goal[1])
+        else:
+            robot.start_exploring()
+    except ValueError as error:
+        raise CliError(f"--goal: {error}") from None
+    monitor = metrics.Monitor()
+    monitor.observe(robot)
+    limit = args.max_sim_time if args.max_sim_time is not None else DEFAULT_MAX_SIM_TIME
+    trajectory: list[tuple[float, ...]] = []
+    world = robot.world
+    assert world is not None
+    with tqdm(total=round(limit), unit="sim s", file=sys.stderr, disable=args.quiet, leave=False) as bar:
+        shown = 0
+        while robot.mode in ("goto", "explore") and world.time < limit - 1e-9:
+            state = robot.step()
+            monitor.observe(robot)
+            p, o = state.T_world_robot, state.T_odom_robot
+            trajectory.append((state.time, p.x, p.y, p.theta, o.x, o.y, o.theta))
+            if int(state.time) > shown:
+                bar.update(int(state.time) - shown)
+                shown = int(state.time)
+                bar.set_postfix(status=state.status, collisions=state.collisions, refresh=False)
+    summary = monitor.summary(robot)
+    if args.out:
+        summary["written"] = _write_run_outputs(Path(args.out), robot, trajectory)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(
+            f"{scenario.name}: {summary['status']} after {summary['sim_time']} s simulated "
+            f"({summary['wall_time']} s wall), explored {summary['explored_fraction']}, "
+            f"map accuracy {summary['map_accuracy']}, collisions {summary['collisions']}"
+        )
+    done = summary["status"] in ("reached", "explored")
+    return EXIT_OK if done else EXIT_NOT_COMPLETED
+
+
+def _plan_map(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray, float, tuple[float, float], bool]:
+    """(blocked, unknown, resolution, origin, rows_from_top) of the --map argument."""
+    path = Path(args.map)
+    suffix = path.suffix.lower()
+    if suffix == ".map":
+        omap = mapfiles.read_movingai_map(path, resolution=args.resolution or mapfiles.MOVINGAI_RESOLUTION)
+        resolution = 1.0 if args.cells and args.resolution is None else omap.resolution
+        return omap.occupied, omap.unknown, resolution, (0.0, 0.0), True
+    if suffix in (".yaml", ".yml", ".pgm"):
+        omap = mapfiles.read_ros_map(path, resolution=args.resolution)
+        return omap.occupied, omap.unknown, omap.resolution, omap.origin, False
+    scenario = load_scenario(args.map, resolution=args.resolution)
+    world = World(scenario)
+    blocked = world.raster(scenario.grid_resolution)
+    return blocked, np.zeros_like(blocked), scenario.grid_resolution, (0.0, 0.0), False
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    for name in ("alpha_max", "safe_distance", "radius"):
+        value = getattr(args, name)
+        if not math.isfinite(value):
+            raise CliError(f"--{name.replace('_', '-')}: must be finite, got {value}")
+    blocked, unknown, resolution, origin, from_top = _plan_map(args)
+    rows, cols = blocked.shape
+    try:
+        config = planning.PlannerConfig(
+            resolution=resolution,
+            robot_radius=args.radius,
+            safe_distance=args.safe_distance,
+            alpha_max=args.alpha_max,
+        )
+    except ValueError as error:
+        raise CliError(str(error)) from None
+
+    def to_cell(text: str, what: str) -> tuple[int, int]:
+        a, b = _floats(text, 2, what)
+        if args.cells:
+            if a != int(a) or b != int(b):
+                raise CliError(f"{what}: --cells takes whole cell coordinates, got {text!r}")
+            col, row_top = int(a), int(b)
+            row = rows - 1 - row_top if from_top else row_top
+        else:
+            col, row = math.floor((a - origin[0]) / resolution), math.floor((b - origin[1]) / resolution)
+        if not (0 <= row < rows and 0 <= col < cols):
+            raise CliError(f"{what}: {text} is outside the map ({cols} x {rows} cells)")
+        if blocked[row, col]:
+            raise CliError(f"{what}: {text} is inside an obstacle")
+        return row, col
+
+    start, goal = to_cell(args.start, "--start"), to_cell(args.goal, "--goal")
+    result = planning.plan(blocked, start, goal, config, unknown=unknown & ~blocked)
+
+    def show(cell: tuple[int, int]) -> list[float]:
+        row, col = cell
+        if args.cells:
+            return [col, rows - 1 - row if from_top else row]
+        return [
+            round(origin[0] + (col + 0.5) * resolution, 6),
+            round(origin[1] + (row + 0.5) * resolution, 6),
+        ]
+
+    payload = {
+        "cost": None if result is None else result.cost,
+        "length": None if result is None else result.length,
+        "path": [] if result is None else [show(c) for c in result.path],
+    }
+    if args.json:
+        print(json.dumps(payload))
+    elif result is None:
+        print("no path: the goal cannot be reached from the start")
+    else:
+        print(f"cost {result.cost:.6f}, length {result.length:.6f}, {len(result.path)} cells")
+    return EXIT_OK if result is not None else EXIT_NOT_COMPLETED
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     if args.frames < 1:
         raise CliError(f"--frames: must be at least 1, got {args.frames}")
@@ -108,6 +320,54 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--seed", type=int, help="camera-noise seed (default: the scenario's)")
     render.add_argument("--out", required=True, help="directory for the PNG and PFM files")
     render.set_defaults(func=cmd_render)
+
+    stereo_parser = sub.add_parser("stereo", help="the stereo and validation stages on image files")
+    stereo_parser.add_argument("ref", help="the reference image (colour is converted to grey)")
+    stereo_parser.add_argument(
+        "--view",
+        action="append",
+        default=[],
+        help="FILE:OX,OY, a view and its pixel offset per unit disparity",
+    )
+    stereo_parser.add_argument("--disparities", type=int, default=20, help="disparities 0..N-1 (default 20)")
+    stereo_parser.add_argument("--out", help="write the disparity: .pfm (NaN invalid) or .png (16-bit, x16)")
+    stereo_parser.add_argument(
+        "--json", action="store_true", help="print density, timing and reasons as JSON"
+    )
+    stereo_parser.set_defaults(func=cmd_stereo)
+
+    run = sub.add_parser("run", help="run the closed loop headless and print the metrics")
+    run.add_argument("--scenario", required=True, help="a shipped name, a .json file, or a map file")
+    task = run.add_mutually_exclusive_group(required=True)
+    task.add_argument("--explore", action="store_true", help="explore until nothing reachable is unknown")
+    task.add_argument("--goal", help="X,Y in metres: go there")
+    run.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    run.add_argument(
+        "--max-sim-time", type=float, help=f"simulated seconds (default {DEFAULT_MAX_SIM_TIME:g})"
+    )
+    run.add_argument("--views", choices=["trinocular", "binocular"], default="trinocular")
+    run.add_argument(
+        "--truth-sensor", action="store_true", help="REFERENCE ONLY: an ideal range sensor, no stereo"
+    )
+    run.add_argument("--resolution", type=float, help="metres per pixel or cell of a map file")
+    run.add_argument("--json", action="store_true", help="print the final metrics as one JSON object")
+    run.add_argument("--out", help="directory for the map (PGM+YAML, PNG), trajectory (CSV) and last images")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+
+    plan = sub.add_parser("plan", help="plan a path on a map file or scenario with the safe wavefront")
+    plan.add_argument("--map", required=True, help="a ROS .yaml/.pgm, a Moving AI .map, or a scenario")
+    plan.add_argument("--start", required=True, help="X,Y (metres, or cells with --cells)")
+    plan.add_argument("--goal", required=True, help="X,Y (metres, or cells with --cells)")
+    plan.add_argument(
+        "--cells", action="store_true", help="Moving AI cell coordinates: x = column, y = row from top"
+    )
+    plan.add_argument("--alpha-max", type=float, default=8.0)
+    plan.add_argument("--safe-distance", type=float, default=0.60)
+    plan.add_argument("--radius", type=float, default=0.20)
+    plan.add_argument("--resolution", type=float, help="metres per cell (map files without a scale)")
+    plan.add_argument("--json", action="store_true", help='print {"cost", "length", "path"}')
+    plan.set_defaults(func=cmd_plan)
 
     bench_parser = sub.add_parser("bench", help="benchmarks, as ratios against a peer in the same process")
     bench_parser.add_argument("target", nargs="?", default="all", choices=[*bench.TARGETS, "all"])

@@ -40,7 +40,7 @@ The update rule (:func:`update`), decisions written down here:
 * Invalid columns change nothing (their arrays may hold NaN). Parts of a ray outside the grid are
   dropped; a robot outside the grid still updates the cells its rays cross.
 
-The maximum mapping range (:data:`MAX_RANGE`, 4 m), like Nav2's ``obstacle_max_range``: a stereo range
+The maximum mapping range (:data:`MAX_RANGE`, 2 m), like Nav2's ``obstacle_max_range``: a stereo range
 is ``Z = f b / d``, so a disparity error of ``dd`` px is a range error of ``Z^2 dd / (f b)``. On
 Spinoza's rig (128 px across an 80 deg field, ``f = 64 / tan 40 deg = 76.3 px``, ``b = 0.10 m``,
 ``f b = 7.63 px m``) the disparity at 4 m is 1.9 px, so one pixel of error is 50 % of the range (2.1 m)
@@ -49,8 +49,13 @@ and the quantisation interval ``[d + 0.5, d - 0.5]`` alone spans 3.2 m to 5.5 m.
 ``d = 1`` it is 5.1 to 15 m, which tells the grid nothing about where the surface is. With 4 m those
 far readings still clear the 4 m nearest the robot (the surface is at least 5.1 m away), a ``d = 2``
 reading marks 3.05 to 4 m (clipped), and every nearer one is mapped whole, its blocked band at most
-about 1 m deep (0.5 m at d = 4, 1.9 m). Chosen by this reasoning, not yet by measurement on the loop:
-re-measure with the planar-map range error (DESIGN 6) once the whole loop runs.
+about 1 m deep (0.5 m at d = 4, 1.9 m). That reasoning gave 4 m as the longest sensible range; the
+default was then measured on the closed loop (``lab``, explore, trinocular, seed 1): every marked band
+that lies in front of or behind the true surface by more than 0.10 m is a false obstacle until a nearer
+view clears it, so a shorter range trades exploration time for accuracy. Map accuracy / explored
+fraction / simulated seconds: 4 m 0.83 / 0.91 / 175 s (before the planar map's nearest-surface median),
+3 m 0.94 / 0.95 / 291 s, 2.5 m 0.93-0.94 / 0.95-0.97 / 190-380 s, 2 m 0.96 / 0.96 / 256 s,
+1.5 m 0.98 / 0.97 / 593 s. 2 m meets both 0.95 bars at a reasonable exploration time.
 
 Files: :func:`to_ros` writes a ROS map_server PGM + YAML (``trinary`` or ``scale``), :func:`from_ros`
 reads one back (through :func:`spinoza.mapfiles.read_ros_map`), :func:`to_png` gives the picture.
@@ -80,7 +85,7 @@ VALUE_MIN: Final = 0  # certainly free; also what the footprint sets
 VALUE_MAX: Final = 255  # certainly occupied (uint8)
 BLOCKED_THRESHOLD: Final = INITIAL_VALUE + STEP  # 158: values >= this are blocked
 CLEAR_THRESHOLD: Final = INITIAL_VALUE - STEP  # 98: values <= this are clear
-MAX_RANGE: Final = 4.0  # m: see the module docstring for why
+MAX_RANGE: Final = 2.0  # m: measured on the closed loop, see the module docstring
 FOOTPRINT_RADIUS: Final = 0.20  # m: the robot's radius (DESIGN 3 "World")
 
 # classes of classify(): int8

@@ -181,7 +181,7 @@ def test_the_default_config_is_the_papers_numbers() -> None:
     c = grid.GridConfig()
     assert (c.resolution, c.initial, c.step) == (0.05, 128, 30)
     assert (c.blocked_threshold, c.clear_threshold) == (158, 98)
-    assert (c.max_range, c.footprint_radius) == (4.0, 0.20)
+    assert (c.max_range, c.footprint_radius) == (2.0, 0.20)  # max_range: measured, see grid.py
 
 
 # -- grids and classes -----------------------------------------------------------------------------

@@ -1,0 +1,144 @@
+"""Path following, the safety stop and odometry (DESIGN 3, "Control and odometry").
+
+* :func:`follow`: pure pursuit on the planned path (a lookahead point on the path, the curvature
+  that reaches it), turning in place when the heading error is large, slowing near obstacles seen
+  in the newest planar map, and stopping (turning still allowed) when the planar map shows an
+  obstacle inside the stopping distance in the robot's swept corridor ahead.
+* :class:`Odometry`: the robot maps with the pose it integrates from its wheels; each step's true
+  motion is corrupted by zero-mean noise proportional to the distance and angle moved (the
+  scenario's ``odometry_noise``; zero by default, the paper's assumption).
+
+Units: metres, seconds, radians; poses in the world frame, planar-map bearings in the robot frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from spinoza.geometry import Pose2
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """Follower parameters.
+
+    lookahead (m) along the path; max_speed (m/s); max_turn (rad/s); turn_in_place (rad): heading
+    errors above it are turned out on the spot; goal_tolerance (m): within it the path is done;
+    robot_radius (m); stop_distance (m): an obstacle this far ahead of the robot's front, inside its
+    swept corridor (radius + corridor_margin either side), stops forward motion; slow_distance (m):
+    below it the speed scales down linearly; turn_gain (1/s): w = gain x heading error when turning.
+    """
+
+    lookahead: float = 0.45
+    max_speed: float = 0.5
+    max_turn: float = 1.5
+    turn_in_place: float = 0.7
+    goal_tolerance: float = 0.10
+    robot_radius: float = 0.20
+    stop_distance: float = 0.25
+    slow_distance: float = 0.8
+    corridor_margin: float = 0.05
+    turn_gain: float = 2.0
+
+
+@dataclass(frozen=True)
+class Command:
+    """A unicycle command: v (m/s), w (rad/s); ``blocked`` when the safety stop held v at 0;
+    ``arrived`` when the robot is within the goal tolerance of the path's end."""
+
+    v: float
+    w: float
+    blocked: bool = False
+    arrived: bool = False
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def lookahead_point(pose: Pose2, path: np.ndarray, lookahead: float) -> tuple[float, float]:
+    """The first point of ``path`` (float[N, 2], world m) at least ``lookahead`` from the robot,
+    searching from the path point nearest the robot; the path's end if none."""
+    p = np.array([pose.x, pose.y])
+    distances = np.hypot(*(path - p).T)
+    nearest = int(np.argmin(distances))
+    beyond = np.flatnonzero(distances[nearest:] >= lookahead)
+    index = nearest + int(beyond[0]) if beyond.size else len(path) - 1
+    return float(path[index, 0]), float(path[index, 1])
+
+
+def obstacle_ahead(
+    bearing: np.ndarray, distance: np.ndarray, valid: np.ndarray, config: ControlConfig
+) -> float:
+    """Free distance (m) ahead of the robot's front inside its swept corridor, from planar-map
+    readings (bearing rad and horizontal range m in the robot frame); inf when nothing is there."""
+    ok = valid & np.isfinite(distance)
+    forward = distance[ok] * np.cos(bearing[ok])
+    lateral = distance[ok] * np.sin(bearing[ok])
+    inside = (forward > 0) & (np.abs(lateral) <= config.robot_radius + config.corridor_margin)
+    if not np.any(inside):
+        return math.inf
+    return float(forward[inside].min() - config.robot_radius)
+
+
+def follow(
+    pose: Pose2,
+    path: np.ndarray,
+    config: ControlConfig,
+    free_ahead: float = math.inf,
+) -> Command:
+    """The command that follows ``path`` (float[N, 2] world points from near the robot to the goal).
+
+    ``free_ahead`` (m) is :func:`obstacle_ahead` of the newest planar map.
+    """
+    if len(path) == 0:
+        return Command(0.0, 0.0, arrived=True)
+    goal = path[-1]
+    if math.hypot(goal[0] - pose.x, goal[1] - pose.y) <= config.goal_tolerance:
+        return Command(0.0, 0.0, arrived=True)
+    tx, ty = lookahead_point(pose, path, config.lookahead)
+    heading_error = _wrap(math.atan2(ty - pose.y, tx - pose.x) - pose.theta)
+    if abs(heading_error) > config.turn_in_place:
+        w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
+        return Command(0.0, w)
+    # slow down near obstacles, stop inside the stopping distance
+    if free_ahead <= config.stop_distance:
+        w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
+        return Command(0.0, w, blocked=True)
+    scale = min(
+        1.0, (free_ahead - config.stop_distance) / max(config.slow_distance - config.stop_distance, 1e-9)
+    )
+    v = config.max_speed * max(scale, 0.2) * max(math.cos(heading_error), 0.0)
+    distance = math.hypot(tx - pose.x, ty - pose.y)
+    curvature = 2.0 * math.sin(heading_error) / max(distance, 1e-6)
+    w = max(-config.max_turn, min(config.max_turn, v * curvature))
+    return Command(v, w)
+
+
+class Odometry:
+    """Dead reckoning from true motion increments with proportional noise (deterministic per rng).
+
+    ``noise`` = (sigma_translation per metre, sigma_rotation per radian), from the scenario.
+    """
+
+    def __init__(self, start: Pose2, noise: tuple[float, float], rng: np.random.Generator) -> None:
+        self.pose = start
+        self.noise = noise
+        self._rng = rng
+
+    def update(self, T_prev: Pose2, T_now: Pose2) -> Pose2:
+        """Integrate the motion between two true poses; returns the new odometry pose."""
+        c, s = math.cos(T_prev.theta), math.sin(T_prev.theta)
+        dx, dy = T_now.x - T_prev.x, T_now.y - T_prev.y
+        forward, left = c * dx + s * dy, -s * dx + c * dy
+        dtheta = _wrap(T_now.theta - T_prev.theta)
+        sigma_t, sigma_r = self.noise
+        if sigma_t > 0 or sigma_r > 0:
+            dist = math.hypot(forward, left)
+            forward += self._rng.normal(0.0, sigma_t * dist) if sigma_t > 0 else 0.0
+            dtheta += self._rng.normal(0.0, sigma_r * abs(dtheta) + 1e-12) if sigma_r > 0 else 0.0
+        self.pose = self.pose.compose(Pose2(forward, left, dtheta))
+        return self.pose

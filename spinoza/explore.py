@@ -1,0 +1,97 @@
+"""Exploration (paper 5.2, DESIGN 3 "Exploration"): go to the nearest reachable unknown region.
+
+The planner's wavefront is started at once from every unknown cell the robot could stand on
+(``d = 0`` there); following it from the robot leads to the nearest such cell, the cost weighting
+keeping the path away from obstacles. Exploration ends when no such cell can be reached, and then
+says how many unknown cells are left and why each is out of reach:
+
+* ``too_close_to_obstacles``: within the robot radius of a blocked cell, so no place the robot could
+  stand (and it was never seen well enough to call it clear or blocked);
+* ``enclosed``: far enough from obstacles, but walled off from the robot by blocked cells or by the
+  robot-radius margin around them.
+
+Functional core over the grid's classes (bool arrays): no world, no stereo.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from spinoza import planning
+
+Cell = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class UnknownReport:
+    """What is left unknown when exploration ends, in cells, and why it cannot be reached."""
+
+    unknown_cells: int
+    too_close_to_obstacles: int
+    enclosed: int
+
+    def as_dict(self) -> dict[str, int]:
+        return {
+            "unknown_cells": self.unknown_cells,
+            "too_close_to_obstacles": self.too_close_to_obstacles,
+            "enclosed": self.enclosed,
+        }
+
+
+@dataclass(frozen=True)
+class ExplorationStep:
+    """The result of one exploration re-plan.
+
+    ``done`` is True when no unknown cell the robot could stand on is reachable; then ``path`` is
+    empty and ``report`` says what is left. Otherwise ``path`` (cells from the robot to the target,
+    both included) leads to ``target``, the nearest reachable unknown cell, at weighted ``cost`` (m).
+    ``wave`` is the exploration wave (float64[R, C], weighted m, inf where no unknown is reachable).
+    """
+
+    done: bool
+    target: Cell | None
+    path: list[Cell]
+    cost: float
+    report: UnknownReport | None
+    wave: np.ndarray = field(compare=False, repr=False)
+    multiplier: np.ndarray = field(compare=False, repr=False)
+
+
+def unknown_report(
+    blocked: np.ndarray, unknown: np.ndarray, start: Cell, config: planning.PlannerConfig
+) -> UnknownReport:
+    """Count the unknown cells and sort them by why the robot at ``start`` cannot reach them."""
+    multiplier = planning.alpha(planning.obstacle_distance(blocked, config.resolution), config)
+    standable = np.isfinite(multiplier)
+    # the cells the robot can get to from where it stands, unknown cells being passable
+    reach = planning.wavefront(multiplier, [start], config.resolution) if standable[start] else None
+    reachable = np.isfinite(reach) if reach is not None else np.zeros_like(standable)
+    too_close = unknown & ~standable
+    enclosed = unknown & standable & ~reachable
+    return UnknownReport(int(unknown.sum()), int(too_close.sum()), int(enclosed.sum()))
+
+
+def explore(
+    blocked: np.ndarray, unknown: np.ndarray, start: Cell, config: planning.PlannerConfig | None = None
+) -> ExplorationStep:
+    """One exploration re-plan from the robot's cell ``start`` on the grid's classes.
+
+    blocked, unknown: bool[R, C] (disjoint). Unknown cells are passable; the sources are the unknown
+    cells at least the robot radius from every blocked cell.
+    """
+    cfg = planning.PlannerConfig() if config is None else config
+    multiplier = planning.alpha(
+        planning.obstacle_distance(np.asarray(blocked, dtype=bool), cfg.resolution), cfg
+    )
+    sources = np.asarray(unknown, dtype=bool) & np.isfinite(multiplier)
+    wave = planning.wavefront(multiplier, sources, cfg.resolution)
+    row, col = start
+    if not (0 <= row < wave.shape[0] and 0 <= col < wave.shape[1]):
+        raise ValueError(f"start {start} is outside the grid of shape {wave.shape}")
+    path = planning.descend(wave, start, multiplier, cfg.resolution) if np.isfinite(wave[start]) else None
+    if path is None:
+        report = unknown_report(blocked, unknown, start, cfg)
+        return ExplorationStep(True, None, [], float("inf"), report, wave, multiplier)
+    return ExplorationStep(False, path[-1], path, float(wave[start]), None, wave, multiplier)

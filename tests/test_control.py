@@ -1,0 +1,82 @@
+"""Facts about the path follower, the safety stop and odometry."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from spinoza import control
+from spinoza.geometry import Pose2
+
+CONFIG = control.ControlConfig()
+STRAIGHT = np.array([[x, 0.0] for x in np.arange(0.0, 3.01, 0.05)])
+
+
+def test_on_a_straight_path_the_robot_drives_at_full_speed_without_turning() -> None:
+    command = control.follow(Pose2(0.0, 0.0, 0.0), STRAIGHT, CONFIG)
+    assert command.v == pytest.approx(CONFIG.max_speed)
+    assert command.w == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_large_heading_error_is_turned_out_in_place() -> None:
+    command = control.follow(Pose2(0.0, 0.0, math.pi / 2), STRAIGHT, CONFIG)
+    assert command.v == 0.0
+    assert command.w < 0  # turn right, towards +x
+
+
+def test_a_small_offset_steers_back_towards_the_path() -> None:
+    command = control.follow(Pose2(0.5, 0.2, 0.0), STRAIGHT, CONFIG)
+    assert command.v > 0 and command.w < 0
+
+
+def test_an_obstacle_inside_the_stopping_distance_stops_forward_motion() -> None:
+    bearing, distance = np.array([0.0]), np.array([CONFIG.robot_radius + 0.1])
+    free = control.obstacle_ahead(bearing, distance, np.array([True]), CONFIG)
+    assert free == pytest.approx(0.1)
+    command = control.follow(Pose2(0.0, 0.0, 0.0), STRAIGHT, CONFIG, free)
+    assert command.blocked and command.v == 0.0
+
+
+def test_obstacles_beside_the_corridor_do_not_stop_the_robot() -> None:
+    # 0.5 m ahead but 0.4 m to the side: outside the swept corridor (radius 0.2 + margin 0.05)
+    bearing = np.array([math.atan2(0.4, 0.5)])
+    distance = np.array([math.hypot(0.4, 0.5)])
+    assert control.obstacle_ahead(bearing, distance, np.array([True]), CONFIG) == math.inf
+
+
+def test_near_obstacles_slow_the_robot_down() -> None:
+    fast = control.follow(Pose2(0.0, 0.0, 0.0), STRAIGHT, CONFIG, 2.0)
+    slow = control.follow(Pose2(0.0, 0.0, 0.0), STRAIGHT, CONFIG, 0.5)
+    assert 0 < slow.v < fast.v
+
+
+def test_arrival_within_the_goal_tolerance() -> None:
+    command = control.follow(Pose2(2.96, 0.0, 0.0), STRAIGHT, CONFIG)
+    assert command.arrived and command.v == 0.0
+
+
+def test_noise_free_odometry_follows_the_true_motion_exactly() -> None:
+    odometry = control.Odometry(Pose2(1.0, 2.0, 0.3), (0.0, 0.0), np.random.default_rng(0))
+    truth = [Pose2(1.0, 2.0, 0.3), Pose2(1.2, 2.1, 0.5), Pose2(1.1, 2.4, 1.4)]
+    for prev, now in itertools.pairwise(truth):
+        odometry.update(prev, now)
+    assert odometry.pose.x == pytest.approx(1.1) and odometry.pose.y == pytest.approx(2.4)
+    assert odometry.pose.theta == pytest.approx(1.4)
+
+
+def test_noisy_odometry_drifts_and_is_repeatable_for_a_seed() -> None:
+    def final(seed: int) -> Pose2:
+        odometry = control.Odometry(Pose2(0.0, 0.0, 0.0), (0.05, 0.05), np.random.default_rng(seed))
+        prev = Pose2(0.0, 0.0, 0.0)
+        for k in range(1, 101):
+            now = Pose2(0.05 * k, 0.0, 0.0)
+            odometry.update(prev, now)
+            prev = now
+        return odometry.pose
+
+    assert final(1) == final(1)
+    assert final(1) != final(2)
+    assert final(1).x != pytest.approx(5.0, abs=1e-9)
