@@ -2,6 +2,9 @@
 
 Tests never time things; this module does, for ``spinoza bench``. Each target returns plain JSON data.
 
+* ``plan``: the planner's stages at 1024x1024 beside scipy's Dijkstra and scikit-image's
+  ``MCP_Geometric`` (see :mod:`spinoza.bench_plan`), and the grid's 128-column update.
+* ``loop``: exploring ``lab`` headless: frames per wall-second and the wall time.
 * ``stereo``: our matcher (trinocular and binocular, with validation) against ``cv2.StereoBM``
   (blockSize 5, one pair, numDisparities rounded up to a multiple of 16) on the same rendered frame,
   at 128x120 with 20 disparities and at 640x480 with 64; StereoBM once on one thread (the reference
@@ -178,7 +181,57 @@ def bench_stereo(frames: int = 30) -> dict[str, Any]:
     }
 
 
-TARGETS: dict[str, Callable[..., dict[str, Any]]] = {"render": bench_render, "stereo": bench_stereo}
+def bench_plan(frames: int = 30) -> dict[str, Any]:
+    """The planner at 1024x1024 against scipy and scikit-image (see spinoza.bench_plan), and the
+    occupancy grid's 128-column ray update on the lab's grid."""
+    from spinoza import bench_plan, grid
+    from spinoza.geometry import Pose2
+
+    results: dict[str, Any] = {
+        k: (round(v, 4) if isinstance(v, float) else v) for k, v in bench_plan.benchmark().items()
+    }
+    config = grid.GridConfig()
+    empty = grid.OccupancyGrid.empty((12.0, 10.0), config)
+    rng = np.random.default_rng(0)
+    bearing = np.linspace(0.7, -0.7, 128)
+    ranges = rng.uniform(0.5, 3.0, 128)
+    pose = Pose2(6.0, 5.0, 0.3)
+    results["grid_update_128_columns_ms"] = round(
+        _median_ms(
+            lambda: grid.update(empty, pose, bearing, ranges, ranges + 0.1, np.ones(128, bool), config), 200
+        ),
+        4,
+    )
+    return results
+
+
+def bench_loop(frames: int = 30) -> dict[str, Any]:
+    """The closed loop on ``lab``: exploring it headless, frames per wall-second and wall time."""
+    from spinoza.robot import Robot
+
+    robot = Robot()
+    robot.reset(load_scenario("lab"))
+    robot.start_exploring()
+    assert robot.world is not None
+    while robot.mode == "explore" and robot.world.time < 1200.0:
+        robot.step()
+    return {
+        "scenario": "lab",
+        "status": robot.status,
+        "sim_time_s": round(robot.world.time, 1),
+        "wall_time_s": round(robot.wall_time, 2),
+        "frames": robot.frames,
+        "frames_per_wall_second": round(robot.frames / robot.wall_time, 1),
+        "real_time_factor": round(robot.world.time / robot.wall_time, 1),
+    }
+
+
+TARGETS: dict[str, Callable[..., dict[str, Any]]] = {
+    "render": bench_render,
+    "stereo": bench_stereo,
+    "plan": bench_plan,
+    "loop": bench_loop,
+}
 
 
 def run(target: str, frames: int = 30) -> dict[str, Any]:

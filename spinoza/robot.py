@@ -10,6 +10,11 @@ The robot never sees the truth: the world feeds only the renderer (images), the 
 motion increments, with the scenario's noise) and the metrics. ``truth_sensor`` swaps stereo for an
 ideal 2-D range sensor along the same columns, a reference for comparison only.
 
+While exploring the robot drives only through cells its map calls clear: each re-plan leads to the
+frontier before the nearest reachable unknown cell, where the robot turns to look at it; a target
+still unknown after a look (a blank wall gives stereo nothing) is excluded with its surroundings, so
+the robot never drives into what it cannot see.
+
 Modes: ``idle`` (standing), ``goto`` (a goal), ``explore``, ``done`` (exploration finished). Status:
 ``moving``, ``reached``, ``unreachable``, ``explored``, ``stopped``. A goal whose cell the map calls
 blocked, or that lies within the robot radius of a blocked cell, is unreachable; so is one the
@@ -34,6 +39,9 @@ from spinoza.render import VIEW_OFFSETS, Renderer, Rig, RigConfig, RigFrame, mak
 from spinoza.scenario import Scenario
 from spinoza.stereo import PlanarMap, RigGeometry, StereoConfig, StereoResult, View
 from spinoza.world import DT_DEFAULT, World
+
+LOOK_HEADING_TOLERANCE = 0.2  # rad: facing an exploration target closely enough to look at it
+LOOK_EXCLUDE_CELLS = 8  # cells (0.4 m at 0.05 m): what one fruitless look rules out around its target
 
 Views = Literal["trinocular", "binocular"]
 Mode = Literal["idle", "goto", "explore", "done"]
@@ -150,6 +158,8 @@ class Robot:
         self.path_world = np.zeros((0, 2))
         self.plan: planning.Plan | None = None
         self.exploration: explore.ExplorationStep | None = None
+        self.unobservable = np.zeros(self.grid.shape, dtype=bool)  # looked at, still unknown
+        self._looking = False
         self.last: Perception | None = None
         self._obstacles_world = np.zeros((0, 2))  # newest planar map in the odometry frame
         self.steps = 0
@@ -335,7 +345,14 @@ class Robot:
                 return
             self._set_path(result.path)
         elif self.mode == "explore":
-            step = explore.explore(blocked, unknown, start, self.planner_config)
+            if self._looking and self.exploration is not None and self.exploration.target is not None:
+                # the robot faced the target for a whole frame and it is still unknown: stereo cannot
+                # tell what is there (a textureless surface), so stop going for it and its surroundings
+                target = self.exploration.target
+                if unknown[target]:
+                    self.unobservable |= unknown & _disc_mask(unknown.shape, target, LOOK_EXCLUDE_CELLS)
+                self._looking = False
+            step = explore.explore(blocked, unknown, start, self.planner_config, excluded=self.unobservable)
             self.exploration = step
             if step.done:
                 self.mode, self.status = "done", "explored"
@@ -353,8 +370,20 @@ class Robot:
             if self.mode == "goto":
                 self.mode, self.status = "idle", "reached"
                 self._clear_path()
+            elif self.exploration is not None and self.exploration.target is not None:
+                return self._look_at(pose, self.exploration.target)
             return control.Command(0.0, 0.0)
         return command
+
+    def _look_at(self, pose: Pose2, cell: tuple[int, int]) -> control.Command:
+        """At the frontier: turn to face the unknown target; once facing it, the next frame is a look."""
+        x, y = self.grid.cell_to_world(*cell)
+        error = (math.atan2(y - pose.y, x - pose.x) - pose.theta + math.pi) % (2 * math.pi) - math.pi
+        if abs(error) > LOOK_HEADING_TOLERANCE:
+            cfg = self.control_config
+            return control.Command(0.0, max(-cfg.max_turn, min(cfg.max_turn, cfg.turn_gain * error)))
+        self._looking = True
+        return control.Command(0.0, 0.0)
 
     def _readings_now(self, pose: Pose2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The newest planar map's points seen from the robot's current (odometry) pose."""
@@ -372,3 +401,9 @@ class Robot:
         nearest = int(np.argmin(np.hypot(*(self.path_world - p).T)))
         rest = self.path_world[nearest:]
         return float(np.hypot(*(rest[0] - p)) + np.hypot(*np.diff(rest, axis=0).T).sum())
+
+
+def _disc_mask(shape: tuple[int, int], center: tuple[int, int], radius_cells: int) -> np.ndarray:
+    """bool[R, C]: the cells within ``radius_cells`` of ``center``."""
+    rows, cols = np.ogrid[: shape[0], : shape[1]]
+    return (rows - center[0]) ** 2 + (cols - center[1]) ** 2 <= radius_cells**2

@@ -19,7 +19,8 @@ def test_the_target_is_the_nearest_unknown_cell_and_the_path_leads_there() -> No
     assert not step.done
     assert step.target == (9, 3)
     assert step.cost == pytest.approx(3 * np.sqrt(2))
-    assert step.path[0] == (6, 0) and step.path[-1] == (9, 3)
+    # the path stops at the frontier, the last known cell before the target
+    assert step.path == [(6, 0), (7, 1), (8, 2)]
 
 
 def test_exploration_ends_when_no_unknown_cell_is_reachable_and_says_why() -> None:
@@ -34,13 +35,28 @@ def test_exploration_ends_when_no_unknown_cell_is_reachable_and_says_why() -> No
     assert step.report == explore.UnknownReport(unknown_cells=3, too_close_to_obstacles=1, enclosed=2)
 
 
-def test_unknown_cells_are_passable_on_the_way() -> None:
+def test_the_robot_body_stays_in_known_space_on_the_way_to_the_frontier() -> None:
+    blocked = np.zeros((7, 14), dtype=bool)
+    unknown = np.zeros((7, 14), dtype=bool)
+    unknown[:, 10:] = True
+    config = planning.PlannerConfig(resolution=1.0, robot_radius=2.0, safe_distance=3.0, alpha_max=1.0)
+    step = explore.explore(blocked, unknown, (3, 0), config)
+    assert step.target == (3, 10)
+    assert step.cost == pytest.approx(10.0)
+    # a robot of radius 2 cells stops with its footprint two cells short of the unknown columns
+    assert step.path[-1] == (3, 7)
+
+
+def test_excluded_cells_are_no_longer_targets() -> None:
     blocked = np.zeros((5, 10), dtype=bool)
     unknown = np.zeros((5, 10), dtype=bool)
-    unknown[:, 4:] = True
-    step = explore.explore(blocked, unknown, (2, 0), CONFIG)
-    assert step.target == (2, 4)
-    assert step.cost == pytest.approx(4.0)
+    unknown[2, 4] = unknown[2, 8] = True
+    excluded = np.zeros_like(unknown)
+    excluded[2, 4] = True  # looked at, still unknown
+    step = explore.explore(blocked, unknown, (2, 0), CONFIG, excluded=excluded)
+    assert step.target == (2, 8)
+    done = explore.explore(blocked, unknown, (2, 0), CONFIG, excluded=unknown)
+    assert done.done and done.report is not None and done.report.unobservable == 2
 
 
 def test_start_outside_the_grid_is_refused() -> None:
