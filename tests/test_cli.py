@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from spinoza import imageio
-from spinoza.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from spinoza.cli import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED, EXIT_OK, main
 
 
 def test_render_writes_images_depth_and_disparity(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -54,3 +54,105 @@ def test_bench_render_reports_ms_share_and_ratio(capsys: pytest.CaptureFixture[s
     result = json.loads(capsys.readouterr().out)["render"]
     assert result["share_of_frame_period"] == pytest.approx(result["rig_frame_ms"] / 500.0, rel=1e-2)
     assert result["ratio_to_peer"] == pytest.approx(result["rig_frame_ms"] / result["peer_ms"], rel=1e-2)
+
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+TSUKUBA = DATA / "tsukuba"
+ARENA = DATA / "movingai-dao-arena" / "arena.map"
+
+
+@pytest.mark.skipif(not TSUKUBA.is_dir(), reason="../shared/data/tsukuba is absent")
+def test_stereo_on_real_image_files_writes_the_disparity(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "d.pfm"
+    argv = [
+        "stereo", str(TSUKUBA / "scene1.row3.col3.ppm"),
+        "--view", f"{TSUKUBA / 'scene1.row3.col4.ppm'}:-1,0",
+        "--view", f"{TSUKUBA / 'scene1.row3.col2.ppm'}:1,0",
+        "--out", str(out), "--json",
+    ]  # fmt: skip
+    assert main(argv) == EXIT_OK
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["views"] == 2 and summary["width"] == 384
+    disparity = imageio.read_pfm(out)
+    assert disparity.shape == (288, 384)
+    assert summary["density"] == pytest.approx(float(np.isfinite(disparity).mean()), abs=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--view", "nofile.png"], "expected FILE:OX,OY"),
+        (["--view", "missing.png:1,0"], "no such file"),
+        (["--view", "{ref}:0,0"], "must not be 0,0"),
+        (["--view", "{small}:1,0"], "differs from the reference"),
+        (["--view", "{ref}:1,0", "--disparities", "1"], "--disparities"),
+        (["--view", "{ref}:1,0", "--out", "d.jpg"], "--out"),
+    ],
+)
+def test_stereo_bad_input_exits_1(
+    extra: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ref, small = tmp_path / "ref.png", tmp_path / "small.png"
+    imageio.write_png(ref, np.zeros((20, 30), np.uint8))
+    imageio.write_png(small, np.zeros((10, 30), np.uint8))
+    args = [a.format(ref=ref, small=small) for a in extra]
+    assert main(["stereo", str(ref), *args]) == EXIT_BAD_INPUT
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not ARENA.is_file(), reason="../shared/data is absent")
+def test_plan_on_a_moving_ai_map_gives_the_optimal_length(capsys: pytest.CaptureFixture[str]) -> None:
+    # arena.map.scen, bucket 0: (44, 30) -> (43, 28), optimal length 2.41421356
+    argv = ["plan", "--map", str(ARENA), "--cells", "--start", "44,30", "--goal", "43,28"]
+    assert main([*argv, "--alpha-max", "1", "--radius", "0", "--json"]) == EXIT_OK
+    result = json.loads(capsys.readouterr().out)
+    assert result["cost"] == pytest.approx(2.41421356, abs=1e-6)
+    assert result["path"][0] == [44, 30] and result["path"][-1] == [43, 28]
+
+
+def test_plan_refuses_a_start_inside_an_obstacle_and_reports_no_path(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    grid_map = tmp_path / "walled.map"
+    grid_map.write_text("type octile\nheight 3\nwidth 5\nmap\n..@..\n..@..\n..@..\n")
+    base = ["plan", "--map", str(grid_map), "--cells", "--alpha-max", "1", "--radius", "0"]
+    assert main([*base, "--start", "2,1", "--goal", "4,1"]) == EXIT_BAD_INPUT
+    assert "inside an obstacle" in capsys.readouterr().err
+    assert main([*base, "--start", "0,1", "--goal", "4,1", "--json"]) == EXIT_NOT_COMPLETED
+    assert json.loads(capsys.readouterr().out) == {"cost": None, "length": None, "path": []}
+
+
+def test_run_to_a_goal_prints_metrics_and_writes_the_map(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["run", "--scenario", "lab", "--goal", "2.2,2.0", "--json", "--quiet", "--out", str(tmp_path)]
+    assert main(argv) == EXIT_OK
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["status"] == "reached" and summary["collisions"] == 0
+    for key in (
+        "explored_fraction",
+        "map_accuracy",
+        "stereo_bad_pixel_rate",
+        "real_time_factor",
+        "min_clearance",
+    ):
+        assert key in summary
+    for name in ("map.pgm", "map.yaml", "map.png", "trajectory.csv", "ref.png", "disparity.pfm"):
+        assert (tmp_path / name).is_file()
+    rows = (tmp_path / "trajectory.csv").read_text().splitlines()
+    assert rows[0].startswith("t,x,y,theta") and len(rows) > 10
+
+
+def test_run_refuses_a_goal_outside_the_world(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--scenario", "lab", "--goal", "40,2", "--quiet"]) == EXIT_BAD_INPUT
+    assert "outside the world" in capsys.readouterr().err
+
+
+def test_run_that_runs_out_of_time_exits_3(capsys: pytest.CaptureFixture[str]) -> None:
+    assert (
+        main(["run", "--scenario", "lab", "--explore", "--max-sim-time", "2", "--json", "--quiet"])
+        == EXIT_NOT_COMPLETED
+    )
+    assert json.loads(capsys.readouterr().out)["status"] == "moving"
