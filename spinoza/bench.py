@@ -126,8 +126,18 @@ def _render(scenario_name: str, config: RigConfig) -> tuple[RigFrame, stereo.Rig
     return frame, geometry
 
 
+ACCURACY_VARIANTS: dict[str, tuple[str, stereo.StereoConfig]] = {
+    "binocular": ("binocular", stereo.StereoConfig()),
+    "trinocular": ("trinocular", stereo.StereoConfig()),
+    # the optional switches, each reported on its own (DESIGN 3: off by default)
+    "trinocular_subpixel": ("trinocular", stereo.StereoConfig(subpixel=True)),
+    "trinocular_uniqueness_0.1": ("trinocular", stereo.StereoConfig(uniqueness_ratio=0.1)),
+}
+
+
 def world_accuracy(name: str, poses: int = ACCURACY_POSES, seed: int = 0) -> dict[str, Any]:
-    """Binocular and trinocular accuracy over ``poses`` rendered frames of one shipped world."""
+    """Accuracy of each :data:`ACCURACY_VARIANTS` over ``poses`` rendered frames of one shipped world,
+    on the pixels that see obstacles (between the floor and 1.8 m)."""
     scenario = load_scenario(name)
     world = World(scenario)
     rig = make_rig(RigConfig.from_spec(scenario.rig))
@@ -139,12 +149,12 @@ def world_accuracy(name: str, poses: int = ACCURACY_POSES, seed: int = 0) -> dic
         snapshot = dataclasses.replace(world.snapshot(), T_world_robot=pose)
         frame = renderer.render(snapshot, rng)
         mask = metrics.obstacle_pixels(frame.depth["ref"], geometry)
-        for views in ("binocular", "trinocular"):
-            ref, others = stereo_views(frame, views)
-            result = stereo.match(ref, others, stereo.StereoConfig(), geometry)
+        for variant, (views, config) in ACCURACY_VARIANTS.items():
+            ref, others = stereo_views(frame, views)  # type: ignore[arg-type]
+            result = stereo.match(ref, others, config, geometry)
             accuracy = metrics.stereo_accuracy(result.disparity, frame.disparity, mask)
-            totals[views] = totals[views] + accuracy if views in totals else accuracy
-    return {views: acc.as_dict() for views, acc in totals.items()}
+            totals[variant] = totals[variant] + accuracy if variant in totals else accuracy
+    return {variant: acc.as_dict() for variant, acc in totals.items()}
 
 
 def tsukuba_accuracy() -> dict[str, Any] | None:

@@ -337,7 +337,13 @@ class Robot:
         start = self._cell(pose.x, pose.y)
         if self.mode == "goto" and self.goal is not None:
             goal = self._cell(*self.goal)
-            result = planning.plan(blocked, start, goal, self.planner_config, unknown=unknown)
+            blocked[start] = False  # the robot stands there, whatever the map says
+            unknown[start] = False
+            result = (
+                None
+                if blocked[goal]
+                else planning.plan(blocked, start, goal, self.planner_config, unknown=unknown)
+            )
             self.plan = result
             if result is None:
                 self.mode, self.status = "idle", "unreachable"
@@ -345,6 +351,8 @@ class Robot:
                 return
             self._set_path(result.path)
         elif self.mode == "explore":
+            blocked[start] = False
+            unknown[start] = False
             if self._looking and self.exploration is not None and self.exploration.target is not None:
                 # the robot faced the target for a whole frame and it is still unknown: stereo cannot
                 # tell what is there (a textureless surface), so stop going for it and its surroundings

@@ -121,7 +121,7 @@ def test_floor_rejection_keeps_the_floor_out_of_the_planar_map(lab_frames: list[
 
 
 def test_planar_map_ranges_bracket_the_true_nearest_obstacle(lab_frames: list[RigFrame]) -> None:
-    inside = considered = 0
+    inside = considered = read = 0
     for frame in lab_frames:
         planar = stereo.planar_map(match(frame), GEOMETRY)
         x, y, _ = true_points(frame)
@@ -131,9 +131,12 @@ def test_planar_map_ranges_bracket_the_true_nearest_obstacle(lab_frames: list[Ri
         nearest = np.where(obstacle, horizontal, np.inf).min(axis=0)
         for col in np.flatnonzero(nearest < 4.0):
             considered += 1
+            read += bool(planar.valid[col])
             near, far = planar.range_near[col], planar.range_far[col]
             inside += bool(planar.valid[col] and near <= nearest[col] <= far)
     assert considered > 600
-    # The issue asks for 0.95; over these twelve frames we measure 0.93 (the misses: integer-pixel
-    # errors of 0.5-1 px at long range, desk tops seen edge-on, foreground fattening at edges).
+    # Of the columns with a reading, the interval brackets the truth in >= 95 % (0.96 measured).
+    assert inside / read >= 0.95
+    # Counting the columns without a reading as misses too: 0.93 measured, short of the issue's 0.95
+    # (the misses: desk tops seen edge-on at 2.5-3.5 m, and columns where no pixel survives).
     assert inside / considered >= 0.92

@@ -1,0 +1,161 @@
+"""Facts about the closed loop: goals, exploration, safety, determinism (issue: the closed loop)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spinoza import grid, metrics
+from spinoza.robot import Robot, RobotConfig
+from spinoza.scenario import load_scenario, shipped_scenarios
+
+STATIC_WORLDS = [name for name in shipped_scenarios() if not load_scenario(name).movers]
+
+
+def run(robot: Robot, limit: float) -> metrics.Monitor:
+    monitor = metrics.Monitor()
+    monitor.observe(robot)
+    assert robot.world is not None
+    while robot.mode in ("goto", "explore") and robot.world.time < limit:
+        robot.step()
+        monitor.observe(robot)
+    return monitor
+
+
+def explore(name: str, limit: float = 900.0, **config: object) -> tuple[Robot, dict[str, object]]:
+    robot = Robot(RobotConfig(**config))  # type: ignore[arg-type]
+    robot.reset(load_scenario(name))
+    robot.start_exploring()
+    monitor = run(robot, limit)
+    return robot, monitor.summary(robot)
+
+
+@pytest.fixture(scope="module")
+def lab_exploration() -> tuple[Robot, dict[str, object]]:
+    return explore("lab")
+
+
+def test_lab_is_explored_accurately_without_collision(
+    lab_exploration: tuple[Robot, dict[str, object]],
+) -> None:
+    _, summary = lab_exploration
+    assert summary["status"] == "explored"
+    assert summary["explored_fraction"] >= 0.95  # type: ignore[operator]
+    assert summary["map_accuracy"] >= 0.95  # type: ignore[operator]
+    assert summary["collisions"] == 0
+
+
+def test_exploration_ends_with_a_report_of_what_is_left(
+    lab_exploration: tuple[Robot, dict[str, object]],
+) -> None:
+    robot, summary = lab_exploration
+    report = summary["unknown_left"]
+    assert isinstance(report, dict)
+    unknown = int(np.sum(robot.classes() == grid.UNKNOWN))
+    assert report["unknown_cells"] == unknown
+    assert report["too_close_to_obstacles"] + report["enclosed"] == unknown
+
+
+@pytest.mark.parametrize("name", [n for n in STATIC_WORLDS if n != "lab"])
+def test_every_static_world_explores_without_collision(name: str) -> None:
+    _, summary = explore(name)
+    assert summary["status"] == "explored"
+    assert summary["collisions"] == 0
+
+
+def test_in_people_the_robot_causes_no_collision() -> None:
+    robot, summary = explore("people", limit=600.0)
+    assert robot.world is not None
+    # only movers walking into a standing or slowly moving robot may touch it
+    assert robot.world.collisions_static == 0
+    assert summary["collisions"] == summary["collisions_with_movers"]
+
+
+def goto(goal: tuple[float, float], limit: float = 300.0) -> Robot:
+    robot = Robot()
+    robot.reset(load_scenario("lab"))
+    robot.set_goal(*goal)
+    run(robot, limit)
+    return robot
+
+
+def test_a_goal_in_known_free_space_is_reached() -> None:
+    robot = Robot()
+    robot.reset(load_scenario("lab"))
+    # a cell the first frame already calls clear, 1.5 m ahead of the start
+    classes = robot.classes()
+    start = robot.state().T_world_robot
+    x, y = start.x + 1.5 * np.cos(start.theta), start.y + 1.5 * np.sin(start.theta)
+    assert classes[robot.grid.world_to_cell(x, y)] == grid.CLEAR
+    robot.set_goal(x, y)
+    run(robot, 120.0)
+    assert robot.status == "reached"
+    final = robot.state().T_world_robot
+    assert np.hypot(final.x - x, final.y - y) <= 0.15
+
+
+def test_a_goal_in_unknown_space_is_reached() -> None:
+    robot = goto((9.5, 8.0))  # inside the partitioned office, unseen from the start
+    assert robot.status == "reached"
+    assert robot.world is not None and robot.world.collisions == 0
+
+
+def test_a_goal_inside_an_obstacle_is_unreachable_without_moving() -> None:
+    robot = Robot()
+    robot.reset(load_scenario("lab"))
+    world = robot.world
+    assert world is not None
+    truth = world.raster(robot.grid.resolution)
+    seen_blocked = (robot.classes() == grid.BLOCKED) & truth
+    rows, cols = np.nonzero(seen_blocked)
+    assert rows.size > 0  # the first frame sees obstacles
+    x, y = robot.grid.cell_to_world(int(rows[0]), int(cols[0]))
+    before = robot.state().T_world_robot
+    robot.set_goal(x, y)
+    for _ in range(20):
+        robot.step()
+    assert robot.status == "unreachable"
+    after = robot.state().T_world_robot
+    assert (after.x, after.y, after.theta) == pytest.approx((before.x, before.y, before.theta), abs=1e-9)
+
+
+def test_a_goal_outside_the_world_is_refused() -> None:
+    robot = Robot()
+    robot.reset(load_scenario("lab"))
+    with pytest.raises(ValueError, match="outside the world"):
+        robot.set_goal(50.0, 2.0)
+    assert robot.mode == "idle"
+
+
+def test_two_runs_with_one_seed_give_identical_trajectories_and_maps() -> None:
+    def trajectory() -> tuple[list[tuple[float, float, float]], np.ndarray]:
+        robot = Robot()
+        robot.reset(load_scenario("lab"), seed=5)
+        robot.start_exploring()
+        poses = []
+        for _ in range(300):
+            p = robot.step().T_world_robot
+            poses.append((p.x, p.y, p.theta))
+        return poses, robot.grid.values.copy()
+
+    (a, map_a), (b, map_b) = trajectory(), trajectory()
+    assert a == b
+    np.testing.assert_array_equal(map_a, map_b)
+
+
+def test_the_truth_sensor_is_a_reference_that_maps_almost_perfectly() -> None:
+    _, summary = explore("lab", truth_sensor=True)
+    assert summary["views"] == "truth-sensor"
+    assert summary["map_accuracy"] >= 0.99  # type: ignore[operator]
+
+
+def test_binocular_views_run_the_left_pair_alone() -> None:
+    robot = Robot(RobotConfig(views="binocular"))
+    robot.reset(load_scenario("lab"))
+    assert robot.last is not None and robot.last.stereo is not None
+    trinocular = Robot()
+    trinocular.reset(load_scenario("lab"))
+    assert trinocular.last is not None and trinocular.last.stereo is not None
+    assert not np.array_equal(
+        np.nan_to_num(robot.last.stereo.disparity), np.nan_to_num(trinocular.last.stereo.disparity)
+    )
