@@ -238,6 +238,7 @@ class Monitor:
             else None,
             "collisions": world.collisions,
             "collisions_with_movers": world.collisions_movers,
+            "collisions_caused_by_robot": world.collisions_caused_by_robot,
             "distance_travelled": round(robot.distance_travelled, 3),
             "sim_time": round(world.time, 3),
             "wall_time": round(robot.wall_time, 3),

@@ -11,7 +11,9 @@ Decisions written down here:
 * The robot is a dynamic, frictionless circle driven by the commanded unicycle velocity (clamped to the
   limits and to bounded accelerations) through velocity joints, so pymunk resolves contacts properly.
 * A collision is the start of a contact between the robot and any wall, obstacle or mover; it is
-  counted once per contact, separately for static geometry and movers.
+  counted once per contact, separately for static geometry and movers. The robot caused it when it
+  hit something static, or closed in on the mover faster than the mover on it (and faster than
+  :data:`ROBOT_CAUSED_SPEED`) at contact.
 * Movers are kinematic bodies walking their waypoints at constant speed; ``loop`` closes the path,
   otherwise they walk back and forth.
 * Edits (add, move, delete an obstacle) are refused with :class:`EditError` when the obstacle would be
@@ -56,6 +58,7 @@ PHYSICS_SUBSTEPS = 2
 DT_DEFAULT = 0.05  # s: the 20 Hz physics and control period (DESIGN 3)
 ROBOT_MASS = 20.0  # kg
 DRIVE_MAX_FORCE = 2000.0  # N (and N m for turning): the drive's strength against contacts
+ROBOT_CAUSED_SPEED = 0.05  # m/s towards a mover at contact: above it the robot caused the collision
 EDGE_TOLERANCE = 1e-9  # m: shapes that only touch a cell's edge do not block it
 
 _ROBOT_CATEGORY = 0b01
@@ -173,6 +176,7 @@ class World:
         self.time = 0.0
         self.collisions_static = 0
         self.collisions_movers = 0
+        self.collisions_caused_by_robot = 0  # static contacts and mover contacts the robot drove into
         self.static_version = 0
         self.world_token = next(_WORLD_TOKENS)
         self._solids_cache: tuple[int, tuple[Solid, ...]] | None = None
@@ -227,9 +231,22 @@ class World:
     # -- collisions -------------------------------------------------------------------------------
     def _count_static(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         self.collisions_static += 1
+        self.collisions_caused_by_robot += 1
 
     def _count_mover(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         self.collisions_movers += 1
+        # who caused it: the robot, if it was closing in on the mover faster than the mover on it (and
+        # faster than the drift a contact can have); a robot that is walked into did not
+        robot_body = self._robot
+        mover_body = next(b for b in arbiter.bodies if b is not robot_body)
+        towards = mover_body.position - robot_body.position
+        distance = towards.length
+        if distance > 0:
+            normal = towards / distance
+            robot_closing = robot_body.velocity.dot(normal)
+            mover_closing = -mover_body.velocity.dot(normal)
+            if robot_closing > ROBOT_CAUSED_SPEED and robot_closing > mover_closing:
+                self.collisions_caused_by_robot += 1
 
     @property
     def collisions(self) -> int:

@@ -66,9 +66,10 @@ def test_every_static_world_explores_without_collision(name: str) -> None:
 def test_in_people_the_robot_causes_no_collision() -> None:
     robot, summary = explore("people", limit=600.0)
     assert robot.world is not None
-    # only movers walking into a standing or slowly moving robot may touch it
+    # people walk their loops blindly and may walk into the robot; the robot itself drives into nothing
     assert robot.world.collisions_static == 0
-    assert summary["collisions"] == summary["collisions_with_movers"]
+    assert summary["collisions_caused_by_robot"] == 0
+    assert summary["status"] == "explored"
 
 
 def goto(goal: tuple[float, float], limit: float = 300.0) -> Robot:

@@ -203,3 +203,19 @@ def test_same_scenario_and_commands_give_the_same_trajectory() -> None:
         return poses
 
     assert trajectory() == trajectory()
+
+
+def test_a_mover_walking_into_a_standing_robot_is_not_the_robots_fault() -> None:
+    world = room(
+        movers=[{"shape": {"type": "circle", "radius": 0.25}, "path": [[3.0, 2.0], [1.0, 2.0]], "speed": 0.5}]
+    )
+    drive(world, 0.0, 0.0, 4.0)
+    assert world.collisions_movers >= 1
+    assert world.collisions_caused_by_robot == 0
+
+
+def test_driving_into_a_standing_mover_is_the_robots_fault() -> None:
+    world = room(movers=[{"shape": {"type": "circle", "radius": 0.25}, "path": [[3.0, 2.0]], "speed": 0.0}])
+    drive(world, 0.5, 0.0, 5.0)
+    assert world.collisions_movers == 1
+    assert world.collisions_caused_by_robot == 1
