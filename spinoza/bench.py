@@ -40,7 +40,8 @@ from spinoza.world import World
 FRAME_PERIOD_MS = 500.0  # the paper's 2 Hz stereo rate
 
 
-def _median_ms(fn: Callable[[], object], repeats: int) -> float:
+def median_ms(fn: Callable[[], object], repeats: int) -> float:
+    """The median wall time of ``repeats`` calls, in ms, after one warm-up call."""
     fn()  # warm-up: numba compilation and caches
     times = []
     for _ in range(repeats):
@@ -69,8 +70,8 @@ def bench_render(frames: int = 30) -> dict[str, Any]:
 
         return run
 
-    ours = _median_ms(frame(adaptive), frames)
-    peer = _median_ms(frame(reference), max(frames // 3, 3))
+    ours = median_ms(frame(adaptive), frames)
+    peer = median_ms(frame(reference), max(frames // 3, 3))
     w, h = rig.config.image_size
     return {
         "scenario": scenario.name,
@@ -93,8 +94,8 @@ def _stereo_speed(
     config = stereo.StereoConfig(disparities=disparities)
     ref, tri = stereo_views(frame, "trinocular")
     _, bino = stereo_views(frame, "binocular")
-    ours_tri = _median_ms(lambda: stereo.match(ref, tri, config, geometry), repeats)
-    ours_bino = _median_ms(lambda: stereo.match(ref, bino, config, geometry), repeats)
+    ours_tri = median_ms(lambda: stereo.match(ref, tri, config, geometry), repeats)
+    ours_bino = median_ms(lambda: stereo.match(ref, bino, config, geometry), repeats)
     bm = cv2.StereoBM_create(  # type: ignore[attr-defined]
         numDisparities=16 * math.ceil(disparities / 16), blockSize=5
     )
@@ -102,10 +103,10 @@ def _stereo_speed(
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
-        bm_one = _median_ms(lambda: bm.compute(left, right), repeats)
+        bm_one = median_ms(lambda: bm.compute(left, right), repeats)
     finally:
         cv2.setNumThreads(threads)
-    bm_default = _median_ms(lambda: bm.compute(left, right), repeats)
+    bm_default = median_ms(lambda: bm.compute(left, right), repeats)
     h, w = ref.shape
     return {
         "size": f"{w}x{h}x{disparities}",
@@ -207,7 +208,7 @@ def bench_plan(frames: int = 30) -> dict[str, Any]:
     ranges = rng.uniform(0.5, 3.0, 128)
     pose = Pose2(6.0, 5.0, 0.3)
     results["grid_update_128_columns_ms"] = round(
-        _median_ms(
+        median_ms(
             lambda: grid.update(empty, pose, bearing, ranges, ranges + 0.1, np.ones(128, bool), config), 200
         ),
         4,

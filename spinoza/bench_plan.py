@@ -20,8 +20,6 @@ alpha_max 8); for exploration the right 40 % of the map is unknown.
 
 from __future__ import annotations
 
-import statistics
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -36,13 +34,9 @@ REPEATS = 5
 
 
 def _median_ms(fn: Callable[[], object], repeats: int = REPEATS) -> float:
-    fn()  # warm-up: numba compilation and caches
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1000.0)
-    return statistics.median(times)
+    from spinoza.bench import median_ms  # one timing rule for every benchmark
+
+    return median_ms(fn, repeats)
 
 
 def random_rectangles(size: int, rng: np.random.Generator, fraction: float = BLOCKED_FRACTION) -> np.ndarray:
