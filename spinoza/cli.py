@@ -46,6 +46,9 @@ def _floats(text: str, count: int, what: str) -> tuple[float, ...]:
 
 
 def _load(args: argparse.Namespace) -> Scenario:
+    seed = getattr(args, "seed", None)
+    if seed is not None and seed < 0:
+        raise CliError(f"--seed: must be a non-negative integer, got {seed}")
     resolution = getattr(args, "resolution", None)
     if resolution is not None and not (math.isfinite(resolution) and resolution > 0):
         raise CliError(f"--resolution: must be a positive number of metres, got {resolution}")

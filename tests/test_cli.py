@@ -36,6 +36,7 @@ def test_render_writes_images_depth_and_disparity(tmp_path: Path, capsys: pytest
         (["render", "--scenario", "lab", "--pose", "50,2,0", "--out", "x"], "outside the world"),
         (["render", "--scenario", "lab", "--pose", "3.2,0.6,0", "--out", "x"], "overlaps obstacles"),
         (["render", "--scenario", "lab", "--resolution", "-1", "--out", "x"], "--resolution"),
+        (["render", "--scenario", "lab", "--seed", "-1", "--out", "x"], "--seed"),
     ],
 )
 def test_bad_input_exits_1_with_a_one_line_reason(
@@ -145,9 +146,11 @@ def test_run_to_a_goal_prints_metrics_and_writes_the_map(
     assert rows[0].startswith("t,x,y,theta") and len(rows) > 10
 
 
-def test_run_refuses_a_goal_outside_the_world(capsys: pytest.CaptureFixture[str]) -> None:
+def test_run_refuses_a_goal_outside_the_world_and_a_negative_seed(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--scenario", "lab", "--goal", "40,2", "--quiet"]) == EXIT_BAD_INPUT
     assert "outside the world" in capsys.readouterr().err
+    assert main(["run", "--scenario", "lab", "--explore", "--seed", "-3", "--quiet"]) == EXIT_BAD_INPUT
+    assert "--seed" in capsys.readouterr().err
 
 
 def test_run_that_runs_out_of_time_exits_3(capsys: pytest.CaptureFixture[str]) -> None:
