@@ -1,0 +1,85 @@
+"""The FastAPI application: one :class:`~server.runner.Runner` per app, started and closed by the
+lifespan and injected into the routes (``request.app.state.runner``)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+
+from server.routes import router
+from server.runner import Runner
+
+DEFAULT_HOST = "127.0.0.1"  # DESIGN 8: local only unless asked
+DEFAULT_PORT = 8000
+
+
+def _json_safe(value: Any) -> Any:
+    """``value`` with non-finite floats as strings (``"nan"``, ``"inf"``): JSON has no such numbers."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
+
+
+async def _validation_error(request: Request, error: Exception) -> JSONResponse:
+    """FastAPI's 422 body, but one that echoes a NaN or infinite input can still be encoded."""
+    assert isinstance(error, RequestValidationError)
+    return JSONResponse({"detail": _json_safe(jsonable_encoder(error.errors()))}, status_code=422)
+
+
+def create_app(
+    scenario: str = "lab",
+    seed: int | None = None,
+    speed: float = 1.0,
+    start_runner: bool = True,
+) -> FastAPI:
+    """The app over a new runner on ``scenario`` (a shipped name or a file).
+
+    The scenario is loaded here, so a bad one raises :class:`spinoza.scenario.ScenarioError` before any
+    server starts. With ``start_runner`` False the lifespan leaves the runner unstarted (for tests that
+    drive it themselves).
+    """
+    runner = Runner(scenario, seed=seed, speed=speed)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        if start_runner:
+            runner.start()
+        try:
+            yield
+        finally:
+            runner.close()
+
+    app = FastAPI(
+        title="Spinoza",
+        summary="Stereo-vision mapping, planning and exploration in a simulated world",
+        version="0.1.0",
+        lifespan=lifespan,
+    )
+    app.state.runner = runner
+    app.add_exception_handler(RequestValidationError, _validation_error)
+    app.include_router(router)
+    return app
+
+
+def serve(
+    scenario: str = "lab",
+    host: str = DEFAULT_HOST,
+    port: int = DEFAULT_PORT,
+    speed: float = 1.0,
+    seed: int | None = None,
+) -> None:
+    """Run the service with uvicorn until interrupted."""
+    import uvicorn
+
+    uvicorn.run(create_app(scenario, seed=seed, speed=speed), host=host, port=port, log_level="info")

@@ -1,0 +1,456 @@
+"""The runner: one :class:`~spinoza.robot.Robot` stepped in one background thread at real time x speed.
+
+Everything that changes the simulation (REST, later viser) goes through :meth:`Runner.submit`: a small
+command object on one queue, applied by the thread between steps, answered through the command's
+``Future``. Readers never touch the robot: they read :meth:`Runner.snapshot`, plain data copied under a
+lock after every step, and :meth:`Runner.image_png` / :meth:`Runner.map_grid`, built from the
+immutable outputs (grid, frame, wave) the thread last published.
+
+An expected refusal (a goal outside the world, an edit the world refuses, an unknown obstacle or
+scenario) is answered to its caller and changes nothing. Anything else that raises, in a command or in
+a step, is caught: its message goes into the state's ``error`` and the simulation pauses; the thread
+and the server go on.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+import traceback
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+
+from spinoza import grid, imageio, planning
+from spinoza.grid import GridConfig, OccupancyGrid
+from spinoza.metrics import Monitor
+from spinoza.robot import Perception, Robot, RobotConfig
+from spinoza.scenario import ObstacleSpec, Scenario, ScenarioError, load_scenario, shipped_scenarios
+from spinoza.world import EditError, UnknownObstacleError
+
+METRICS_PERIOD = 0.5  # wall s between Monitor.summary calls (it rasterises the truth)
+MAX_LAG = 0.25  # wall s the loop may fall behind real time before it gives up catching up
+IDLE_WAIT = 0.1  # wall s a paused loop waits for a command
+IMAGE_NAMES = ("ref", "left", "top", "depth", "planar", "distance", "cost")
+PLANAR_PIXELS = 240  # side of the planar map plot
+PLANAR_RANGE = 4.0  # m shown ahead of the robot in the plot
+REFUSALS = (ValueError, EditError, UnknownObstacleError, ScenarioError)  # answered, nothing changes
+
+
+# -- commands ----------------------------------------------------------------------------------------
+@dataclass
+class Command:
+    """Base of the commands; ``future`` gets the answer (or the refusal)."""
+
+    future: Future[Any] = field(default_factory=Future, init=False, repr=False, compare=False)
+
+
+@dataclass
+class SetGoal(Command):
+    x: float
+    y: float
+
+
+@dataclass
+class ClearGoal(Command):
+    """Forget the goal (stops a goto; an exploration goes on)."""
+
+
+@dataclass
+class Explore(Command):
+    pass
+
+
+@dataclass
+class Stop(Command):
+    pass
+
+
+@dataclass
+class SetSim(Command):
+    running: bool | None = None
+    speed: float | None = None
+
+
+@dataclass
+class Reset(Command):
+    scenario: str | Scenario
+    seed: int | None = None
+
+
+@dataclass
+class AddObstacle(Command):
+    spec: ObstacleSpec
+
+
+@dataclass
+class MoveObstacle(Command):
+    obstacle_id: int
+    center: tuple[float, float]
+    angle: float | None = None
+
+
+@dataclass
+class DeleteObstacle(Command):
+    obstacle_id: int
+
+
+@dataclass
+class _Close(Command):
+    pass
+
+
+@dataclass(frozen=True)
+class Published:
+    """The immutable outputs of the robot the readers may use (never the robot itself)."""
+
+    grid: OccupancyGrid
+    grid_config: GridConfig
+    resolution: float
+    perception: Perception | None
+    wave: np.ndarray | None
+    fx_baseline: float  # f b (px m): depth = f b / disparity
+
+
+def plain(value: Any) -> Any:
+    """JSON-ready copy: tuples to lists, numpy scalars to Python, non-finite floats to None."""
+    if isinstance(value, dict):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [plain(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+class Runner:
+    """Owns one robot and its thread. ``scenario`` is a shipped name, a file, or a Scenario."""
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "lab",
+        seed: int | None = None,
+        speed: float = 1.0,
+        config: RobotConfig | None = None,
+    ) -> None:
+        if not (math.isfinite(speed) and speed > 0):
+            raise ValueError(f"speed must be a positive number, not {speed!r}")
+        self.robot = Robot(config)
+        self._scenarios: dict[str, Scenario] = {}
+        self._scenario = self._resolve(scenario)  # fails here, before any thread, on a bad scenario
+        self._seed = seed
+        self.speed = float(speed)
+        self.running = True
+        self.error: str | None = None
+        self._queue: queue.Queue[Command] = queue.Queue()
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._closed = False
+        self._deadline = 0.0
+        self._monitor = Monitor()
+        self._metrics: dict[str, Any] = {}
+        self._metrics_at = -math.inf
+        self._snapshot: dict[str, Any] = {}
+        self._published: Published | None = None
+        self._obstacles: dict[int, ObstacleSpec] = {}
+
+    # -- life cycle ----------------------------------------------------------------------------------
+    def start(self) -> None:
+        """Reset the robot on the scenario (in the caller, so the state is valid at once) and start the
+        thread."""
+        if self._thread is not None:
+            raise RuntimeError("the runner is already started")
+        self._reset(self._scenario, self._seed)
+        self._deadline = time.monotonic()
+        self._thread = threading.Thread(target=self._loop, name="spinoza-runner", daemon=True)
+        self._thread.start()
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Stop the thread and wait for it; commands still queued are cancelled."""
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put(_Close())
+        if self._thread is not None:
+            self._thread.join(timeout)
+        while True:
+            try:
+                self._queue.get_nowait().future.cancel()
+            except queue.Empty:
+                break
+
+    def submit(self, cmd: Command) -> Future[Any]:
+        """Queue ``cmd`` for the thread; its future gets the answer or the refusal."""
+        if self._closed or self._thread is None:
+            cmd.future.set_exception(RuntimeError("the simulation is not running"))
+        else:
+            self._queue.put(cmd)
+        return cmd.future
+
+    # -- readers (any thread) ------------------------------------------------------------------------
+    def snapshot(self) -> dict[str, Any]:
+        """The latest state as plain JSON-ready data (a copy)."""
+        with self._lock:
+            return dict(self._snapshot)
+
+    def metrics(self) -> dict[str, Any]:
+        with self._lock:
+            return dict(self._metrics)
+
+    def obstacles(self) -> dict[int, ObstacleSpec]:
+        with self._lock:
+            return dict(self._obstacles)
+
+    def published(self) -> Published:
+        with self._lock:
+            assert self._published is not None, "start() the runner first"
+            return self._published
+
+    def image_png(self, name: str) -> bytes:
+        """PNG bytes of one image of the last frame (:data:`IMAGE_NAMES`); KeyError for another name."""
+        if name not in IMAGE_NAMES:
+            raise KeyError(name)
+        image = _image(name, self.published())
+        ok, encoded = cv2.imencode(".png", image)
+        if not ok:
+            raise RuntimeError(f"cannot encode the {name} image")
+        return encoded.tobytes()
+
+    # -- the thread ----------------------------------------------------------------------------------
+    def _loop(self) -> None:
+        while True:
+            wait = max(0.0, self._deadline - time.monotonic()) if self.running else IDLE_WAIT
+            try:
+                cmd: Command | None = self._queue.get(timeout=wait)
+            except queue.Empty:
+                cmd = None
+            if isinstance(cmd, _Close):
+                cmd.future.set_result(None)
+                return
+            try:
+                if cmd is not None:
+                    self._apply(cmd)
+                    continue  # every queued command before the next step
+                if self.running:
+                    self._step()
+            except Exception as error:  # never let the thread die
+                self._fail("runner", error)
+
+    def _step(self) -> None:
+        try:
+            self.robot.step()
+            self._monitor.observe(self.robot)
+        except Exception as error:
+            self._fail("step", error)
+            return
+        now = time.monotonic()
+        self._deadline = max(self._deadline + self.robot.config.dt / self.speed, now - MAX_LAG)
+        self._publish()
+
+    def _apply(self, cmd: Command) -> None:
+        if not cmd.future.set_running_or_notify_cancel():
+            return
+        result: Any = None
+        failure: BaseException | None = None
+        try:
+            result = self._execute(cmd)
+        except REFUSALS as refusal:
+            failure = refusal
+        except Exception as error:
+            self._fail(type(cmd).__name__, error)
+            failure = error
+        try:
+            # publish before answering: the caller reads the snapshot as soon as it has its answer
+            self._publish(force_metrics=isinstance(cmd, Reset))
+        finally:
+            if failure is None:
+                cmd.future.set_result(result)
+            else:
+                cmd.future.set_exception(failure)
+
+    def _execute(self, cmd: Command) -> Any:
+        robot = self.robot
+        world = robot.world
+        assert world is not None
+        match cmd:
+            case SetGoal(x=x, y=y):
+                robot.set_goal(x, y)
+            case ClearGoal():
+                if robot.mode == "goto":
+                    robot.stop()
+            case Explore():
+                robot.start_exploring()
+            case Stop():
+                robot.stop()
+            case SetSim(running=running, speed=speed):
+                if speed is not None:
+                    if not (math.isfinite(speed) and speed > 0):
+                        raise ValueError(f"speed must be a positive number, not {speed!r}")
+                    self.speed = float(speed)
+                if running is not None:
+                    if running and not self.running:
+                        self.error = None
+                        self._deadline = time.monotonic()
+                    self.running = bool(running)
+            case Reset(scenario=scenario, seed=seed):
+                self._reset(self._resolve(scenario), seed)
+            case AddObstacle(spec=spec):
+                return world.add_obstacle(spec)
+            case MoveObstacle(obstacle_id=obstacle_id, center=center, angle=angle):
+                return world.move_obstacle(obstacle_id, center, angle)
+            case DeleteObstacle(obstacle_id=obstacle_id):
+                return world.delete_obstacle(obstacle_id)
+            case _:
+                raise TypeError(f"unknown command {cmd!r}")
+        return None
+
+    def _resolve(self, scenario: str | Scenario) -> Scenario:
+        """A Scenario from a name: one seen before, a shipped one, or (first call only) a file."""
+        if isinstance(scenario, Scenario):
+            self._scenarios.setdefault(scenario.name, scenario)
+            return scenario
+        if scenario in self._scenarios:
+            return self._scenarios[scenario]
+        if self._scenarios and scenario not in shipped_scenarios():
+            # later resets take names only: a REST client must not make the server read files
+            names = ", ".join(sorted({*self._scenarios, *shipped_scenarios()}))
+            raise ScenarioError(f"{scenario}: no such scenario (available: {names})")
+        loaded = load_scenario(scenario)
+        self._scenarios[scenario] = loaded
+        self._scenarios.setdefault(loaded.name, loaded)
+        return loaded
+
+    def _reset(self, scenario: Scenario, seed: int | None) -> None:
+        self.robot.reset(scenario, seed)
+        self._scenario = scenario
+        self._monitor = Monitor()
+        self._monitor.observe(self.robot)
+        self.error = None
+        self._deadline = time.monotonic()
+        self._publish(force_metrics=True)
+
+    def _fail(self, where: str, error: BaseException) -> None:
+        self.error = f"{where} failed: {type(error).__name__}: {error}"
+        self.running = False
+        traceback.print_exception(error)
+        try:
+            self._publish()
+        except Exception:  # the robot may be half-updated; keep the last good snapshot
+            with self._lock:
+                self._snapshot = {**self._snapshot, "running": False, "error": self.error}
+
+    def _publish(self, force_metrics: bool = False) -> None:
+        """Copy the robot's state into plain data for the readers (runner thread only)."""
+        robot = self.robot
+        world = robot.world
+        assert world is not None and robot.scenario is not None
+        now = time.monotonic()
+        metrics = None
+        if force_metrics or now - self._metrics_at >= METRICS_PERIOD:
+            metrics = plain(self._monitor.summary(robot))
+            self._metrics_at = now
+        s = robot.state()
+        pose = s.T_world_robot
+        snapshot = {
+            "scenario": robot.scenario.name,
+            "seed": int(robot.seed),
+            "time": round(s.time, 4),
+            "running": self.running,
+            "speed": self.speed,
+            "mode": s.mode,
+            "status": s.status,
+            "pose": {"x": pose.x, "y": pose.y, "theta": pose.theta},
+            "velocity": {"v": s.velocity[0], "w": s.velocity[1]},
+            "goal": None if s.goal is None else list(s.goal),
+            "distance_remaining": s.distance_remaining,
+            "path": [[round(x, 3), round(y, 3)] for x, y in s.path],
+            "collisions": s.collisions,
+            "frames": s.frames,
+            "error": self.error,
+        }
+        geometry = robot.geometry
+        published = Published(
+            grid=robot.grid,
+            grid_config=robot.grid_config,
+            resolution=robot.planner_config.resolution,
+            perception=robot.last,
+            wave=robot.cost_field(),
+            fx_baseline=geometry.fx * geometry.baseline,
+        )
+        obstacles = world.obstacles()
+        with self._lock:
+            if metrics is not None:
+                self._metrics = metrics
+            self._snapshot = plain({**snapshot, "metrics": self._metrics})
+            self._published = published
+            self._obstacles = obstacles
+
+
+# -- images (reader side, from immutable published data) ------------------------------------------
+def _grey(field_: np.ndarray) -> np.ndarray:
+    """A field normalised to uint8 grey over its finite values, north up; black where not finite."""
+    finite = np.isfinite(field_)
+    out = np.zeros(field_.shape, dtype=np.uint8)
+    if finite.any():
+        lo, hi = float(field_[finite].min()), float(field_[finite].max())
+        scale = 255.0 / (hi - lo) if hi > lo else 0.0
+        out[finite] = np.clip((field_[finite] - lo) * scale + 0.5, 0, 255).astype(np.uint8)
+    return np.ascontiguousarray(out[::-1])
+
+
+def _planar_plot(perception: Perception | None) -> np.ndarray:
+    """Top-down plot of the planar map in the robot frame: robot at the bottom centre, forward up."""
+    side = PLANAR_PIXELS
+    image = np.full((side, side), 255, dtype=np.uint8)
+    scale = (side - 20) / PLANAR_RANGE  # px per m
+    origin = (side // 2, side - 10)
+    for r in range(1, int(PLANAR_RANGE) + 1):  # range rings, 1 m apart
+        cv2.circle(image, origin, int(r * scale), 200, 1, cv2.LINE_AA)
+    cv2.circle(image, origin, 5, 0, -1, cv2.LINE_AA)
+    cv2.line(image, origin, (origin[0], origin[1] - 12), 0, 2)
+    if perception is not None:
+        planar = perception.planar
+        ok = planar.valid & np.isfinite(planar.range) & np.isfinite(planar.bearing)
+        forward = planar.range[ok] * np.cos(planar.bearing[ok])
+        left = planar.range[ok] * np.sin(planar.bearing[ok])
+        us = np.rint(origin[0] - left * scale).astype(int)
+        vs = np.rint(origin[1] - forward * scale).astype(int)
+        inside = (us >= 0) & (us < side) & (vs >= 0) & (vs < side)
+        for u, v in zip(us[inside], vs[inside], strict=True):
+            cv2.circle(image, (int(u), int(v)), 2, 0, -1)
+    return image
+
+
+def _image(name: str, data: Published) -> np.ndarray:
+    perception = data.perception
+    if name in ("ref", "left", "top"):
+        if perception is None:
+            return np.zeros((1, 1), dtype=np.uint8)
+        return perception.frame.images[name]
+    if name == "depth":
+        if perception is None:
+            return np.zeros((1, 1), dtype=np.uint8)
+        if perception.stereo is None:  # the truth sensor: show the true depth
+            depth = perception.frame.depth["ref"]
+        else:
+            disparity = perception.stereo.disparity.astype(np.float64)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                depth = np.where(disparity > 0, data.fx_baseline / disparity, np.nan)
+        return imageio.depth_to_grey(depth)
+    if name == "planar":
+        return _planar_plot(perception)
+    if name == "distance":
+        classes = grid.classify(data.grid.values, data.grid_config)
+        return _grey(planning.obstacle_distance(classes == grid.BLOCKED, data.resolution))
+    if name == "cost":
+        if data.wave is None:
+            return np.zeros(data.grid.shape, dtype=np.uint8)
+        return _grey(data.wave)
+    raise KeyError(name)

@@ -1,0 +1,107 @@
+"""Request and response bodies of the REST API (DESIGN 5), apart from the core types.
+
+Validation happens here, at the edge: every number is finite (JSON's ``NaN`` / ``Infinity`` and
+overflowing literals are refused with 422), booleans are strict, sizes are bounded. What only the
+world can judge (a goal outside it, an obstacle over the robot) is refused by the runner's answer.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field, RootModel, StrictBool
+
+from spinoza.scenario import ObstacleSpec
+
+MAX_SPEED = 50.0  # simulated seconds per real second, at most
+MAX_SEED = 2**32 - 1
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class _Request(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class GoalRequest(_Request):
+    """A goal in world metres."""
+
+    x: Finite
+    y: Finite
+
+
+class SimRequest(_Request):
+    """Pause / resume the simulation and set its speed (x real time); an absent field is unchanged."""
+
+    running: StrictBool | None = None
+    speed: Annotated[float, Field(gt=0, le=MAX_SPEED, allow_inf_nan=False)] | None = None
+
+
+class ResetRequest(_Request):
+    """Restart on a shipped scenario (by name); ``seed`` None takes the scenario's."""
+
+    scenario: Annotated[str, Field(min_length=1, max_length=200)]
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] | None = None
+
+
+class ObstacleCreate(RootModel[ObstacleSpec]):
+    """A section-4 obstacle: ``{"type": "box" | "circle" | "polygon", ...}``."""
+
+
+class ObstaclePatch(_Request):
+    """Move an obstacle to ``center`` (m); boxes and polygons also turn to ``angle`` (rad)."""
+
+    center: tuple[Finite, Finite]
+    angle: Finite | None = None
+
+
+class Pose(BaseModel):
+    x: float
+    y: float
+    theta: float
+
+
+class Velocity(BaseModel):
+    v: float  # m/s
+    w: float  # rad/s
+
+
+class StateResponse(BaseModel):
+    """The simulation as ``GET /api/state`` and ``WS /api/stream`` report it."""
+
+    scenario: str
+    seed: int
+    time: float  # simulated s
+    running: bool
+    speed: float
+    mode: str  # idle | goto | explore | done
+    status: str  # moving | reached | unreachable | explored | stopped
+    pose: Pose  # true pose (display)
+    velocity: Velocity
+    goal: tuple[float, float] | None
+    distance_remaining: float
+    path: list[tuple[float, float]]
+    collisions: int
+    frames: int
+    metrics: dict[str, Any]
+    error: str | None
+
+
+class ObstacleOut(BaseModel):
+    id: int
+    spec: dict[str, Any]
+
+
+class MapResponse(BaseModel):
+    """The occupancy grid's classes: ``occupancy[row][col]`` in 1 (blocked), 0 (clear), -1 (unknown);
+    row 0 lies at the world's minimum y (``origin`` is cell (0, 0)'s lower-left corner, m)."""
+
+    resolution: float
+    origin: tuple[float, float]
+    width: int  # columns
+    height: int  # rows
+    occupancy: list[list[int]]
+
+
+class Message(BaseModel):
+    detail: str

@@ -1,0 +1,262 @@
+"""The REST API through TestClient: status codes, error details, and a simulation that goes on."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from server.app import create_app
+from server.runner import IMAGE_NAMES, Runner
+from spinoza.scenario import shipped_scenarios
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+BOX = {"type": "box", "center": [6.0, 6.0], "size": [0.5, 0.5]}
+
+
+@pytest.fixture
+def client() -> Iterator[TestClient]:
+    with TestClient(create_app(speed=20)) as test_client:
+        yield test_client
+
+
+def runner_of(client: TestClient) -> Runner:
+    runner: Runner = client.app.state.runner  # type: ignore[attr-defined]
+    return runner
+
+
+def sim_time(client: TestClient) -> float:
+    response = client.get("/api/state")
+    assert response.status_code == 200
+    value: float = response.json()["time"]
+    return value
+
+
+def assert_still_running(client: TestClient) -> None:
+    start = sim_time(client)
+    deadline = time.monotonic() + 3.0
+    while sim_time(client) <= start:
+        assert time.monotonic() < deadline, "the simulation stopped"
+        time.sleep(0.02)
+
+
+def raw_post(client: TestClient, url: str, text: str) -> Any:
+    return client.post(url, content=text, headers={"content-type": "application/json"})
+
+
+def error_fields(response: Any) -> list[str]:
+    """The field names in a 422 body."""
+    return [str(part) for item in response.json()["detail"] for part in item["loc"]]
+
+
+# -- success paths -----------------------------------------------------------------------------------
+def test_state_reports_the_running_simulation(client: TestClient) -> None:
+    state = client.get("/api/state").json()
+    assert state["scenario"] == "lab"
+    assert state["running"] is True and state["speed"] == 20
+    assert state["mode"] == "idle" and state["error"] is None
+    assert set(state["pose"]) == {"x", "y", "theta"} and set(state["velocity"]) == {"v", "w"}
+    assert "explored_fraction" in state["metrics"]
+    assert_still_running(client)
+
+
+def test_goal_sets_goto_and_delete_forgets_it(client: TestClient) -> None:
+    state = client.post("/api/goal", json={"x": 2.0, "y": 2.0}).json()
+    assert state["mode"] == "goto" and state["goal"] == [2.0, 2.0] and state["path"]
+    state = client.delete("/api/goal").json()
+    assert state["mode"] == "idle" and state["goal"] is None
+
+
+def test_explore_then_stop(client: TestClient) -> None:
+    assert client.post("/api/explore").json()["mode"] == "explore"
+    state = client.post("/api/stop").json()
+    assert state["mode"] == "idle" and state["status"] == "stopped"
+
+
+def test_sim_pauses_sets_speed_and_resumes(client: TestClient) -> None:
+    state = client.post("/api/sim", json={"running": False, "speed": 5}).json()
+    assert state["running"] is False and state["speed"] == 5
+    paused = sim_time(client)
+    time.sleep(0.1)
+    assert sim_time(client) == paused
+    assert client.post("/api/sim", json={"running": True}).json()["running"] is True
+    assert_still_running(client)
+
+
+def test_reset_changes_scenario_and_seed(client: TestClient) -> None:
+    state = client.post("/api/reset", json={"scenario": "maze", "seed": 7}).json()
+    assert state["scenario"] == "maze" and state["seed"] == 7 and state["time"] < 1.0
+    assert_still_running(client)
+
+
+def test_scenarios_lists_the_shipped_ones(client: TestClient) -> None:
+    assert client.get("/api/scenarios").json() == shipped_scenarios()
+
+
+def test_obstacles_add_list_move_delete(client: TestClient) -> None:
+    before = client.get("/api/obstacles").json()
+    response = client.post("/api/obstacles", json=BOX)
+    assert response.status_code == 201
+    created = response.json()
+    assert created["spec"]["center"] == [6.0, 6.0]
+    listed = client.get("/api/obstacles").json()
+    assert len(listed) == len(before) + 1 and created in listed
+    moved = client.patch(f"/api/obstacles/{created['id']}", json={"center": [6.5, 6.0], "angle": 0.3})
+    assert moved.status_code == 200
+    assert moved.json()["spec"]["center"] == [6.5, 6.0] and moved.json()["spec"]["angle"] == 0.3
+    assert client.delete(f"/api/obstacles/{created['id']}").status_code == 200
+    assert len(client.get("/api/obstacles").json()) == len(before)
+
+
+def test_map_json_matches_the_png_and_ros_files(client: TestClient) -> None:
+    data = client.get("/api/map").json()
+    assert data["resolution"] == 0.05 and data["origin"] == [0.0, 0.0]
+    assert (data["width"], data["height"]) == (240, 200)
+    assert len(data["occupancy"]) == 200 and len(data["occupancy"][0]) == 240
+    assert {v for row in data["occupancy"] for v in row} <= {-1, 0, 1}
+    png = client.get("/api/map.png")
+    assert png.headers["content-type"] == "image/png" and png.content.startswith(PNG_MAGIC)
+    pgm = client.get("/api/map.pgm").content
+    assert pgm.startswith(b"P5") and b"240 200" in pgm[:32]
+    assert "image: map.pgm" in client.get("/api/map.yaml").text
+
+
+@pytest.mark.parametrize("name", IMAGE_NAMES)
+def test_images_are_png(client: TestClient, name: str) -> None:
+    client.post("/api/goal", json={"x": 2.0, "y": 2.0})  # so that there is a cost field
+    response = client.get(f"/api/images/{name}.png")
+    assert response.status_code == 200 and response.content.startswith(PNG_MAGIC)
+
+
+def test_metrics(client: TestClient) -> None:
+    metrics = client.get("/api/metrics").json()
+    assert metrics["scenario"] == "lab" and 0 <= metrics["map_accuracy"] <= 1
+
+
+def test_stream_sends_states_with_increasing_time(client: TestClient) -> None:
+    with client.websocket_connect("/api/stream") as ws:
+        first = ws.receive_json()
+        second = ws.receive_json()
+    assert second["time"] > first["time"]
+    assert_still_running(client)
+
+
+def test_openapi_docs(client: TestClient) -> None:
+    assert client.get("/docs").status_code == 200
+    assert "/api/obstacles/{obstacle_id}" in client.get("/openapi.json").json()["paths"]
+
+
+# -- bad input -----------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("url", "text", "field"),
+    [
+        ("/api/goal", '{"x": "left", "y": 1}', "x"),
+        ("/api/goal", '{"x": 1}', "y"),
+        ("/api/goal", '{"x": NaN, "y": 1}', "x"),
+        ("/api/goal", '{"x": 1, "y": Infinity}', "y"),
+        ("/api/goal", '{"x": 1e999, "y": 1}', "x"),
+        ("/api/goal", "not json", "body"),
+        ("/api/sim", '{"speed": 0}', "speed"),
+        ("/api/sim", '{"speed": -1}', "speed"),
+        ("/api/sim", '{"speed": 1000}', "speed"),
+        ("/api/sim", '{"speed": NaN}', "speed"),
+        ("/api/sim", '{"running": "yes"}', "running"),
+        ("/api/reset", '{"scenario": "lab", "seed": -1}', "seed"),
+        ("/api/reset", '{"scenario": 3}', "scenario"),
+        ("/api/obstacles", '{"type": "box", "center": [6, 6], "size": [1e6, 1]}', "size"),
+        ("/api/obstacles", '{"type": "box", "center": [6, 6], "size": [-1, 1]}', "size"),
+        ("/api/obstacles", '{"type": "circle", "center": [6, NaN], "radius": 0.2}', "center"),
+        ("/api/obstacles", '{"type": "blob", "center": [6, 6]}', "body"),
+        ("/api/obstacles", '{"type": "polygon", "points": [[0, 0], [1, 1], [2, 2]]}', "points"),
+    ],
+)
+def test_invalid_body_is_422_naming_the_field(client: TestClient, url: str, text: str, field: str) -> None:
+    response = raw_post(client, url, text)
+    assert response.status_code == 422
+    assert field in error_fields(response)
+    assert all(item["msg"] for item in response.json()["detail"])
+    assert_still_running(client)
+
+
+@pytest.mark.parametrize("goal", [{"x": 60.0, "y": 2.0}, {"x": 2.0, "y": -0.5}])
+def test_goal_outside_the_world_is_422(client: TestClient, goal: dict[str, float]) -> None:
+    response = client.post("/api/goal", json=goal)
+    assert response.status_code == 422
+    assert "outside the world" in response.json()["detail"][0]["msg"]
+    assert client.get("/api/state").json()["goal"] is None
+    assert_still_running(client)
+
+
+def test_refused_edits_are_422_with_the_worlds_message(client: TestClient) -> None:
+    count = len(client.get("/api/obstacles").json())
+    outside = client.post("/api/obstacles", json={**BOX, "center": [60.0, 6.0]})
+    assert outside.status_code == 422 and "outside the world" in outside.json()["detail"][0]["msg"]
+    pose = client.get("/api/state").json()["pose"]
+    on_robot = client.post("/api/obstacles", json={**BOX, "center": [pose["x"], pose["y"]]})
+    assert on_robot.status_code == 422 and "overlap the robot" in on_robot.json()["detail"][0]["msg"]
+    moved_out = client.patch("/api/obstacles/1", json={"center": [-5.0, 1.0]})
+    assert moved_out.status_code == 422
+    assert len(client.get("/api/obstacles").json()) == count
+    assert_still_running(client)
+
+
+def test_unknown_obstacle_is_404(client: TestClient) -> None:
+    for response in (
+        client.delete("/api/obstacles/9999"),
+        client.patch("/api/obstacles/9999", json={"center": [6.0, 6.0]}),
+    ):
+        assert response.status_code == 404 and "9999" in response.json()["detail"]
+    assert client.delete("/api/obstacles/abc").status_code == 422
+    assert_still_running(client)
+
+
+def test_bad_patch_is_422(client: TestClient) -> None:
+    for body in ({"center": [1.0]}, {"center": [1.0, "x"]}, {"angle": 1.0}):
+        response = client.patch("/api/obstacles/1", json=body)
+        assert response.status_code == 422 and "center" in error_fields(response)
+    response = raw_post(client, "/api/goal", "{}")  # touch a second route too
+    assert response.status_code == 422
+    assert_still_running(client)
+
+
+@pytest.mark.parametrize("name", ["nowhere", "../scenarios/lab.json", "/etc/passwd"])
+def test_unknown_scenario_is_404(client: TestClient, name: str) -> None:
+    response = client.post("/api/reset", json={"scenario": name})
+    assert response.status_code == 404 and "no such scenario" in response.json()["detail"]
+    assert client.get("/api/state").json()["scenario"] == "lab"
+    assert_still_running(client)
+
+
+def test_unknown_image_is_404(client: TestClient) -> None:
+    response = client.get("/api/images/secret.png")
+    assert response.status_code == 404 and "no image" in response.json()["detail"]
+    assert_still_running(client)
+
+
+# -- failures inside a step --------------------------------------------------------------------------
+def test_a_failing_step_pauses_with_the_error_and_the_server_answers(client: TestClient) -> None:
+    robot = runner_of(client).robot
+    original = robot.step
+    calls = {"n": 0}
+
+    def failing_once() -> Any:
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise RuntimeError("boom in the physics")
+        return original()
+
+    robot.step = failing_once  # type: ignore[method-assign]
+    deadline = time.monotonic() + 3.0
+    while client.get("/api/state").json()["error"] is None:
+        assert time.monotonic() < deadline, "the error never reached the state"
+        time.sleep(0.02)
+    state = client.get("/api/state").json()
+    assert state["running"] is False and "boom in the physics" in state["error"]
+    assert client.get("/api/map.png").status_code == 200
+    assert client.get("/api/obstacles").status_code == 200
+    resumed = client.post("/api/sim", json={"running": True}).json()
+    assert resumed["running"] is True and resumed["error"] is None
+    assert_still_running(client)
