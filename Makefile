@@ -23,7 +23,7 @@ test: lint
 	$(BIN)/pytest
 
 run: $(STAMP)
-	$(BIN)/spinoza render --scenario lab --out out/render
+	$(BIN)/spinoza serve --scenario lab
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -3,8 +3,8 @@
 Exit codes: 0 success, 1 bad input (a one-line reason on stderr), 3 task not completed.
 Subcommands: ``render`` (what the robot's cameras see, with the truth beside it), ``stereo`` (our
 stereo and validation on anyone's image files), ``run`` (the closed loop, headless, with metrics),
-``plan`` (the safe wavefront on a map) and ``bench`` (timings as ratios against a peer in the same
-process).
+``plan`` (the safe wavefront on a map), ``serve`` (the live service from ``server/``) and ``bench``
+(timings as ratios against a peer in the same process).
 """
 
 from __future__ import annotations
@@ -301,6 +301,21 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return EXIT_OK if result is not None else EXIT_NOT_COMPLETED
 
 
+def cmd_serve(args: argparse.Namespace) -> int:
+    if not 1 <= args.port <= 65535:
+        raise CliError(f"--port: must be 1..65535, got {args.port}")
+    if not (math.isfinite(args.speed) and 0 < args.speed <= 50):
+        raise CliError(f"--speed: must be in (0, 50], got {args.speed}")
+    if args.seed is not None and args.seed < 0:
+        raise CliError(f"--seed: must be a non-negative integer, got {args.seed}")
+    load_scenario(args.scenario)  # bad input is refused here, before anything starts
+    from server.app import serve  # the service lives in server/; the library never imports it
+
+    print(f"Spinoza on http://{args.host}:{args.port}/ (REST API and its docs at /docs); Ctrl-C stops it")
+    serve(args.scenario, host=args.host, port=args.port, speed=args.speed, seed=args.seed)
+    return EXIT_OK
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     if args.frames < 1:
         raise CliError(f"--frames: must be at least 1, got {args.frames}")
@@ -371,6 +386,16 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--resolution", type=float, help="metres per cell (map files without a scale)")
     plan.add_argument("--json", action="store_true", help='print {"cost", "length", "path"}')
     plan.set_defaults(func=cmd_plan)
+
+    serve_parser = sub.add_parser("serve", help="run the live service (REST API) on one scenario")
+    serve_parser.add_argument(
+        "--scenario", default="lab", help="a shipped name or a scenario file (default lab)"
+    )
+    serve_parser.add_argument("--host", default="127.0.0.1")
+    serve_parser.add_argument("--port", type=int, default=8000)
+    serve_parser.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
+    serve_parser.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    serve_parser.set_defaults(func=cmd_serve)
 
     bench_parser = sub.add_parser("bench", help="benchmarks, as ratios against a peer in the same process")
     bench_parser.add_argument("target", nargs="?", default="all", choices=[*bench.TARGETS, "all"])

@@ -159,3 +159,20 @@ def test_run_that_runs_out_of_time_exits_3(capsys: pytest.CaptureFixture[str]) -
         == EXIT_NOT_COMPLETED
     )
     assert json.loads(capsys.readouterr().out)["status"] == "moving"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["serve", "--scenario", "nowhere"], "no such scenario"),
+        (["serve", "--port", "70000"], "--port"),
+        (["serve", "--speed", "0"], "--speed"),
+        (["serve", "--speed", "nan"], "--speed"),
+        (["serve", "--seed", "-1"], "--seed"),
+    ],
+)
+def test_serve_refuses_bad_input_before_starting(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == EXIT_BAD_INPUT
+    assert message in capsys.readouterr().err
