@@ -6,18 +6,21 @@ from __future__ import annotations
 import math
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
 
 from server.routes import router
 from server.runner import Runner
 
 DEFAULT_HOST = "127.0.0.1"  # DESIGN 8: local only unless asked
 DEFAULT_PORT = 8000
+WEB_DIR = Path(__file__).resolve().parents[1] / "web"  # the dashboard's static files (DESIGN 5)
 
 
 def _json_safe(value: Any) -> Any:
@@ -69,7 +72,19 @@ def create_app(
     app.state.runner = runner
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.include_router(router)
+    _add_dashboard(app)
     return app
+
+
+def _add_dashboard(app: FastAPI) -> None:
+    """The web dashboard: ``web/index.html`` at ``/``, the other files under ``/web/``."""
+    index = WEB_DIR / "index.html"
+
+    @app.api_route("/", methods=["GET", "HEAD"], include_in_schema=False)
+    def dashboard() -> FileResponse:
+        return FileResponse(index, media_type="text/html")
+
+    app.mount("/web", StaticFiles(directory=WEB_DIR), name="web")
 
 
 def serve(

@@ -1,0 +1,644 @@
+// Spinoza dashboard: uses only the REST API under /api and the WebSocket /api/stream.
+(function () {
+  "use strict";
+
+  const DRAG_PIXELS = 5;          // a press that moves farther than this draws a box
+  const POLL_MS = 500;            // /api/state polling when the stream is down
+  const RECONNECT_MS = 3000;      // retry the stream this often while polling
+  const MAP_MS = 1000;            // occupancy grid refresh
+  const OBSTACLES_MS = 2000;      // true obstacles refresh (other clients may edit)
+  const IMAGES_MS = 1000;         // live images refresh
+  const ROBOT_RADIUS = 0.2;       // m, for drawing only
+  const MAX_COVERAGE_POINTS = 2000;
+  const NEW_BOX = { angle: 0, height: 1.0, texture: "noise" };
+
+  const $ = (id) => document.getElementById(id);
+  const mapCanvas = $("map");
+  const mapCtx = mapCanvas.getContext("2d");
+  const covCanvas = $("coverage");
+  const covCtx = covCanvas.getContext("2d");
+  const statusEl = $("status");
+
+  let map = null;            // {resolution, origin, width, height} of the last grid
+  let mapImage = null;       // offscreen canvas, one pixel a cell, north up
+  let obstacles = [];        // [{id, spec}]
+  let selected = null;       // id of the selected obstacle
+  let state = null;          // last state
+  let coverage = [];         // [[sim time, explored fraction]]
+  let coverageKey = null;    // scenario/seed the coverage belongs to
+  let press = null;          // {x, y, dragging, cx, cy} in canvas CSS pixels
+  let view = { scale: 1, widthM: 1, heightM: 1 };
+
+  // -- status line ---------------------------------------------------------------------------------
+  function setStatus(text, kind) {
+    statusEl.textContent = text;
+    statusEl.className = "status" + (kind ? " " + kind : "");
+  }
+
+  function errorText(status, body) {
+    if (body && body.detail !== undefined) {
+      const d = body.detail;
+      if (typeof d === "string") return d;
+      if (Array.isArray(d)) {
+        return d.map((e) => {
+          const loc = Array.isArray(e.loc) ? e.loc.filter((p) => p !== "body").join(".") : "";
+          return (loc ? loc + ": " : "") + (e.msg || JSON.stringify(e));
+        }).join("; ");
+      }
+      return JSON.stringify(d);
+    }
+    return "HTTP " + status;
+  }
+
+  async function api(method, path, body) {
+    const options = { method: method, headers: {} };
+    if (body !== undefined) {
+      options.headers["Content-Type"] = "application/json";
+      options.body = JSON.stringify(body);
+    }
+    const response = await fetch(path, options);
+    let data = null;
+    const text = await response.text();
+    if (text) {
+      try { data = JSON.parse(text); } catch (e) { data = null; }
+    }
+    if (!response.ok) {
+      const error = new Error(errorText(response.status, data));
+      error.status = response.status;
+      throw error;
+    }
+    return data;
+  }
+
+  async function command(label, method, path, body) {
+    try {
+      const result = await api(method, path, body);
+      setStatus(label, "ok");
+      return result;
+    } catch (error) {
+      setStatus(label + " failed" + (error.status ? " (" + error.status + ")" : "") + ": " + error.message, "error");
+      return null;
+    }
+  }
+
+  // -- coordinates ---------------------------------------------------------------------------------
+  function layoutCanvas() {
+    if (!map) return;
+    const widthM = map.width * map.resolution;
+    const heightM = map.height * map.resolution;
+    const cssWidth = Math.max(100, mapCanvas.parentElement.clientWidth);
+    const maxHeight = Math.max(200, window.innerHeight * 0.75);
+    let scale = cssWidth / widthM;
+    if (heightM * scale > maxHeight) scale = maxHeight / heightM;
+    const w = Math.round(widthM * scale);
+    const h = Math.round(heightM * scale);
+    const dpr = window.devicePixelRatio || 1;
+    if (mapCanvas.width !== Math.round(w * dpr) || mapCanvas.height !== Math.round(h * dpr)) {
+      mapCanvas.width = Math.round(w * dpr);
+      mapCanvas.height = Math.round(h * dpr);
+    }
+    mapCanvas.style.width = w + "px";
+    mapCanvas.style.height = h + "px";
+    view = { scale: scale, widthM: widthM, heightM: heightM, dpr: dpr };
+  }
+
+  function toCanvas(x, y) {
+    return [(x - map.origin[0]) * view.scale, (view.heightM - (y - map.origin[1])) * view.scale];
+  }
+
+  function toWorld(px, py) {
+    return [map.origin[0] + px / view.scale, map.origin[1] + view.heightM - py / view.scale];
+  }
+
+  function eventPixels(event) {
+    const rect = mapCanvas.getBoundingClientRect();
+    return [event.clientX - rect.left, event.clientY - rect.top];
+  }
+
+  // -- geometry of obstacles -----------------------------------------------------------------------
+  function boxCorners(spec) {
+    const c = Math.cos(spec.angle || 0), s = Math.sin(spec.angle || 0);
+    const hw = spec.size[0] / 2, hh = spec.size[1] / 2;
+    return [[-hw, -hh], [hw, -hh], [hw, hh], [-hw, hh]].map(([u, v]) =>
+      [spec.center[0] + c * u - s * v, spec.center[1] + s * u + c * v]);
+  }
+
+  function pointInPolygon(x, y, points) {
+    let inside = false;
+    for (let i = 0, j = points.length - 1; i < points.length; j = i++) {
+      const [xi, yi] = points[i], [xj, yj] = points[j];
+      if ((yi > y) !== (yj > y) && x < ((xj - xi) * (y - yi)) / (yj - yi) + xi) inside = !inside;
+    }
+    return inside;
+  }
+
+  function obstacleContains(spec, x, y) {
+    if (spec.type === "circle") return Math.hypot(x - spec.center[0], y - spec.center[1]) <= spec.radius;
+    if (spec.type === "box") return pointInPolygon(x, y, boxCorners(spec));
+    if (spec.type === "polygon") return pointInPolygon(x, y, spec.points);
+    return false;
+  }
+
+  function obstacleAt(x, y) {
+    for (let i = obstacles.length - 1; i >= 0; i--) {
+      if (obstacleContains(obstacles[i].spec, x, y)) return obstacles[i].id;
+    }
+    return null;
+  }
+
+  // -- drawing the map -----------------------------------------------------------------------------
+  let drawQueued = false;
+  function requestDraw() {
+    if (drawQueued) return;
+    drawQueued = true;
+    window.requestAnimationFrame(() => { drawQueued = false; drawMap(); });
+  }
+
+  function buildMapImage(data) {
+    const off = document.createElement("canvas");
+    off.width = data.width;
+    off.height = data.height;
+    const ctx = off.getContext("2d");
+    const img = ctx.createImageData(data.width, data.height);
+    for (let r = 0; r < data.height; r++) {
+      const row = data.occupancy[r];
+      const yPix = data.height - 1 - r;  // row 0 is the world's minimum y: bottom of the image
+      for (let c = 0; c < data.width; c++) {
+        const v = row[c];
+        const shade = v === 1 ? 34 : v === 0 ? 245 : 140;
+        const k = (yPix * data.width + c) * 4;
+        img.data[k] = shade; img.data[k + 1] = shade; img.data[k + 2] = shade; img.data[k + 3] = 255;
+      }
+    }
+    ctx.putImageData(img, 0, 0);
+    return off;
+  }
+
+  function tracePolygon(points) {
+    mapCtx.beginPath();
+    points.forEach(([x, y], i) => {
+      const [px, py] = toCanvas(x, y);
+      if (i === 0) mapCtx.moveTo(px, py); else mapCtx.lineTo(px, py);
+    });
+    mapCtx.closePath();
+  }
+
+  function drawObstacle(o) {
+    const spec = o.spec;
+    if (spec.type === "circle") {
+      const [px, py] = toCanvas(spec.center[0], spec.center[1]);
+      mapCtx.beginPath();
+      mapCtx.arc(px, py, spec.radius * view.scale, 0, 2 * Math.PI);
+    } else if (spec.type === "box") {
+      tracePolygon(boxCorners(spec));
+    } else if (spec.type === "polygon") {
+      tracePolygon(spec.points);
+    } else {
+      return;
+    }
+    const isSelected = o.id === selected;
+    if (isSelected) {
+      mapCtx.fillStyle = "rgba(230, 126, 34, 0.30)";
+      mapCtx.fill();
+    }
+    mapCtx.lineWidth = isSelected ? 3 : 1.5;
+    mapCtx.strokeStyle = isSelected ? "#d35400" : "#e67e22";
+    mapCtx.stroke();
+  }
+
+  function drawMap() {
+    if (!map) return;
+    layoutCanvas();
+    const dpr = view.dpr || 1;
+    mapCtx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    mapCtx.clearRect(0, 0, mapCanvas.width, mapCanvas.height);
+    if (mapImage) {
+      mapCtx.imageSmoothingEnabled = false;
+      mapCtx.drawImage(mapImage, 0, 0, view.widthM * view.scale, view.heightM * view.scale);
+    }
+    obstacles.forEach(drawObstacle);
+
+    if (state) {
+      const path = state.path || [];
+      if (path.length > 1) {
+        mapCtx.beginPath();
+        path.forEach(([x, y], i) => {
+          const [px, py] = toCanvas(x, y);
+          if (i === 0) mapCtx.moveTo(px, py); else mapCtx.lineTo(px, py);
+        });
+        mapCtx.lineWidth = 2;
+        mapCtx.strokeStyle = "#1e88e5";
+        mapCtx.stroke();
+      }
+      if (state.goal) {
+        const [gx, gy] = toCanvas(state.goal[0], state.goal[1]);
+        const r = 7;
+        mapCtx.beginPath();
+        mapCtx.moveTo(gx - r, gy - r); mapCtx.lineTo(gx + r, gy + r);
+        mapCtx.moveTo(gx + r, gy - r); mapCtx.lineTo(gx - r, gy + r);
+        mapCtx.lineWidth = 3;
+        mapCtx.strokeStyle = "#d81b60";
+        mapCtx.stroke();
+        mapCtx.beginPath();
+        mapCtx.arc(gx, gy, r + 3, 0, 2 * Math.PI);
+        mapCtx.lineWidth = 1.5;
+        mapCtx.stroke();
+      }
+      if (state.pose) {
+        const p = state.pose;
+        const [rx, ry] = toCanvas(p.x, p.y);
+        const rr = Math.max(4, ROBOT_RADIUS * view.scale);
+        mapCtx.beginPath();
+        mapCtx.arc(rx, ry, rr, 0, 2 * Math.PI);
+        mapCtx.fillStyle = "rgba(46, 125, 50, 0.85)";
+        mapCtx.fill();
+        mapCtx.lineWidth = 1.5;
+        mapCtx.strokeStyle = "#ffffff";
+        mapCtx.stroke();
+        mapCtx.beginPath();
+        mapCtx.moveTo(rx, ry);
+        // heading: theta counter-clockwise from +x, canvas y points down
+        mapCtx.lineTo(rx + Math.cos(p.theta) * rr * 1.8, ry - Math.sin(p.theta) * rr * 1.8);
+        mapCtx.lineWidth = 3;
+        mapCtx.strokeStyle = "#1b5e20";
+        mapCtx.stroke();
+      }
+    }
+
+    if (press && press.dragging) {
+      const x = Math.min(press.x, press.cx), y = Math.min(press.y, press.cy);
+      mapCtx.setLineDash([6, 4]);
+      mapCtx.lineWidth = 2;
+      mapCtx.strokeStyle = "#6a1b9a";
+      mapCtx.strokeRect(x, y, Math.abs(press.cx - press.x), Math.abs(press.cy - press.y));
+      mapCtx.setLineDash([]);
+    }
+  }
+
+  // -- map, obstacles, scenarios -------------------------------------------------------------------
+  let mapBusy = false;
+  async function refreshMap() {
+    if (mapBusy) return;
+    mapBusy = true;
+    try {
+      const data = await api("GET", "/api/map");
+      map = { resolution: data.resolution, origin: data.origin, width: data.width, height: data.height };
+      mapImage = buildMapImage(data);
+      requestDraw();
+    } catch (error) {
+      /* the next refresh tries again */
+    } finally {
+      mapBusy = false;
+    }
+  }
+
+  async function refreshObstacles() {
+    try {
+      obstacles = await api("GET", "/api/obstacles");
+      if (selected !== null && !obstacles.some((o) => o.id === selected)) select(null);
+      requestDraw();
+    } catch (error) {
+      /* the next refresh tries again */
+    }
+  }
+
+  async function loadScenarios() {
+    try {
+      const names = await api("GET", "/api/scenarios");
+      const box = $("scenario");
+      box.innerHTML = "";
+      names.forEach((name) => {
+        const option = document.createElement("option");
+        option.value = name;
+        option.textContent = name;
+        box.appendChild(option);
+      });
+      if (state && state.scenario) box.value = state.scenario;
+    } catch (error) {
+      setStatus("Cannot list the scenarios: " + error.message, "error");
+    }
+  }
+
+  function select(id) {
+    selected = id;
+    $("delete").disabled = selected === null;
+    requestDraw();
+  }
+
+  // -- mouse on the map ----------------------------------------------------------------------------
+  mapCanvas.addEventListener("mousedown", (event) => {
+    if (!map || event.button !== 0) return;
+    const [x, y] = eventPixels(event);
+    press = { x: x, y: y, cx: x, cy: y, dragging: false };
+    event.preventDefault();
+  });
+
+  mapCanvas.addEventListener("mousemove", (event) => {
+    if (!map) return;
+    const [x, y] = eventPixels(event);
+    const [wx, wy] = toWorld(x, y);
+    $("cursor").textContent = "x " + wx.toFixed(2) + " m, y " + wy.toFixed(2) + " m";
+    if (!press) return;
+    press.cx = x;
+    press.cy = y;
+    if (!press.dragging && Math.hypot(x - press.x, y - press.y) > DRAG_PIXELS) press.dragging = true;
+    if (press.dragging) requestDraw();
+  });
+
+  mapCanvas.addEventListener("mouseleave", () => { $("cursor").textContent = ""; });
+
+  window.addEventListener("mouseup", async (event) => {
+    if (!press) return;
+    const p = press;
+    press = null;
+    const [x, y] = eventPixels(event);
+    p.cx = x; p.cy = y;
+    if (!p.dragging && Math.hypot(x - p.x, y - p.y) > DRAG_PIXELS) p.dragging = true;
+    if (p.dragging) {
+      requestDraw();
+      const [x0, y0] = toWorld(p.x, p.y);
+      const [x1, y1] = toWorld(p.cx, p.cy);
+      const w = Math.abs(x1 - x0), h = Math.abs(y1 - y0);
+      const body = Object.assign({ type: "box", center: [round3((x0 + x1) / 2), round3((y0 + y1) / 2)],
+        size: [round3(w), round3(h)] }, NEW_BOX);
+      const made = await command("Added a " + w.toFixed(2) + " x " + h.toFixed(2) + " m box", "POST", "/api/obstacles", body);
+      if (made) {
+        await refreshObstacles();
+        select(made.id);
+        setStatus("Added box obstacle " + made.id + " (" + w.toFixed(2) + " x " + h.toFixed(2) + " m)", "ok");
+      }
+      return;
+    }
+    if (event.target !== mapCanvas) return;
+    const [wx, wy] = toWorld(p.x, p.y);
+    const hit = obstacleAt(wx, wy);
+    if (hit !== null) {
+      select(hit);
+      const o = obstacles.find((item) => item.id === hit);
+      setStatus("Selected obstacle " + hit + (o ? " (" + o.spec.type + ")" : "") + ": press Delete to remove it", "");
+      return;
+    }
+    select(null);
+    const done = await command("Goal set to (" + wx.toFixed(2) + ", " + wy.toFixed(2) + ") m", "POST", "/api/goal",
+      { x: round3(wx), y: round3(wy) });
+    if (done) onState(done, false);
+  });
+
+  function round3(v) { return Math.round(v * 1000) / 1000; }
+
+  async function deleteSelected() {
+    if (selected === null) return;
+    const id = selected;
+    const done = await command("Deleted obstacle " + id, "DELETE", "/api/obstacles/" + id);
+    if (done) select(null);
+    await refreshObstacles();
+  }
+
+  document.addEventListener("keydown", (event) => {
+    const tag = (event.target && event.target.tagName) || "";
+    if (tag === "INPUT" || tag === "SELECT" || tag === "TEXTAREA") return;
+    if (event.key === "Delete" || event.key === "Backspace") {
+      if (selected !== null) { event.preventDefault(); deleteSelected(); }
+    } else if (event.key === "Escape") {
+      select(null);
+    }
+  });
+
+  // -- buttons -------------------------------------------------------------------------------------
+  $("explore").addEventListener("click", async () => {
+    const s = await command("Exploring", "POST", "/api/explore");
+    if (s) onState(s, false);
+  });
+  $("stop").addEventListener("click", async () => {
+    const s = await command("Stopped", "POST", "/api/stop");
+    if (s) onState(s, false);
+  });
+  $("reset").addEventListener("click", async () => {
+    const name = $("scenario").value;
+    if (!name) return;
+    setStatus("Resetting to " + name + "\u2026", "");
+    $("reset").disabled = true;
+    const s = await command("Reset to " + name, "POST", "/api/reset", { scenario: name });
+    $("reset").disabled = false;
+    if (s) {
+      select(null);
+      coverage = [];
+      state = null;
+      onState(s);
+      await Promise.all([refreshMap(), refreshObstacles()]);
+    }
+  });
+  $("pause").addEventListener("click", async () => {
+    const running = state ? !state.running : false;
+    const s = await command(running ? "Resumed" : "Paused", "POST", "/api/sim", { running: running });
+    if (s) onState(s, false);
+  });
+  $("speed").addEventListener("change", async () => {
+    const speed = parseFloat($("speed").value);
+    const s = await command("Speed " + speed + "\u00d7", "POST", "/api/sim", { speed: speed });
+    if (s) onState(s, false);
+  });
+  $("delete").addEventListener("click", deleteSelected);
+
+  // -- state, metrics, coverage --------------------------------------------------------------------
+  function num(value, digits) {
+    if (typeof value === "number") return value.toFixed(digits);
+    if (value === null || value === undefined) return "\u2013";
+    return String(value);
+  }
+  function percent(value) {
+    return typeof value === "number" ? (100 * value).toFixed(1) + " %" : num(value, 1);
+  }
+
+  function renderMetrics(s) {
+    const m = s.metrics || {};
+    const rows = [
+      ["scenario", s.scenario + " (seed " + s.seed + ")"],
+      ["mode / status", s.mode + " / " + s.status],
+      ["running", s.running ? "yes (" + s.speed + "\u00d7)" : "paused"],
+      ["sim time", num(s.time, 1) + " s"],
+      ["real-time factor", num(m.real_time_factor, 2) + "\u00d7"],
+      ["explored", percent(m.explored_fraction)],
+      ["map accuracy", percent(m.map_accuracy)],
+      ["false free / obstacle", num(m.false_free_cells, 0) + " / " + num(m.false_obstacle_cells, 0)],
+      ["collisions", num(s.collisions, 0)],
+      ["distance travelled", num(m.distance_travelled, 2) + " m"],
+      ["distance remaining", num(s.distance_remaining, 2) + " m"],
+      ["stereo density", percent(m.stereo_density)],
+      ["frames", num(s.frames, 0)],
+    ];
+    if (s.error) rows.push(["error", s.error]);
+    const dl = $("metrics");
+    dl.innerHTML = "";
+    rows.forEach(([k, v]) => {
+      const dt = document.createElement("dt");
+      dt.textContent = k;
+      const dd = document.createElement("dd");
+      dd.textContent = v;
+      if (k === "error") dd.style.color = "var(--danger)";
+      dl.appendChild(dt);
+      dl.appendChild(dd);
+    });
+  }
+
+  function addCoverage(s) {
+    const key = s.scenario + "/" + s.seed;
+    const f = s.metrics ? s.metrics.explored_fraction : undefined;
+    if (key !== coverageKey) { coverage = []; coverageKey = key; }
+    if (typeof f !== "number" || typeof s.time !== "number") return;
+    const last = coverage[coverage.length - 1];
+    if (last && s.time < last[0]) coverage = [];  // a reset restarted the clock
+    const prev = coverage[coverage.length - 1];
+    if (prev && s.time - prev[0] < 0.25 && prev[1] === f) return;
+    coverage.push([s.time, f]);
+    if (coverage.length > MAX_COVERAGE_POINTS) coverage = coverage.filter((_, i) => i % 2 === 0);
+  }
+
+  function drawCoverage() {
+    const dpr = window.devicePixelRatio || 1;
+    const w = covCanvas.clientWidth, h = covCanvas.clientHeight;
+    if (covCanvas.width !== Math.round(w * dpr) || covCanvas.height !== Math.round(h * dpr)) {
+      covCanvas.width = Math.round(w * dpr);
+      covCanvas.height = Math.round(h * dpr);
+    }
+    const ctx = covCtx;
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    ctx.clearRect(0, 0, w, h);
+    const left = 38, right = 10, top = 8, bottom = 22;
+    const pw = w - left - right, ph = h - top - bottom;
+    const tMax = Math.max(10, coverage.length ? coverage[coverage.length - 1][0] : 0);
+    const tMin = coverage.length ? Math.min(coverage[0][0], tMax - 1) : 0;
+    ctx.font = "11px system-ui, sans-serif";
+    ctx.fillStyle = "#5f6b7a";
+    ctx.strokeStyle = "#e3e6ea";
+    ctx.lineWidth = 1;
+    for (let i = 0; i <= 4; i++) {
+      const y = top + ph - (ph * i) / 4;
+      ctx.beginPath(); ctx.moveTo(left, y); ctx.lineTo(left + pw, y); ctx.stroke();
+      ctx.fillText((25 * i) + "%", 4, y + 4);
+    }
+    ctx.fillText(tMin.toFixed(0) + " s", left, h - 6);
+    const endLabel = tMax.toFixed(0) + " s";
+    ctx.fillText(endLabel, left + pw - ctx.measureText(endLabel).width, h - 6);
+    ctx.strokeStyle = "#9aa3af";
+    ctx.strokeRect(left, top, pw, ph);
+    if (coverage.length < 1) return;
+    ctx.beginPath();
+    coverage.forEach(([t, f], i) => {
+      const x = left + ((t - tMin) / (tMax - tMin)) * pw;
+      const y = top + ph - Math.max(0, Math.min(1, f)) * ph;
+      if (i === 0) ctx.moveTo(x, y); else ctx.lineTo(x, y);
+    });
+    ctx.strokeStyle = "#2463c9";
+    ctx.lineWidth = 2;
+    ctx.stroke();
+  }
+
+  // ``ordered``: from the stream or polling (in order, so a clock going back means a reset); a
+  // command's answer may be older than the last streamed state and is then dropped.
+  function onState(s, ordered) {
+    if (!s || typeof s !== "object") return;
+    if (ordered === false && state && state.scenario === s.scenario && state.seed === s.seed && s.time < state.time) {
+      return;
+    }
+    const scenarioChanged = !state || state.scenario !== s.scenario || state.seed !== s.seed || s.time < state.time;
+    state = s;
+    $("pause").textContent = s.running ? "Pause" : "Resume";
+    const speedBox = $("speed");
+    if (document.activeElement !== speedBox) {
+      const value = String(s.speed);
+      if (![...speedBox.options].some((o) => o.value === value)) {
+        const option = document.createElement("option");
+        option.value = value;
+        option.textContent = value + "\u00d7";
+        speedBox.appendChild(option);
+      }
+      speedBox.value = value;
+    }
+    const scenarioBox = $("scenario");
+    if (scenarioChanged && document.activeElement !== scenarioBox && scenarioBox.options.length) {
+      scenarioBox.value = s.scenario;
+    }
+    if (scenarioChanged) { refreshMap(); refreshObstacles(); }
+    renderMetrics(s);
+    addCoverage(s);
+    drawCoverage();
+    requestDraw();
+  }
+
+  // -- stream with polling fallback ----------------------------------------------------------------
+  let socket = null;
+  let pollTimer = null;
+  let reconnectTimer = null;
+
+  function setConnection(text, kind) {
+    const el = $("connection");
+    el.textContent = text;
+    el.className = "connection " + kind;
+  }
+
+  function startPolling() {
+    if (pollTimer !== null) return;
+    setConnection("polling /api/state", "polling");
+    const poll = async () => {
+      try {
+        onState(await api("GET", "/api/state"));
+      } catch (error) {
+        setConnection("server unreachable", "polling");
+      }
+    };
+    poll();
+    pollTimer = window.setInterval(poll, POLL_MS);
+    if (reconnectTimer === null) {
+      reconnectTimer = window.setInterval(() => { if (!socket) connect(); }, RECONNECT_MS);
+    }
+  }
+
+  function stopPolling() {
+    if (pollTimer !== null) { window.clearInterval(pollTimer); pollTimer = null; }
+    if (reconnectTimer !== null) { window.clearInterval(reconnectTimer); reconnectTimer = null; }
+  }
+
+  function connect() {
+    let ws;
+    try {
+      const scheme = window.location.protocol === "https:" ? "wss:" : "ws:";
+      ws = new WebSocket(scheme + "//" + window.location.host + "/api/stream");
+    } catch (error) {
+      startPolling();
+      return;
+    }
+    socket = ws;
+    ws.onopen = () => { stopPolling(); setConnection("live stream", "live"); };
+    ws.onmessage = (event) => {
+      try { onState(JSON.parse(event.data)); } catch (error) { /* skip a bad message */ }
+    };
+    ws.onclose = () => { if (socket === ws) socket = null; startPolling(); };
+    ws.onerror = () => { /* onclose follows */ };
+  }
+
+  // -- live images ---------------------------------------------------------------------------------
+  function refreshImages() {
+    document.querySelectorAll(".image-grid img").forEach((img) => {
+      if (img.dataset.loading === "1") return;  // do not pile up requests on a slow server
+      img.dataset.loading = "1";
+      const done = () => { img.dataset.loading = "0"; };
+      img.onload = done;
+      img.onerror = done;
+      img.src = "/api/images/" + img.dataset.name + ".png?t=" + Date.now();
+    });
+  }
+
+  // -- start ---------------------------------------------------------------------------------------
+  window.addEventListener("resize", () => { requestDraw(); drawCoverage(); });
+  setStatus("Ready: click the map to set a goal, drag to draw a box", "");
+  loadScenarios();
+  refreshMap();
+  refreshObstacles();
+  connect();
+  refreshImages();
+  window.setInterval(refreshMap, MAP_MS);
+  window.setInterval(refreshObstacles, OBSTACLES_MS);
+  window.setInterval(refreshImages, IMAGES_MS);
+  drawCoverage();
+})();
