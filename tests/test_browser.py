@@ -1,0 +1,125 @@
+"""A real browser on the dashboard: Debian's headless Chromium driven by Playwright (no browser
+download: ``executable_path`` is /usr/bin/chromium, which ``.ci/run`` installs with apt-get).
+
+Loads the dashboard of a live server (uvicorn on a free loopback port, simulation at 20x), clicks
+the map to set a goal and sees the robot reach it, draws a box by dragging and finds it in
+``GET /api/obstacles``. Screenshots go to ``test-artifacts/``.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+
+CHROMIUM = Path("/usr/bin/chromium")
+ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+pytestmark = pytest.mark.skipif(
+    not CHROMIUM.exists(), reason="Debian's chromium is not installed (.ci/run installs it)"
+)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[str]:
+    import uvicorn
+
+    from server.app import create_app
+
+    port = free_port()
+    config = uvicorn.Config(create_app("lab", speed=20.0), host="127.0.0.1", port=port, log_level="warning")
+    instance = uvicorn.Server(config)
+    thread = threading.Thread(target=instance.run, daemon=True)
+    thread.start()
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(f"{base}/api/state", timeout=2).status_code == 200:
+                break
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    else:
+        pytest.fail("the server did not come up within 60 s")
+    yield base
+    instance.should_exit = True
+    thread.join(timeout=30)
+
+
+def wait_for(predicate, timeout: float) -> bool:  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.2)
+    return False
+
+
+def test_click_sets_a_goal_the_robot_reaches_and_a_drag_draws_an_obstacle(server: str) -> None:
+    from playwright.sync_api import sync_playwright
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    size = httpx.get(f"{server}/api/map").json()
+    width_m, height_m = size["width"] * size["resolution"], size["height"] * size["resolution"]
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        page.goto(server + "/")
+        page.wait_for_function("document.getElementById('map').width > 0")
+        page.wait_for_timeout(1500)  # the first map and state have arrived
+        box = page.locator("#map").bounding_box()
+        assert box is not None
+
+        def pixel(x: float, y: float) -> tuple[float, float]:
+            return box["x"] + x / width_m * box["width"], box["y"] + (height_m - y) / height_m * box["height"]
+
+        goal = (2.2, 2.0)  # free floor 1 m ahead of the lab's start
+        page.mouse.click(*pixel(*goal))
+        reached = wait_for(lambda: httpx.get(f"{server}/api/state").json()["status"] == "reached", 60)
+        page.screenshot(path=str(ARTIFACTS / "dashboard_goal_reached.png"))
+        state = httpx.get(f"{server}/api/state").json()
+        assert reached, f"the robot did not reach the goal: {state['status']}"
+        assert state["goal"] == pytest.approx(list(goal), abs=0.05)
+        assert abs(state["pose"]["x"] - goal[0]) < 0.2 and abs(state["pose"]["y"] - goal[1]) < 0.2
+
+        before = {o["id"] for o in httpx.get(f"{server}/api/obstacles").json()}
+        start, end = pixel(9.0, 2.0), pixel(9.6, 2.8)
+        page.mouse.move(*start)
+        page.mouse.down()
+        page.mouse.move((start[0] + end[0]) / 2, (start[1] + end[1]) / 2, steps=4)
+        page.mouse.move(*end, steps=4)
+        page.mouse.up()
+        new = []
+
+        def appeared() -> bool:
+            new[:] = [o for o in httpx.get(f"{server}/api/obstacles").json() if o["id"] not in before]
+            return bool(new)
+
+        assert wait_for(appeared, 10), "no obstacle was created by the drag"
+        page.wait_for_timeout(1500)
+        page.screenshot(path=str(ARTIFACTS / "dashboard_obstacle.png"))
+        spec = new[0]["spec"]
+        assert spec["type"] == "box"
+        assert spec["center"] == pytest.approx([9.3, 2.4], abs=0.1)
+        assert spec["size"] == pytest.approx([0.6, 0.8], abs=0.1)
+        browser.close()
