@@ -226,7 +226,8 @@ class Runner:
     # -- the thread ----------------------------------------------------------------------------------
     def _loop(self) -> None:
         while True:
-            wait = max(0.0, self._deadline - time.monotonic()) if self.running else IDLE_WAIT
+            # never wait longer than IDLE_WAIT, so that commands are taken even at a crawling speed
+            wait = min(max(0.0, self._deadline - time.monotonic()), IDLE_WAIT) if self.running else IDLE_WAIT
             try:
                 cmd: Command | None = self._queue.get(timeout=wait)
             except queue.Empty:
@@ -238,7 +239,7 @@ class Runner:
                 if cmd is not None:
                     self._apply(cmd)
                     continue  # every queued command before the next step
-                if self.running:
+                if self.running and time.monotonic() >= self._deadline:
                     self._step()
             except Exception as error:  # never let the thread die
                 self._fail("runner", error)

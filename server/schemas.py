@@ -14,6 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, RootModel, StrictBool
 from spinoza.scenario import ObstacleSpec
 
 MAX_SPEED = 50.0  # simulated seconds per real second, at most
+MIN_SPEED = 0.01  # and at least: slower than that is a pause
 MAX_SEED = 2**32 - 1
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -34,7 +35,7 @@ class SimRequest(_Request):
     """Pause / resume the simulation and set its speed (x real time); an absent field is unchanged."""
 
     running: StrictBool | None = None
-    speed: Annotated[float, Field(gt=0, le=MAX_SPEED, allow_inf_nan=False)] | None = None
+    speed: Annotated[float, Field(ge=MIN_SPEED, le=MAX_SPEED, allow_inf_nan=False)] | None = None
 
 
 class ResetRequest(_Request):

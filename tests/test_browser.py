@@ -19,6 +19,7 @@ import pytest
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
+STARTUP_TIMEOUT = 600  # s
 CHROMIUM_ARGS = [
     "--no-sandbox",
     "--disable-gpu",
@@ -52,7 +53,8 @@ def server() -> Iterator[str]:
     thread = threading.Thread(target=instance.run, daemon=True)
     thread.start()
     base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
+    # on a fresh clone the first start compiles every numba kernel: allow minutes, not seconds
+    deadline = time.monotonic() + STARTUP_TIMEOUT
     while time.monotonic() < deadline:
         try:
             if httpx.get(f"{base}/api/state", timeout=2).status_code == 200:
@@ -60,7 +62,7 @@ def server() -> Iterator[str]:
         except httpx.HTTPError:
             time.sleep(0.2)
     else:
-        pytest.fail("the server did not come up within 60 s")
+        pytest.fail(f"the server did not come up within {STARTUP_TIMEOUT} s")
     yield base
     instance.should_exit = True
     thread.join(timeout=30)
