@@ -5,6 +5,8 @@ Tests never time things; this module does, for ``spinoza bench``. Each target re
 * ``plan``: the planner's stages at 1024x1024 beside scipy's Dijkstra and scikit-image's
   ``MCP_Geometric`` (see :mod:`spinoza.bench_plan`), and the grid's 128-column update.
 * ``loop``: exploring ``lab`` headless: frames per wall-second and the wall time.
+* ``serve``: a bounded load check of ``spinoza serve`` on loopback (50 clients polling the state at
+  10 Hz for 20 s): p99 latency and the simulation's real-time factor.
 * ``stereo``: our matcher (trinocular and binocular, with validation) against ``cv2.StereoBM``
   (blockSize 5, one pair, numDisparities rounded up to a multiple of 16) on the same rendered frame,
   at 128x120 with 20 disparities and at 640x480 with 64; StereoBM once on one thread (the reference
@@ -237,11 +239,89 @@ def bench_loop(frames: int = 30) -> dict[str, Any]:
     }
 
 
+LOAD_CLIENTS = 50
+LOAD_RATE_HZ = 10.0
+LOAD_SECONDS = 20.0
+
+
+def bench_serve(frames: int = 30) -> dict[str, Any]:
+    """A bounded load check on loopback: ``spinoza serve`` in a child process at speed 1, and
+    LOAD_CLIENTS clients polling ``/api/state`` at LOAD_RATE_HZ for LOAD_SECONDS; the latency
+    percentiles and the simulation's achieved real-time factor (simulated over wall seconds)."""
+    import asyncio
+    import socket
+    import subprocess
+    import sys
+
+    import httpx
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = int(s.getsockname()[1])
+    base = f"http://127.0.0.1:{port}"
+    child = subprocess.Popen(
+        [sys.executable, "-m", "spinoza.cli", "serve", "--port", str(port), "--speed", "1"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 600  # a cold numba cache compiles first
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(f"{base}/api/state", timeout=2).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                time.sleep(0.5)
+        httpx.post(f"{base}/api/explore", timeout=10)
+        latencies: list[float] = []
+        errors = 0
+
+        async def client(http: httpx.AsyncClient, stop: float) -> None:
+            nonlocal errors
+            while time.monotonic() < stop:
+                t0 = time.monotonic()
+                try:
+                    response = await http.get(f"{base}/api/state")
+                    if response.status_code != 200:
+                        errors += 1
+                except httpx.HTTPError:
+                    errors += 1
+                latencies.append((time.monotonic() - t0) * 1000.0)
+                await asyncio.sleep(max(0.0, 1.0 / LOAD_RATE_HZ - (time.monotonic() - t0)))
+
+        async def load() -> tuple[float, float]:
+            limits = httpx.Limits(max_connections=LOAD_CLIENTS)
+            async with httpx.AsyncClient(timeout=10, limits=limits) as http:
+                sim0, wall0 = (await http.get(f"{base}/api/state")).json()["time"], time.monotonic()
+                stop = time.monotonic() + LOAD_SECONDS
+                await asyncio.gather(*(client(http, stop) for _ in range(LOAD_CLIENTS)))
+                sim1, wall1 = (await http.get(f"{base}/api/state")).json()["time"], time.monotonic()
+            return sim1 - sim0, wall1 - wall0
+
+        sim, wall = asyncio.run(load())
+    finally:
+        child.terminate()
+        child.wait(timeout=30)
+    ordered = sorted(latencies)
+    return {
+        "clients": LOAD_CLIENTS,
+        "rate_hz": LOAD_RATE_HZ,
+        "seconds": LOAD_SECONDS,
+        "requests": len(ordered),
+        "errors": errors,
+        "p50_ms": round(ordered[len(ordered) // 2], 2) if ordered else None,
+        "p99_ms": round(ordered[int(0.99 * (len(ordered) - 1))], 2) if ordered else None,
+        "real_time_factor": round(sim / wall, 3) if wall > 0 else None,
+        "targets": "p99 < 100 ms, real-time factor >= 0.95 at speed 1",
+    }
+
+
 TARGETS: dict[str, Callable[..., dict[str, Any]]] = {
     "render": bench_render,
     "stereo": bench_stereo,
     "plan": bench_plan,
     "loop": bench_loop,
+    "serve": bench_serve,
 }
 
 

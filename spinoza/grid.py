@@ -279,7 +279,7 @@ def classify(values: np.ndarray, config: GridConfig | None = None) -> np.ndarray
 # -- the ray update --------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _trace(
     flags,
     fr0,
@@ -379,7 +379,7 @@ def _trace(
     return n_touched
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _update_kernel(
     values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, max_range, step
 ):  # pragma: no cover - compiled

@@ -179,7 +179,7 @@ def _check_cell(cell: Any, shape: tuple[int, ...], name: str) -> Cell:
 # -- obstacle distance -----------------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _chamfer(blocked: np.ndarray, resolution: float) -> np.ndarray:  # pragma: no cover - compiled
     """float64[R, C] (1, sqrt 2) chamfer distance: two raster sweeps in cells, then times resolution.
 
@@ -306,7 +306,7 @@ def _sift_down(keys: np.ndarray, nodes: np.ndarray, pos: np.ndarray, n: int) -> 
     pos[node] = i
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _dijkstra(
     mult: np.ndarray, width: int, sources: np.ndarray, straight: float, diagonal: float, stop: int
 ) -> np.ndarray:  # pragma: no cover - compiled
@@ -460,7 +460,7 @@ def wavefront(
 # -- descent ---------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _descend(
     d: np.ndarray, mult: np.ndarray, width: int, start: int, offsets: np.ndarray, steps: np.ndarray
 ) -> np.ndarray:  # pragma: no cover - compiled

@@ -555,7 +555,7 @@ def _shade_ray(slope, pixel_angle, ox, oy, oz, hx, hy, n_iv, iv, scene, planes, 
     return value, t_plane, key
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, nogil=True)
 def _render_level(ox, oy, oz, yaw, xn, yn, px_x, px_y, ss, supersample_all, scene, planes, atlas, light,
                   out_value, out_depth):  # fmt: skip
     """Render a level camera with optical centre (ox, oy, oz) m and heading ``yaw`` rad.
