@@ -14,6 +14,7 @@ and the server go on.
 
 from __future__ import annotations
 
+import collections
 import math
 import queue
 import threading
@@ -34,6 +35,7 @@ from spinoza.scenario import ObstacleSpec, Scenario, ScenarioError, load_scenari
 from spinoza.world import EditError, UnknownObstacleError
 
 METRICS_PERIOD = 0.5  # wall s between Monitor.summary calls (it rasterises the truth)
+SPEED_WINDOW = 5.0  # wall s over which the achieved real-time factor is measured
 MAX_LAG = 0.25  # wall s the loop may fall behind real time before it gives up catching up
 IDLE_WAIT = 0.1  # wall s a paused loop waits for a command
 IMAGE_NAMES = ("ref", "left", "top", "depth", "planar", "distance", "cost")
@@ -157,6 +159,7 @@ class Runner:
         self._monitor = Monitor()
         self._metrics: dict[str, Any] = {}
         self._metrics_at = -math.inf
+        self._speed_samples: collections.deque[tuple[float, float]] = collections.deque()
         self._snapshot: dict[str, Any] = {}
         self._published: Published | None = None
         self._obstacles: dict[int, ObstacleSpec] = {}
@@ -353,11 +356,22 @@ class Runner:
         world = robot.world
         assert world is not None and robot.scenario is not None
         now = time.monotonic()
+        s = robot.state()
+        samples = self._speed_samples
+        if samples and s.time < samples[-1][1]:
+            samples.clear()  # a reset: the simulated clock started again
+        samples.append((now, s.time))
+        while len(samples) > 2 and now - samples[0][0] > SPEED_WINDOW:
+            samples.popleft()
         metrics = None
         if force_metrics or now - self._metrics_at >= METRICS_PERIOD:
             metrics = plain(self._monitor.summary(robot))
+            # the robot's own figure is simulated time over compute time; here what matters is the
+            # speed achieved against the wall clock, over the last SPEED_WINDOW seconds
+            metrics["compute_real_time_factor"] = metrics.get("real_time_factor")
+            (w0, t0), (w1, t1) = samples[0], samples[-1]
+            metrics["real_time_factor"] = round((t1 - t0) / (w1 - w0), 3) if w1 > w0 else None
             self._metrics_at = now
-        s = robot.state()
         pose = s.T_world_robot
         snapshot = {
             "scenario": robot.scenario.name,
