@@ -306,9 +306,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise CliError(f"--port: must be 1..65535, got {args.port}")
     if not (math.isfinite(args.speed) and 0 < args.speed <= 50):
         raise CliError(f"--speed: must be in (0, 50], got {args.speed}")
-    if args.seed is not None and args.seed < 0:
-        raise CliError(f"--seed: must be a non-negative integer, got {args.seed}")
-    load_scenario(args.scenario)  # bad input is refused here, before anything starts
+    _load(args)  # a bad scenario or seed is refused here, before anything starts
     from server.app import serve  # the service lives in server/; the library never imports it
 
     print(f"Spinoza on http://{args.host}:{args.port}/ (REST API and its docs at /docs); Ctrl-C stops it")

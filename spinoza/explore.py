@@ -74,6 +74,12 @@ class ExplorationStep:
     multiplier: np.ndarray = field(compare=False, repr=False)
 
 
+def disc_mask(shape: tuple[int, ...], center: Cell, radius_cells: float) -> np.ndarray:
+    """bool[R, C]: the cells within ``radius_cells`` of ``center``."""
+    rows, cols = np.ogrid[: shape[0], : shape[1]]
+    return (rows - center[0]) ** 2 + (cols - center[1]) ** 2 <= radius_cells**2
+
+
 def unknown_report(
     blocked: np.ndarray,
     unknown: np.ndarray,
@@ -126,8 +132,7 @@ def explore(
     footprint = math.ceil(cfg.robot_radius / cfg.resolution)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * footprint + 1, 2 * footprint + 1))
     # (the unknown cells the robot's own body covers now do not count: it is already standing there)
-    rows, cols = np.ogrid[: wave.shape[0], : wave.shape[1]]
-    own = (rows - row) ** 2 + (cols - col) ** 2 <= (footprint + 1) ** 2
+    own = disc_mask(wave.shape, (row, col), footprint + 1)
     beyond = np.asarray(unknown, dtype=bool) & ~own
     near_unknown = cv2.dilate(beyond.astype(np.uint8), kernel).astype(bool)
     first = next((i for i, cell in enumerate(path) if near_unknown[cell]), len(path) - 1)

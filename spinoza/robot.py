@@ -358,7 +358,9 @@ class Robot:
                 # tell what is there (a textureless surface), so stop going for it and its surroundings
                 target = self.exploration.target
                 if unknown[target]:
-                    self.unobservable |= unknown & _disc_mask(unknown.shape, target, LOOK_EXCLUDE_CELLS)
+                    self.unobservable |= unknown & explore.disc_mask(
+                        unknown.shape, target, LOOK_EXCLUDE_CELLS
+                    )
                 self._looking = False
             step = explore.explore(blocked, unknown, start, self.planner_config, excluded=self.unobservable)
             self.exploration = step
@@ -409,9 +411,3 @@ class Robot:
         nearest = int(np.argmin(np.hypot(*(self.path_world - p).T)))
         rest = self.path_world[nearest:]
         return float(np.hypot(*(rest[0] - p)) + np.hypot(*np.diff(rest, axis=0).T).sum())
-
-
-def _disc_mask(shape: tuple[int, int], center: tuple[int, int], radius_cells: int) -> np.ndarray:
-    """bool[R, C]: the cells within ``radius_cells`` of ``center``."""
-    rows, cols = np.ogrid[: shape[0], : shape[1]]
-    return (rows - center[0]) ** 2 + (cols - center[1]) ** 2 <= radius_cells**2

@@ -8,18 +8,16 @@ the map to set a goal and sees the robot reach it, draws a box by dragging and f
 
 from __future__ import annotations
 
-import socket
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
 import pytest
+from conftest import live_server
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
-STARTUP_TIMEOUT = 600  # s
 CHROMIUM_ARGS = [
     "--no-sandbox",
     "--disable-gpu",
@@ -35,37 +33,10 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture(scope="module")
 def server() -> Iterator[str]:
-    import uvicorn
-
-    from server.app import create_app
-
-    port = free_port()
-    config = uvicorn.Config(create_app("lab", speed=20.0), host="127.0.0.1", port=port, log_level="warning")
-    instance = uvicorn.Server(config)
-    thread = threading.Thread(target=instance.run, daemon=True)
-    thread.start()
-    base = f"http://127.0.0.1:{port}"
-    # on a fresh clone the first start compiles every numba kernel: allow minutes, not seconds
-    deadline = time.monotonic() + STARTUP_TIMEOUT
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"{base}/api/state", timeout=2).status_code == 200:
-                break
-        except httpx.HTTPError:
-            time.sleep(0.2)
-    else:
-        pytest.fail(f"the server did not come up within {STARTUP_TIMEOUT} s")
-    yield base
-    instance.should_exit = True
-    thread.join(timeout=30)
+    with live_server(speed=20.0) as base:
+        yield base
 
 
 def wait_for(predicate, timeout: float) -> bool:  # type: ignore[no-untyped-def]

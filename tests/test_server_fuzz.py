@@ -3,14 +3,12 @@ simulation keeps running."""
 
 from __future__ import annotations
 
-import socket
-import threading
-import time
 from collections.abc import Iterator
 
 import httpx
 import pytest
 import schemathesis
+from conftest import live_server
 from hypothesis import HealthCheck, settings
 
 from server.app import create_app
@@ -20,30 +18,9 @@ SCHEMA = schemathesis.openapi.from_dict(create_app("lab", start_runner=False).op
 
 @pytest.fixture(scope="module")
 def base_url() -> Iterator[str]:
-    import uvicorn
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = int(s.getsockname()[1])
-    server = uvicorn.Server(
-        uvicorn.Config(create_app("lab", speed=20.0), host="127.0.0.1", port=port, log_level="error")
-    )
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 600  # a fresh clone compiles every numba kernel on the first start
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"{url}/api/state", timeout=2).status_code == 200:
-                break
-        except httpx.HTTPError:
-            time.sleep(0.2)
-    else:
-        pytest.fail("the server did not come up within 600 s")
-    yield url
-    state = httpx.get(f"{url}/api/state").json()
-    server.should_exit = True
-    thread.join(timeout=30)
+    with live_server(speed=20.0) as url:
+        yield url
+        state = httpx.get(f"{url}/api/state").json()
     assert state["error"] is None, f"a generated request broke the simulation: {state['error']}"
 
 
