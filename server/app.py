@@ -20,6 +20,7 @@ from server.runner import Runner
 
 DEFAULT_HOST = "127.0.0.1"  # DESIGN 8: local only unless asked
 DEFAULT_PORT = 8000
+DEFAULT_VISER_PORT = 8080  # DESIGN 5; if taken, viser takes the next free one and /api/viewer says which
 WEB_DIR = Path(__file__).resolve().parents[1] / "web"  # the dashboard's static files (DESIGN 5)
 
 
@@ -45,22 +46,34 @@ def create_app(
     seed: int | None = None,
     speed: float = 1.0,
     start_runner: bool = True,
+    viser_port: int | None = None,
+    viser_host: str = DEFAULT_HOST,
 ) -> FastAPI:
     """The app over a new runner on ``scenario`` (a shipped name or a file).
 
     The scenario is loaded here, so a bad one raises :class:`spinoza.scenario.ScenarioError` before any
     server starts. With ``start_runner`` False the lifespan leaves the runner unstarted (for tests that
-    drive it themselves).
+    drive it themselves). With a ``viser_port`` (0: any free port) the lifespan also starts the viser
+    view there (:mod:`server.viz`); ``GET /api/viewer`` tells the dashboard the port it got.
     """
     runner = Runner(scenario, seed=seed, speed=speed)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        viz = None
         if start_runner:
             runner.start()
+            if viser_port is not None:
+                from server.viz import Viz  # viser starts threads and a port: only when asked
+
+                viz = Viz(runner, host=viser_host, port=viser_port)
+                viz.start()
+                app.state.viser_port = viz.port
         try:
             yield
         finally:
+            if viz is not None:
+                viz.close()
             runner.close()
 
     app = FastAPI(
@@ -93,8 +106,10 @@ def serve(
     port: int = DEFAULT_PORT,
     speed: float = 1.0,
     seed: int | None = None,
+    viser_port: int | None = DEFAULT_VISER_PORT,
 ) -> None:
-    """Run the service with uvicorn until interrupted."""
+    """Run the service with uvicorn until interrupted; viser on ``viser_port`` (None: no viser)."""
     import uvicorn
 
-    uvicorn.run(create_app(scenario, seed=seed, speed=speed), host=host, port=port, log_level="info")
+    app = create_app(scenario, seed=seed, speed=speed, viser_port=viser_port, viser_host=host)
+    uvicorn.run(app, host=host, port=port, log_level="info")

@@ -23,9 +23,12 @@ from server.schemas import (
     ObstacleCreate,
     ObstacleOut,
     ObstaclePatch,
+    Params,
+    ParamsPatch,
     ResetRequest,
     SimRequest,
     StateResponse,
+    Viewer,
 )
 from spinoza import grid
 from spinoza.scenario import ScenarioError, shipped_scenarios
@@ -77,8 +80,10 @@ def _spec_out(obstacle_id: int, spec: Any) -> ObstacleOut:
 
 # -- state and commands ----------------------------------------------------------------------------
 @router.get("/state", response_model=StateResponse)
-def get_state(runner: RunnerDep) -> dict[str, Any]:
-    return runner.snapshot()
+async def get_state(runner: RunnerDep) -> Response:
+    """The latest state. Served from the runner's once-encoded JSON on the event loop, with no thread
+    hop and no re-validation: many clients poll it (its schema is the response model's)."""
+    return Response(runner.snapshot_json(), media_type="application/json")
 
 
 @router.post("/goal", response_model=StateResponse)
@@ -129,6 +134,27 @@ def scenarios() -> list[str]:
 def metrics(runner: RunnerDep) -> dict[str, Any]:
     """DESIGN 6 metrics, refreshed about twice a second."""
     return runner.metrics()
+
+
+@router.get("/params", response_model=Params)
+def get_params(runner: RunnerDep) -> dict[str, float]:
+    """The loop's tunable parameters (the viser sliders show the same)."""
+    return runner.params()
+
+
+@router.patch("/params", response_model=Params)
+def set_params(body: ParamsPatch, runner: RunnerDep) -> dict[str, float]:
+    """Change some parameters mid-run; the next stereo frame uses them."""
+    values = body.model_dump(exclude_none=True)
+    if values:
+        _answer(runner, commands.SetParams(values))
+    return runner.params()
+
+
+@router.get("/viewer", response_model=Viewer)
+def viewer(connection: HTTPConnection) -> dict[str, int | None]:
+    """The viser view's port, for the dashboard's embed."""
+    return {"viser_port": getattr(connection.app.state, "viser_port", None)}
 
 
 # -- obstacles -------------------------------------------------------------------------------------

@@ -15,6 +15,8 @@ and the server go on.
 from __future__ import annotations
 
 import collections
+import dataclasses
+import json
 import math
 import queue
 import threading
@@ -30,9 +32,10 @@ import numpy as np
 from spinoza import grid, imageio, planning
 from spinoza.grid import GridConfig, OccupancyGrid
 from spinoza.metrics import Monitor
+from spinoza.render import Rig
 from spinoza.robot import Perception, Robot, RobotConfig
 from spinoza.scenario import ObstacleSpec, Scenario, ScenarioError, load_scenario, shipped_scenarios
-from spinoza.world import EditError, UnknownObstacleError
+from spinoza.world import EditError, UnknownObstacleError, WorldSnapshot
 
 METRICS_PERIOD = 0.5  # wall s between Monitor.summary calls (it rasterises the truth)
 SPEED_WINDOW = 5.0  # wall s over which the achieved real-time factor is measured
@@ -103,8 +106,68 @@ class DeleteObstacle(Command):
 
 
 @dataclass
+class SetParams(Command):
+    """New values of some :data:`PARAMS` (by name); the others are unchanged."""
+
+    values: dict[str, float]
+
+
+@dataclass
 class _Close(Command):
     pass
+
+
+# -- the tunable parameters ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Param:
+    """One parameter of the loop that REST and viser may change mid-run, with its bounds and units."""
+
+    name: str
+    low: float
+    high: float
+    step: float
+    unit: str
+    doc: str
+
+
+PARAMS = {
+    p.name: p
+    for p in (
+        Param("alpha_max", 0.0, 30.0, 0.5, "", "planner: weight of the obstacle term (the paper's alpha)"),
+        Param("safe_distance", 0.2, 2.0, 0.05, "m", "planner: distance beyond which obstacles cost nothing"),
+        Param("confidence_threshold", 0.0, 1.0, 0.05, "", "stereo: minimum 1 - S_min / S_blank"),
+        Param("max_range", 0.5, 6.0, 0.1, "m", "grid: ranges beyond this update nothing"),
+    )
+}
+
+
+def params_of(config: RobotConfig) -> dict[str, float]:
+    """The current values of :data:`PARAMS` in ``config``."""
+    return {
+        "alpha_max": config.alpha_max,
+        "safe_distance": config.safe_distance,
+        "confidence_threshold": config.stereo.confidence_threshold,
+        "max_range": config.grid.max_range,
+    }
+
+
+def with_params(config: RobotConfig, values: dict[str, float]) -> RobotConfig:
+    """``config`` with some :data:`PARAMS` changed; ValueError naming a parameter that is unknown or
+    out of its bounds (nothing is changed then)."""
+    for name, value in values.items():
+        param = PARAMS.get(name)
+        if param is None:
+            raise ValueError(f"{name}: no such parameter (known: {', '.join(PARAMS)})")
+        if not (math.isfinite(value) and param.low <= value <= param.high):
+            raise ValueError(f"{name} must lie in [{param.low}, {param.high}], not {value!r}")
+    merged = {**params_of(config), **values}
+    return dataclasses.replace(
+        config,
+        alpha_max=merged["alpha_max"],
+        safe_distance=merged["safe_distance"],
+        stereo=dataclasses.replace(config.stereo, confidence_threshold=merged["confidence_threshold"]),
+        grid=dataclasses.replace(config.grid, max_range=merged["max_range"]),
+    )
 
 
 @dataclass(frozen=True)
@@ -117,6 +180,8 @@ class Published:
     perception: Perception | None
     wave: np.ndarray | None
     fx_baseline: float  # f b (px m): depth = f b / disparity
+    rig: Rig  # the robot's cameras (robot frame)
+    world: WorldSnapshot  # the truth, for display only
 
 
 def plain(value: Any) -> Any:
@@ -161,8 +226,10 @@ class Runner:
         self._metrics_at = -math.inf
         self._speed_samples: collections.deque[tuple[float, float]] = collections.deque()
         self._snapshot: dict[str, Any] = {}
+        self._snapshot_json: bytes | None = None
         self._published: Published | None = None
         self._obstacles: dict[int, ObstacleSpec] = {}
+        self._params = params_of(self.robot.config)
 
     # -- life cycle ----------------------------------------------------------------------------------
     def start(self) -> None:
@@ -203,6 +270,14 @@ class Runner:
         with self._lock:
             return dict(self._snapshot)
 
+    def snapshot_json(self) -> bytes:
+        """:meth:`snapshot` as JSON bytes, encoded once per published state however many clients
+        poll it (the hot path of ``GET /api/state``)."""
+        with self._lock:
+            if self._snapshot_json is None:
+                self._snapshot_json = json.dumps(self._snapshot, separators=(",", ":")).encode()
+            return self._snapshot_json
+
     def metrics(self) -> dict[str, Any]:
         with self._lock:
             return dict(self._metrics)
@@ -211,16 +286,25 @@ class Runner:
         with self._lock:
             return dict(self._obstacles)
 
+    def params(self) -> dict[str, float]:
+        """The current values of :data:`PARAMS`."""
+        with self._lock:
+            return dict(self._params)
+
     def published(self) -> Published:
         with self._lock:
             assert self._published is not None, "start() the runner first"
             return self._published
 
-    def image_png(self, name: str) -> bytes:
-        """PNG bytes of one image of the last frame (:data:`IMAGE_NAMES`); KeyError for another name."""
+    def image(self, name: str) -> np.ndarray:
+        """One image of the last frame (:data:`IMAGE_NAMES`), uint8 grey; KeyError for another name."""
         if name not in IMAGE_NAMES:
             raise KeyError(name)
-        image = _image(name, self.published())
+        return _image(name, self.published())
+
+    def image_png(self, name: str) -> bytes:
+        """PNG bytes of :meth:`image`."""
+        image = self.image(name)
         ok, encoded = cv2.imencode(".png", image)
         if not ok:
             raise RuntimeError(f"cannot encode the {name} image")
@@ -311,6 +395,9 @@ class Runner:
                 return world.move_obstacle(obstacle_id, center, angle)
             case DeleteObstacle(obstacle_id=obstacle_id):
                 return world.delete_obstacle(obstacle_id)
+            case SetParams(values=values):
+                robot.configure(with_params(robot.config, values))
+                return params_of(robot.config)
             case _:
                 raise TypeError(f"unknown command {cmd!r}")
         return None
@@ -349,6 +436,7 @@ class Runner:
         except Exception:  # the robot may be half-updated; keep the last good snapshot
             with self._lock:
                 self._snapshot = {**self._snapshot, "running": False, "error": self.error}
+                self._snapshot_json = None
 
     def _publish(self, force_metrics: bool = False) -> None:
         """Copy the robot's state into plain data for the readers (runner thread only)."""
@@ -398,18 +486,22 @@ class Runner:
             perception=robot.last,
             wave=robot.cost_field(),
             fx_baseline=geometry.fx * geometry.baseline,
+            rig=robot.rig,
+            world=world.snapshot(),
         )
         obstacles = world.obstacles()
         with self._lock:
             if metrics is not None:
                 self._metrics = metrics
             self._snapshot = plain({**snapshot, "metrics": self._metrics})
+            self._snapshot_json = None
             self._published = published
             self._obstacles = obstacles
+            self._params = params_of(robot.config)
 
 
 # -- images (reader side, from immutable published data) ------------------------------------------
-def _grey(field_: np.ndarray) -> np.ndarray:
+def field_to_grey(field_: np.ndarray) -> np.ndarray:
     """A field normalised to uint8 grey over its finite values, north up; black where not finite."""
     finite = np.isfinite(field_)
     out = np.zeros(field_.shape, dtype=np.uint8)
@@ -463,9 +555,9 @@ def _image(name: str, data: Published) -> np.ndarray:
         return _planar_plot(perception)
     if name == "distance":
         classes = grid.classify(data.grid.values, data.grid_config)
-        return _grey(planning.obstacle_distance(classes == grid.BLOCKED, data.resolution))
+        return field_to_grey(planning.obstacle_distance(classes == grid.BLOCKED, data.resolution))
     if name == "cost":
         if data.wave is None:
             return np.zeros(data.grid.shape, dtype=np.uint8)
-        return _grey(data.wave)
+        return field_to_grey(data.wave)
     raise KeyError(name)

@@ -11,6 +11,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, RootModel, StrictBool
 
+from server.runner import PARAMS
 from spinoza.scenario import ObstacleSpec
 
 MAX_SPEED = 50.0  # simulated seconds per real second, at most
@@ -54,6 +55,35 @@ class ObstaclePatch(_Request):
 
     center: tuple[Finite, Finite]
     angle: Finite | None = None
+
+
+def _limits(name: str) -> Any:
+    """The bounds and doc of one of :data:`server.runner.PARAMS`, as a pydantic Field."""
+    param = PARAMS[name]
+    unit = f" ({param.unit})" if param.unit else ""
+    return Field(ge=param.low, le=param.high, allow_inf_nan=False, description=param.doc + unit)
+
+
+class ParamsPatch(_Request):
+    """New values of the loop's tunable parameters (bounds in the schema); an absent field is unchanged."""
+
+    alpha_max: Annotated[float, _limits("alpha_max")] | None = None
+    safe_distance: Annotated[float, _limits("safe_distance")] | None = None
+    confidence_threshold: Annotated[float, _limits("confidence_threshold")] | None = None
+    max_range: Annotated[float, _limits("max_range")] | None = None
+
+
+class Params(BaseModel):
+    alpha_max: float
+    safe_distance: float  # m
+    confidence_threshold: float
+    max_range: float  # m
+
+
+class Viewer(BaseModel):
+    """Where the viser view listens (its port on this host), None when the server runs without it."""
+
+    viser_port: int | None
 
 
 class Pose(BaseModel):

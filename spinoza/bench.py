@@ -259,8 +259,10 @@ def bench_serve(frames: int = 30) -> dict[str, Any]:
         s.bind(("127.0.0.1", 0))
         port = int(s.getsockname()[1])
     base = f"http://127.0.0.1:{port}"
+    # the whole service, viser view included (on any free port)
+    argv = ["serve", "--port", str(port), "--speed", "1", "--viser-port", "0"]
     child = subprocess.Popen(
-        [sys.executable, "-m", "spinoza.cli", "serve", "--port", str(port), "--speed", "1"],
+        [sys.executable, "-m", "spinoza.cli", *argv],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

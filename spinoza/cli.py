@@ -306,11 +306,20 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise CliError(f"--port: must be 1..65535, got {args.port}")
     if not (math.isfinite(args.speed) and 0 < args.speed <= 50):
         raise CliError(f"--speed: must be in (0, 50], got {args.speed}")
+    if not args.no_viser and not 0 <= args.viser_port <= 65535:
+        raise CliError(f"--viser-port: must be 0..65535 (0: any free port), got {args.viser_port}")
+    if not args.no_viser and args.viser_port == args.port:
+        raise CliError(f"--viser-port: {args.viser_port} is already the --port of the REST API")
     _load(args)  # a bad scenario or seed is refused here, before anything starts
     from server.app import serve  # the service lives in server/; the library never imports it
 
+    viser_port = None if args.no_viser else args.viser_port
     print(f"Spinoza on http://{args.host}:{args.port}/ (REST API and its docs at /docs); Ctrl-C stops it")
-    serve(args.scenario, host=args.host, port=args.port, speed=args.speed, seed=args.seed)
+    if viser_port is not None:
+        print(f"viser view on http://{args.host}:{viser_port}/ (the next free port if that one is taken)")
+    serve(
+        args.scenario, host=args.host, port=args.port, speed=args.speed, seed=args.seed, viser_port=viser_port
+    )
     return EXIT_OK
 
 
@@ -385,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--json", action="store_true", help='print {"cost", "length", "path"}')
     plan.set_defaults(func=cmd_plan)
 
-    serve_parser = sub.add_parser("serve", help="run the live service (REST API) on one scenario")
+    serve_parser = sub.add_parser("serve", help="run the live service (REST API, dashboard, viser)")
     serve_parser.add_argument(
         "--scenario", default="lab", help="a shipped name or a scenario file (default lab)"
     )
@@ -393,6 +402,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve_parser.add_argument("--port", type=int, default=8000)
     serve_parser.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
     serve_parser.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    serve_parser.add_argument("--viser-port", type=int, default=8080, help="the viser 3-D view's port")
+    serve_parser.add_argument("--no-viser", action="store_true", help="run without the viser view")
     serve_parser.set_defaults(func=cmd_serve)
 
     bench_parser = sub.add_parser("bench", help="benchmarks, as ratios against a peer in the same process")

@@ -126,7 +126,6 @@ class Robot:
     # -- Gymnasium-style API ---------------------------------------------------------------------
     def reset(self, scenario: Scenario, seed: int | None = None) -> RobotState:
         """Start the scenario afresh; ``seed`` (default the scenario's) drives every random draw."""
-        cfg = self.config
         self.scenario = scenario
         self.seed = scenario.seed if seed is None else seed
         self.rng = np.random.default_rng(self.seed)
@@ -134,20 +133,8 @@ class Robot:
         self.rig = make_rig(RigConfig.from_spec(scenario.rig))
         self.geometry = rig_geometry(self.rig)
         self.renderer = Renderer(self.rig)
-        self.planner_config = planning.PlannerConfig(
-            resolution=scenario.grid_resolution,
-            robot_radius=scenario.robot.radius,
-            safe_distance=max(cfg.safe_distance, scenario.robot.radius + scenario.grid_resolution),
-            alpha_max=cfg.alpha_max,
-        )
-        grid_config = dataclasses.replace(
-            cfg.grid, resolution=scenario.grid_resolution, footprint_radius=scenario.robot.radius
-        )
-        self.grid_config = grid_config
-        self.control_config = dataclasses.replace(
-            cfg.control, robot_radius=scenario.robot.radius, max_speed=scenario.robot.max_speed
-        )
-        self.grid = grid.OccupancyGrid.empty(scenario.size, grid_config)
+        self._derive_configs()
+        self.grid = grid.OccupancyGrid.empty(scenario.size, self.grid_config)
         start = self.world.robot_pose()
         self.odometry = control.Odometry(start, scenario.robot.odometry_noise, self.rng)
         self._T_prev_true = start
@@ -217,6 +204,16 @@ class Robot:
         self._clear_path()
 
     # -- views for the server and tests ------------------------------------------------------------
+    def configure(self, config: RobotConfig) -> None:
+        """Adopt new loop parameters mid-run: the map keeps its cells and the next frame re-plans with
+        them. ``dt`` and ``frame_every`` cannot change without a reset (the simulated clock runs on
+        them); the cell size is always the scenario's."""
+        if (config.dt, config.frame_every) != (self.config.dt, self.config.frame_every):
+            raise ValueError("dt and frame_every change only with a reset")
+        self.config = config
+        if self.scenario is not None:
+            self._derive_configs()
+
     def state(self) -> RobotState:
         world = self._require_world()
         return RobotState(
@@ -248,6 +245,23 @@ class Robot:
         return None if self.plan is None else self.plan.wave
 
     # -- internals --------------------------------------------------------------------------------
+    def _derive_configs(self) -> None:
+        """The stages' configs from the loop's and the scenario's (robot size, speed, cell size)."""
+        cfg, scenario = self.config, self.scenario
+        assert scenario is not None
+        self.planner_config = planning.PlannerConfig(
+            resolution=scenario.grid_resolution,
+            robot_radius=scenario.robot.radius,
+            safe_distance=max(cfg.safe_distance, scenario.robot.radius + scenario.grid_resolution),
+            alpha_max=cfg.alpha_max,
+        )
+        self.grid_config = dataclasses.replace(
+            cfg.grid, resolution=scenario.grid_resolution, footprint_radius=scenario.robot.radius
+        )
+        self.control_config = dataclasses.replace(
+            cfg.control, robot_radius=scenario.robot.radius, max_speed=scenario.robot.max_speed
+        )
+
     def _require_world(self) -> World:
         if self.world is None:
             raise RuntimeError("call reset(scenario) first")

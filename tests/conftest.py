@@ -21,15 +21,17 @@ def free_port() -> int:
 
 
 @contextmanager
-def live_server(speed: float = 20.0) -> Iterator[str]:
-    """uvicorn serving ``create_app("lab", speed=speed)`` in a thread; yields its base URL once
-    ``/api/state`` answers, and stops it afterwards."""
+def live_server(speed: float = 20.0, viser: bool = False) -> Iterator[str]:
+    """uvicorn serving ``create_app("lab", speed=speed)`` in a thread (with ``viser``, the viser view
+    on a free port too, which ``/api/viewer`` names); yields its base URL once ``/api/state`` answers,
+    and stops it afterwards."""
     import uvicorn
 
     from server.app import create_app
 
     port = free_port()
-    config = uvicorn.Config(create_app("lab", speed=speed), host="127.0.0.1", port=port, log_level="warning")
+    app = create_app("lab", speed=speed, viser_port=0 if viser else None)
+    config = uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning")
     instance = uvicorn.Server(config)
     thread = threading.Thread(target=instance.run, daemon=True)
     thread.start()

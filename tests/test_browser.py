@@ -1,9 +1,10 @@
 """A real browser on the dashboard: Debian's headless Chromium driven by Playwright (no browser
 download: ``executable_path`` is /usr/bin/chromium, which ``.ci/run`` installs with apt-get).
 
-Loads the dashboard of a live server (uvicorn on a free loopback port, simulation at 20x), clicks
-the map to set a goal and sees the robot reach it, draws a box by dragging and finds it in
-``GET /api/obstacles``. Screenshots go to ``test-artifacts/``.
+Loads the dashboard of a live server (uvicorn on a free loopback port, simulation at 20x, viser on
+another free port), clicks the map to set a goal and sees the robot reach it, draws a box by dragging
+and finds it in ``GET /api/obstacles``; then loads the viser page and finds the occupancy grid's
+colours on its canvas. Screenshots go to ``test-artifacts/``.
 """
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import cv2
 import httpx
+import numpy as np
 import pytest
 from conftest import live_server
 
@@ -20,7 +23,10 @@ CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
 CHROMIUM_ARGS = [
     "--no-sandbox",
-    "--disable-gpu",
+    # WebGL for the viser view without a GPU: ANGLE on SwiftShader, Chromium's CPU renderer
+    "--use-gl=angle",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
     "--disable-quic",
     "--no-first-run",
     "--disable-background-networking",
@@ -35,7 +41,7 @@ pytestmark = pytest.mark.skipif(
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[str]:
-    with live_server(speed=20.0) as base:
+    with live_server(speed=20.0, viser=True) as base:
         yield base
 
 
@@ -95,4 +101,38 @@ def test_click_sets_a_goal_the_robot_reaches_and_a_drag_draws_an_obstacle(server
         assert spec["type"] == "box"
         assert spec["center"] == pytest.approx([9.3, 2.4], abs=0.1)
         assert spec["size"] == pytest.approx([0.6, 0.8], abs=0.1)
+        browser.close()
+
+
+def test_the_viser_view_loads_shows_the_grid_and_is_embedded_in_the_dashboard(server: str) -> None:
+    from playwright.sync_api import sync_playwright
+
+    from server.viz import CLEAR_RGB, UNKNOWN_RGB
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    port = httpx.get(f"{server}/api/viewer").json()["viser_port"]
+    assert isinstance(port, int) and port > 0
+    viser_url = f"http://127.0.0.1:{port}/"
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1200, "height": 800})
+        page.goto(server + "/")
+        page.wait_for_selector("#viser-frame", timeout=20_000)
+        assert page.get_attribute("#viser-frame", "src") == f"http://127.0.0.1:{port}/"
+
+        page.goto(viser_url)
+        page.wait_for_selector("canvas", timeout=60_000)
+        shot = ARTIFACTS / "viser.png"
+
+        def grid_seen() -> bool:
+            page.screenshot(path=str(shot))
+            rgb = cv2.imread(str(shot))[:, :, ::-1].astype(int)
+
+            def share(colour: tuple[int, int, int]) -> float:
+                return float((np.abs(rgb - np.array(colour)).max(axis=2) <= 6).mean())
+
+            # the floor texture's own colours: nothing else in the scene has them
+            return share(UNKNOWN_RGB) > 0.01 and share(CLEAR_RGB) > 0.001
+
+        assert wait_for(grid_seen, 60), f"no occupancy grid on the viser canvas (see {shot})"
         browser.close()

@@ -169,6 +169,8 @@ def test_run_that_runs_out_of_time_exits_3(capsys: pytest.CaptureFixture[str]) -
         (["serve", "--speed", "0"], "--speed"),
         (["serve", "--speed", "nan"], "--speed"),
         (["serve", "--seed", "-1"], "--seed"),
+        (["serve", "--viser-port", "70000"], "--viser-port"),
+        (["serve", "--viser-port", "8000"], "--viser-port"),
     ],
 )
 def test_serve_refuses_bad_input_before_starting(

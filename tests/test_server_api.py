@@ -11,6 +11,7 @@ from fastapi.testclient import TestClient
 
 from server.app import create_app
 from server.runner import IMAGE_NAMES, Runner
+from server.schemas import StateResponse
 from spinoza.scenario import shipped_scenarios
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -55,6 +56,7 @@ def error_fields(response: Any) -> list[str]:
 # -- success paths -----------------------------------------------------------------------------------
 def test_state_reports_the_running_simulation(client: TestClient) -> None:
     state = client.get("/api/state").json()
+    StateResponse.model_validate(state)  # the route serves pre-encoded JSON: check it keeps the schema
     assert state["scenario"] == "lab"
     assert state["running"] is True and state["speed"] == 20
     assert state["mode"] == "idle" and state["error"] is None
@@ -144,6 +146,22 @@ def test_stream_sends_states_with_increasing_time(client: TestClient) -> None:
     assert_still_running(client)
 
 
+def test_params_read_and_change_the_loop_s_parameters(client: TestClient) -> None:
+    params = client.get("/api/params").json()
+    assert params == {"alpha_max": 8.0, "safe_distance": 0.6, "confidence_threshold": 0.5, "max_range": 2.0}
+    changed = client.patch("/api/params", json={"alpha_max": 3.5, "max_range": 3.0})
+    assert changed.status_code == 200
+    assert changed.json() == {**params, "alpha_max": 3.5, "max_range": 3.0}
+    robot = runner_of(client).robot
+    assert robot.planner_config.alpha_max == 3.5 and robot.grid_config.max_range == 3.0
+    assert client.patch("/api/params", json={}).json() == changed.json()  # nothing asked, nothing changed
+    assert_still_running(client)
+
+
+def test_viewer_says_there_is_no_viser_view_when_none_was_asked_for(client: TestClient) -> None:
+    assert client.get("/api/viewer").json() == {"viser_port": None}
+
+
 def test_openapi_docs(client: TestClient) -> None:
     assert client.get("/docs").status_code == 200
     assert "/api/obstacles/{obstacle_id}" in client.get("/openapi.json").json()["paths"]
@@ -171,10 +189,16 @@ def test_openapi_docs(client: TestClient) -> None:
         ("/api/obstacles", '{"type": "circle", "center": [6, NaN], "radius": 0.2}', "center"),
         ("/api/obstacles", '{"type": "blob", "center": [6, 6]}', "body"),
         ("/api/obstacles", '{"type": "polygon", "points": [[0, 0], [1, 1], [2, 2]]}', "points"),
+        ("/api/params", '{"alpha_max": -1}', "alpha_max"),
+        ("/api/params", '{"safe_distance": 100}', "safe_distance"),
+        ("/api/params", '{"confidence_threshold": NaN}', "confidence_threshold"),
+        ("/api/params", '{"max_range": "far"}', "max_range"),
+        ("/api/params", '{"window": 7}', "window"),
     ],
 )
 def test_invalid_body_is_422_naming_the_field(client: TestClient, url: str, text: str, field: str) -> None:
-    response = raw_post(client, url, text)
+    method = "PATCH" if url == "/api/params" else "POST"
+    response = client.request(method, url, content=text, headers={"content-type": "application/json"})
     assert response.status_code == 422
     assert field in error_fields(response)
     assert all(item["msg"] for item in response.json()["detail"])

@@ -629,6 +629,32 @@
     });
   }
 
+  // -- the viser view ------------------------------------------------------------------------------
+  // The server says on which port viser listens (GET /api/viewer); it is on this same host.
+  async function embedViewer() {
+    const holder = document.getElementById("viser");
+    try {
+      const response = await fetch("/api/viewer");
+      const info = await response.json();
+      if (!response.ok || info.viser_port === null || info.viser_port === undefined) {
+        holder.textContent = "This server runs without the viser view (spinoza serve --viser-port N starts it).";
+        return;
+      }
+      const url = window.location.protocol + "//" + window.location.hostname + ":" + info.viser_port + "/";
+      const frame = document.createElement("iframe");
+      frame.id = "viser-frame";
+      frame.title = "viser 3-D view";
+      frame.src = url;
+      holder.replaceChildren(frame);
+      holder.className = "viser-embed";
+      const link = document.getElementById("viser-link");
+      link.href = url;
+      link.hidden = false;
+    } catch (error) {
+      holder.textContent = "The viser view is not reachable: " + error;
+    }
+  }
+
   // -- start ---------------------------------------------------------------------------------------
   window.addEventListener("resize", () => { requestDraw(); drawCoverage(); });
   setStatus("Ready: click the map to set a goal, drag to draw a box", "");
@@ -637,6 +663,7 @@
   refreshObstacles();
   connect();
   refreshImages();
+  embedViewer();
   window.setInterval(refreshMap, MAP_MS);
   window.setInterval(refreshObstacles, OBSTACLES_MS);
   window.setInterval(refreshImages, IMAGES_MS);

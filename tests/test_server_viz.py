@@ -1,0 +1,249 @@
+"""The viser view: its pure geometry helpers with exact values, and the view over a live runner (clicks,
+drags and sliders become the runner's commands; echoes of the runner's own state do not)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pytest
+import viser.transforms as vtf
+
+from server import runner as commands
+from server.runner import Runner
+from server.viz import (
+    BLOCKED_RGB,
+    CIRCLE_SEGMENTS,
+    CLEAR_RGB,
+    UNKNOWN_RGB,
+    Viz,
+    field_rgb,
+    floor_hit,
+    occupancy_rgb,
+    on_client,
+    planar_points,
+    solids_mesh,
+    stereo_points,
+    yaw_wxyz,
+)
+from spinoza import grid
+from spinoza.geometry import Pose2, box_corners
+from spinoza.render import RigConfig, make_rig
+from spinoza.scenario import TextureSpec
+from spinoza.world import Solid
+
+TEXTURE = TextureSpec(name="noise")
+
+
+def mesh_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Signed volume by the divergence theorem: positive for a closed mesh with outward faces."""
+    v = vertices.astype(np.float64)[faces]
+    return float(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6.0)
+
+
+# -- pure helpers ---------------------------------------------------------------------------------
+def test_occupancy_texture_colours_each_class_and_puts_north_up() -> None:
+    classes = np.array([[grid.CLEAR, grid.BLOCKED, grid.UNKNOWN], [grid.UNKNOWN, grid.UNKNOWN, grid.CLEAR]])
+    image = occupancy_rgb(classes.astype(np.int8))
+    assert image.shape == (2, 3, 3) and image.dtype == np.uint8
+    # row 0 of the grid (minimum y, south) is the image's last row
+    assert [tuple(p) for p in image[1]] == [CLEAR_RGB, BLOCKED_RGB, UNKNOWN_RGB]
+    assert [tuple(p) for p in image[0]] == [UNKNOWN_RGB, UNKNOWN_RGB, CLEAR_RGB]
+
+
+def test_field_texture_is_black_where_not_finite_and_keeps_the_order_of_values() -> None:
+    field_ = np.array([[0.0, 1.0, 2.0, np.inf]])
+    image = field_rgb(field_).astype(int)
+    assert tuple(image[0, 3]) == (0, 0, 0)
+    brightness = image[0, :3].sum(axis=1)
+    assert brightness[0] < brightness[1] < brightness[2]  # viridis runs dark to light
+
+
+def test_a_box_mesh_is_closed_outward_and_holds_the_box_volume() -> None:
+    box = Solid("obstacle", 1, 0.75, TEXTURE, outline=box_corners((2.0, 3.0), (0.5, 0.4), 0.3))
+    vertices, faces = solids_mesh([box])
+    assert vertices.dtype == np.float32 and faces.dtype == np.uint32
+    assert mesh_volume(vertices, faces) == pytest.approx(0.5 * 0.4 * 0.75, rel=1e-5)
+    assert vertices[:, 2].min() == 0.0 and vertices[:, 2].max() == pytest.approx(0.75)
+
+
+def test_a_circle_is_a_prism_of_its_segments_and_meshes_add_up() -> None:
+    circle = Solid("mover", 0, 1.5, TEXTURE, center=(1.0, 1.0), radius=0.3)
+    box = Solid("wall", 0, 2.0, TEXTURE, outline=box_corners((5.0, 5.0), (1.0, 0.1), 0.0))
+    n = CIRCLE_SEGMENTS
+    polygon_area = 0.5 * n * 0.3**2 * math.sin(2 * math.pi / n)
+    vertices, faces = solids_mesh([circle, box])
+    assert mesh_volume(vertices, faces) == pytest.approx(polygon_area * 1.5 + 1.0 * 0.1 * 2.0, rel=1e-5)
+    empty_vertices, empty_faces = solids_mesh([])
+    assert empty_vertices.shape == (0, 3) and empty_faces.shape == (0, 3)
+
+
+@pytest.mark.parametrize("tilt", [0.0, 0.2])
+def test_stereo_points_project_back_to_their_pixels_at_the_depth_of_their_disparity(tilt: float) -> None:
+    rig = make_rig(RigConfig(tilt=tilt))
+    cam = rig.camera("ref")
+    fb = cam.fx * rig.config.baseline
+    disparity = np.full((cam.height, cam.width), np.nan, dtype=np.float32)
+    disparity[60, 30] = 5.0
+    disparity[10, 100] = 12.5
+    pose = Pose2(3.0, -1.0, 0.7)
+    points, pixels = stereo_points(disparity, rig, fb, pose)
+    assert points.shape == (2, 3) and pixels.tolist() == [[10, 100], [60, 30]]
+    # world -> robot frame, then through the camera model
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    d = points.astype(np.float64) - [pose.x, pose.y, 0.0]
+    robot = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]])
+    assert cam.project(robot) == pytest.approx(np.array([[100.0, 10.0], [30.0, 60.0]]), abs=1e-3)
+    depth = (robot - np.asarray(cam.position)) @ cam.R_robot_camera[:, 2]
+    assert depth == pytest.approx([fb / 12.5, fb / 5.0], rel=1e-5)
+
+
+def test_planar_points_sit_at_their_bearing_and_range_from_the_pose() -> None:
+    bearing = np.array([0.0, math.pi / 2, np.nan])
+    range_ = np.array([2.0, 1.0, 3.0])
+    valid = np.array([True, True, False])
+    points = planar_points(bearing, range_, valid, Pose2(1.0, 1.0, math.pi / 2), z=0.05)
+    assert points == pytest.approx(np.array([[1.0, 3.0, 0.05], [0.0, 1.0, 0.05]]), abs=1e-6)
+
+
+def test_floor_hit_meets_z0_ahead_and_never_behind_or_upwards() -> None:
+    assert floor_hit((1.0, 2.0, 4.0), (0.5, 0.0, -1.0)) == pytest.approx((3.0, 2.0))
+    assert floor_hit((1.0, 2.0, 4.0), (0.0, 0.0, 1.0)) is None
+    assert floor_hit((1.0, 2.0, 4.0), (1.0, 0.0, 0.0)) is None
+    assert floor_hit((1.0, 2.0, -1.0), (0.0, 0.0, -1.0)) is None  # below the floor, looking down
+
+
+def test_yaw_quaternion_is_viser_s_rotation_about_z() -> None:
+    for theta in (0.0, 0.4, -2.5, math.pi):
+        assert np.asarray(yaw_wxyz(theta)) == pytest.approx(vtf.SO3.from_z_radians(theta).wxyz, abs=1e-12)
+
+
+@dataclass
+class FakeClient:
+    """Stands in for a viser client: records the notifications the view shows it."""
+
+    notes: list[tuple[str, str]] = field(default_factory=list)
+
+    def add_notification(self, title: str, body: str, **_: Any) -> None:
+        self.notes.append((title, body))
+
+
+@dataclass
+class FakeEvent:
+    client: Any
+
+
+def test_on_client_passes_client_events_and_drops_the_server_s_own_echoes() -> None:
+    class Handle:
+        def __init__(self) -> None:
+            self.callbacks: list[Any] = []
+
+        def on_update(self, func: Any) -> Any:
+            self.callbacks.append(func)
+            return func
+
+    handle, seen = Handle(), []
+    on_client(handle, seen.append)
+    handle.callbacks[0](FakeEvent(client=None))
+    assert seen == []
+    event = FakeEvent(client=FakeClient())
+    handle.callbacks[0](event)
+    assert seen == [event]
+
+
+# -- the view over a live runner -----------------------------------------------------------------
+@pytest.fixture(scope="module")
+def viz() -> Iterator[Viz]:
+    runner = Runner("lab", speed=1.0)
+    runner.start()
+    runner.submit(commands.SetSim(running=False)).result(timeout=30)
+    view = Viz(runner, port=0)
+    view.refresh()
+    try:
+        yield view
+    finally:
+        view.close()
+        runner.close()
+
+
+def test_the_view_draws_the_grid_the_true_world_the_robot_and_the_cloud(viz: Viz) -> None:
+    data = viz.runner.published()
+    classes = grid.classify(data.grid.values, data.grid_config)
+    texture = viz._drawn["/floor/occupancy"]
+    assert np.array_equal(texture.image, occupancy_rgb(classes))
+    walls = viz._drawn["/world/walls"]
+    assert len(walls.faces) > 0 and float(walls.vertices[:, 2].max()) > 2.0
+    assert data.perception is not None and data.perception.stereo is not None
+    valid = np.isfinite(data.perception.stereo.disparity).sum()
+    assert valid > 100 and len(viz._drawn["/perception/cloud"].points) == valid
+    pose = viz.runner.snapshot()["pose"]
+    assert np.asarray(viz._drawn["/robot"].position)[:2] == pytest.approx([pose["x"], pose["y"]], abs=1e-6)
+    assert {f"/robot/cameras/{name}" for name in ("ref", "left", "top")} <= set(viz._drawn)
+
+
+def test_a_floor_click_sets_the_goal_through_the_runner(viz: Viz) -> None:
+    viz.click(2.2, 2.0)
+    assert viz.runner.snapshot()["goal"] == pytest.approx([2.2, 2.0])
+    viz._send(commands.Stop())
+
+
+def test_a_click_outside_the_world_is_refused_to_the_client_and_changes_nothing(viz: Viz) -> None:
+    before = viz.runner.snapshot()["goal"]
+    client = FakeClient()
+    assert viz.click(-5.0, 2.0, client) is None  # type: ignore[arg-type]
+    assert viz.runner.snapshot()["goal"] == before
+    assert len(client.notes) == 1 and "outside" in client.notes[0][1]
+
+
+def test_in_box_mode_a_click_adds_a_box_and_a_drag_handle_moves_it(viz: Viz) -> None:
+    viz.click_mode = "box"
+    try:
+        obstacle_id = viz.click(9.0, 2.0)
+    finally:
+        viz.click_mode = "goal"
+    spec = viz.runner.obstacles()[obstacle_id]
+    assert spec.type == "box" and spec.center == pytest.approx((9.0, 2.0))
+    viz.refresh()
+    handle = viz._handles[obstacle_id]
+    assert np.asarray(handle.position)[:2] == pytest.approx([9.0, 2.0])
+    handle.position = (9.5, 2.5, 1.0)
+    # what viser calls when a client drags the handle
+    for callback in handle._impl_aux.update_cb:
+        callback(FakeEvent(client=FakeClient()))
+    assert viz.runner.obstacles()[obstacle_id].center == pytest.approx((9.5, 2.5))
+    viz._send(commands.DeleteObstacle(obstacle_id))
+    viz.refresh()
+    assert obstacle_id not in viz._handles
+
+
+def test_a_parameter_slider_changes_the_runner_and_its_echo_sends_nothing(viz: Viz) -> None:
+    slider = viz._sliders["alpha_max"]
+    slider.value = 12.0  # a server-side assignment (viser calls the callbacks with no client)
+    assert viz.runner.params()["alpha_max"] == 8.0
+    for callback in slider._impl.update_cb:  # what viser calls when a client moves it
+        callback(FakeEvent(client=FakeClient()))
+    assert viz.runner.params()["alpha_max"] == 12.0
+    assert viz.runner.robot.planner_config.alpha_max == 12.0
+    viz._send(commands.SetParams({"alpha_max": 8.0}))
+
+
+def test_a_reset_made_elsewhere_shows_in_the_gui_without_a_command_back(
+    viz: Viz, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    viz._send(commands.Reset("corridor_loop", None))
+    sent: list[commands.Command] = []
+    submit = viz.runner.submit
+    monkeypatch.setattr(viz.runner, "submit", lambda cmd: sent.append(cmd) or submit(cmd))
+    deadline = time.monotonic() + 10
+    while viz._scenario.value != "corridor_loop":
+        viz.refresh()
+        assert time.monotonic() < deadline
+    assert sent == []
+    monkeypatch.undo()
+    viz._send(commands.Reset("lab", None))
+    viz.refresh()
+    assert viz._scenario.value == "lab"
