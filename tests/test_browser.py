@@ -104,10 +104,21 @@ def test_click_sets_a_goal_the_robot_reaches_and_a_drag_draws_an_obstacle(server
         browser.close()
 
 
+def grid_share(image_path: Path) -> tuple[float, float]:
+    """The fractions of a screenshot's pixels in the occupancy texture's unknown and clear colours
+    (nothing else in the viser scene has them)."""
+    from server.viz import CLEAR_RGB, UNKNOWN_RGB
+
+    rgb = cv2.imread(str(image_path))[:, :, ::-1].astype(int)
+
+    def share(colour: tuple[int, int, int]) -> float:
+        return float((np.abs(rgb - np.array(colour)).max(axis=2) <= 6).mean())
+
+    return share(UNKNOWN_RGB), share(CLEAR_RGB)
+
+
 def test_the_viser_view_loads_shows_the_grid_and_is_embedded_in_the_dashboard(server: str) -> None:
     from playwright.sync_api import sync_playwright
-
-    from server.viz import CLEAR_RGB, UNKNOWN_RGB
 
     ARTIFACTS.mkdir(exist_ok=True)
     port = httpx.get(f"{server}/api/viewer").json()["viser_port"]
@@ -115,10 +126,7 @@ def test_the_viser_view_loads_shows_the_grid_and_is_embedded_in_the_dashboard(se
     viser_url = f"http://127.0.0.1:{port}/"
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1200, "height": 800})
-        page.goto(server + "/")
-        page.wait_for_selector("#viser-frame", timeout=20_000)
-        assert page.get_attribute("#viser-frame", "src") == f"http://127.0.0.1:{port}/"
+        page = browser.new_page(viewport={"width": 1400, "height": 1000})
 
         page.goto(viser_url)
         page.wait_for_selector("canvas", timeout=60_000)
@@ -126,13 +134,17 @@ def test_the_viser_view_loads_shows_the_grid_and_is_embedded_in_the_dashboard(se
 
         def grid_seen() -> bool:
             page.screenshot(path=str(shot))
-            rgb = cv2.imread(str(shot))[:, :, ::-1].astype(int)
-
-            def share(colour: tuple[int, int, int]) -> float:
-                return float((np.abs(rgb - np.array(colour)).max(axis=2) <= 6).mean())
-
-            # the floor texture's own colours: nothing else in the scene has them
-            return share(UNKNOWN_RGB) > 0.01 and share(CLEAR_RGB) > 0.001
+            unknown, clear = grid_share(shot)
+            return unknown > 0.01 and clear > 0.001
 
         assert wait_for(grid_seen, 60), f"no occupancy grid on the viser canvas (see {shot})"
+
+        # the same view, embedded in the dashboard: the frame holds viser's client and its canvas
+        # (no screenshot of it: software WebGL in a frame makes page screenshots take minutes)
+        page.goto(server + "/")
+        frame = page.locator("#viser-frame")
+        frame.wait_for(timeout=20_000)
+        assert frame.get_attribute("src") == viser_url
+        frame.scroll_into_view_if_needed()
+        page.frame_locator("#viser-frame").locator("canvas").first.wait_for(timeout=60_000)
         browser.close()
