@@ -6,10 +6,11 @@ A functional core over plain arrays: it knows nothing of the world, the renderer
 * :func:`match` loops over the disparities ``d = 0 .. N-1`` and sums, over every view, the SAD of a
   ``window`` x ``window`` window between the reference LoG at (x, y) and the view's LoG at
   ``(x + ox d, y + oy d)`` (multi-baseline, Okutomi and Kanade); the disparity of minimum SAD wins.
-  It then validates each pixel and records the first rule that rejected it (:class:`Reason`), in this
-  order: the border, the confidence ``c = 1 - S_min / S_blank``, the optional uniqueness test, the
-  vertical consistency of the winners, the floor and the height limit (these two need a
-  :class:`RigGeometry`).
+  In the ``window // 2`` columns at the left and right edges the window is clipped to the image
+  (:func:`_sad_edges`, ``StereoConfig.edge_columns``). It then validates each pixel and records the
+  first rule that rejected it (:class:`Reason`), in this order: the border, the confidence
+  ``c = 1 - S_min / S_blank``, the optional uniqueness test, the vertical consistency of the
+  winners, the floor and the height limit (these two need a :class:`RigGeometry`).
 * :func:`planar_map` keeps the nearest valid point of every image column (the largest disparity) with
   its bearing, horizontal range and range interval in the robot frame.
 
@@ -58,7 +59,9 @@ class Reason(IntEnum):
     """Why a pixel is invalid (the first rule that rejected it), as stored in ``StereoResult.reason``."""
 
     VALID = REASON_VALID
-    BORDER = REASON_BORDER  # the reference window, or every view's window at some disparity, leaves the image
+    # the reference window leaves the image (rows; columns too without edge_columns), or every
+    # view's window does at some disparity
+    BORDER = REASON_BORDER
     LOW_CONFIDENCE = REASON_LOW_CONFIDENCE  # c = 1 - S_min / S_blank under the threshold (paper 3.3)
     VERTICAL = REASON_VERTICAL  # the winner differs from the pixel above or below (paper 3.3)
     FLOOR = REASON_FLOOR  # the 3-D point lies on or below the floor (paper 3.3)
@@ -125,6 +128,11 @@ class StereoConfig:
     * ``subpixel`` (off): refine the winner by a parabola through the SAD at d-1, d, d+1.
     * ``uniqueness_ratio`` (off): when set, a pixel whose best SAD outside ``winner +- 1`` is not above
       ``S_min * (1 + ratio)`` is UNIQUENESS.
+    * ``edge_columns`` (ours, on): the window is clipped to the image in the ``window // 2`` columns
+      at its left and right edges (SAD and S_blank over the same clipped window), which are otherwise
+      BORDER: those columns of the planar map then carry readings too. Measured on twelve rendered
+      ``lab`` frames (the loop's settings): of the columns that see an obstacle within 4 m, 31 of 79
+      unbracketed ones were these four edge columns, none of which could hold a reading.
     """
 
     disparities: int = 20
@@ -139,6 +147,7 @@ class StereoConfig:
     max_height: float | None = 1.8
     subpixel: bool = False
     uniqueness_ratio: float | None = None
+    edge_columns: bool = True
 
     def __post_init__(self) -> None:
         if self.disparities < 2:
@@ -582,6 +591,68 @@ def _sad_blocks(first, step, block_rows, ref_p, views_p, shift_x, shift_y, frac_
                   want_costs, best_d, best_s, s_minus, s_plus, second, blank, border)  # fmt: skip
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _sad_edges(ref_p, views_p, shift_x, shift_y, frac_x, frac_y, pad_x, pad_y, width, r, want_costs,
+               best_d, best_s, s_minus, s_plus, second, blank, border):  # fmt: skip
+    """:func:`_sad_rows`'s outputs for the columns the full window cannot reach (x < r and x > W-1-r),
+    rows r .. H-1-r, with the window clipped to the image's columns: the SAD and S_blank are sums
+    over the same clipped window, so the confidence ratio means what it means elsewhere. A view
+    counts at a disparity when its clipped window stays inside its image (as in the kernel, with the
+    same V / count scaling); none at some disparity is BORDER. A few columns: a plain loop."""
+    height = ref_p.shape[0]
+    n_views, n_disp = shift_x.shape
+    cost = np.empty(n_disp, dtype=np.float32)
+    for y in range(r, height - r):
+        for x in range(width):
+            if r <= x <= width - 1 - r:
+                continue
+            a, b = max(0, x - r), min(width - 1, x + r)
+            s = np.float32(0.0)
+            for yy in range(y - r, y + r + 1):
+                for xx in range(a, b + 1):
+                    s += abs(ref_p[yy, xx])
+            blank[y, x] = s * n_views
+            best, arg = np.float32(np.inf), -1
+            for d in range(n_disp):
+                total, n_in = np.float32(0.0), 0
+                for v in range(n_views):
+                    sx, sy, fx, fy = shift_x[v, d], shift_y[v, d], frac_x[v, d], frac_y[v, d]
+                    ex, ey = (1 if fx > 0.0 else 0), (1 if fy > 0.0 else 0)
+                    outside_x = a + sx < 0 or b + sx + ex > width - 1
+                    if outside_x or y - r + sy < 0 or y + r + sy + ey > height - 1:
+                        continue
+                    n_in += 1
+                    w00, w01 = np.float32((1.0 - fx) * (1.0 - fy)), np.float32(fx * (1.0 - fy))
+                    w10, w11 = np.float32((1.0 - fx) * fy), np.float32(fx * fy)
+                    for yy in range(y - r, y + r + 1):
+                        vr = pad_y + yy + sy
+                        for xx in range(a, b + 1):
+                            vc = pad_x + xx + sx
+                            sample = (
+                                w00 * views_p[v, vr, vc]
+                                + w01 * views_p[v, vr, vc + 1]
+                                + w10 * views_p[v, vr + 1, vc]
+                                + w11 * views_p[v, vr + 1, vc + 1]
+                            )
+                            total += abs(ref_p[yy, xx] - sample)
+                if n_in == 0:
+                    border[y, x] = True
+                    cost[d] = np.inf
+                    continue
+                cost[d] = total * np.float32(n_views / n_in)
+                if cost[d] < best:
+                    best, arg = cost[d], d
+            best_s[y, x], best_d[y, x] = best, arg
+            if want_costs:
+                s_minus[y, x] = cost[arg - 1] if arg >= 1 else np.inf
+                s_plus[y, x] = cost[arg + 1] if 0 <= arg < n_disp - 1 else np.inf
+                other = np.float32(np.inf)
+                for d in range(n_disp):
+                    if abs(d - arg) > 1 and cost[d] < other:
+                        other = cost[d]
+                second[y, x] = other
+
+
 def _cpus() -> int:
     affinity = getattr(os, "sched_getaffinity", None)
     return len(affinity(0)) if affinity is not None else os.cpu_count() or 1
@@ -714,6 +785,7 @@ def _validate(
     vertical,
     tolerance,
     subpixel,
+    edges,
     floor,
     high,
     rig,
@@ -728,15 +800,17 @@ def _validate(
     """The rules in :func:`match`'s order (border, confidence, uniqueness, vertical, floor, high),
     writing winner, confidence, disparity (NaN where invalid) and reason, all [H, W]. ``uniqueness``
     < 0 is off (s_minus, s_plus and second are then not read for any decision); ``rig`` = (fx, fy,
-    cy, baseline, camera_height, cos tilt, sin tilt). Every condition is evaluated for every pixel and
+    cy, baseline, camera_height, cos tilt, sin tilt); ``edges``: the columns within r of the left and
+    right edges have winners too (see :func:`_sad_edges`). Every condition is evaluated for every pixel and
     the first one that holds is selected, so the loops vectorise."""
     height, width = best_d.shape
     fx, fy, cy, baseline, camera_height, cos_tilt, sin_tilt = rig
     f_b = fx * baseline
     uniqueness_on = uniqueness >= 0.0
     factor = np.float32(1.0 + max(uniqueness, 0.0))
-    n = width - 2 * r
-    ru = _U(r)
+    x0 = 0 if edges else r
+    n = width - 2 * x0
+    ru = _U(x0)
     for y in range(height):  # the frame the reference window cannot reach
         for x in range(width):
             winner[y, x] = np.nan
@@ -867,6 +941,8 @@ def match(
         s_minus = s_plus = second = best_s
     out = (best_d, best_s, s_minus, s_plus, second, blank, border)
     _run_sad(ref_p, views_p, shifts, (pad_x, pad_y), w, r, want_costs, out)
+    if config.edge_columns:
+        _sad_edges(ref_p, views_p, *shifts, pad_x, pad_y, w, r, want_costs, *out)
     t2 = time.perf_counter()
 
     disparity = np.empty((h, w), dtype=np.float32)
@@ -892,6 +968,7 @@ def match(
         config.vertical_consistency,
         float(config.vertical_tolerance),
         config.subpixel,
+        config.edge_columns,
         g is not None and config.floor_rejection,
         g is not None and config.max_height is not None,
         rig,

@@ -151,7 +151,8 @@ def direct_costs(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cost volume float64[N, H, W] by the definition (bilinear samples, SAD over the window of each
     view whose window stays inside its image, summed and scaled by V / their count), S_blank [H, W]
-    and the border mask (a disparity with no view inside)."""
+    and the border mask (a disparity with no view inside). With ``edge_columns`` the window is
+    clipped to the image's columns (the zero border of filter2D sums just the clipped part)."""
     r, n = config.window // 2, config.disparities
     ref_log = laplacian_of_gaussian(ref, config.log_sigma).astype(np.float64)
     logs = [laplacian_of_gaussian(v.image, config.log_sigma).astype(np.float64) for v in views]
@@ -160,6 +161,9 @@ def direct_costs(
     ones = np.ones((2 * r + 1, 2 * r + 1))
     costs = np.full((n, h, w), np.inf)
     no_view = np.zeros((h, w), dtype=bool)
+    # the reference window's first and last columns
+    left = np.maximum(xs - r, 0) if config.edge_columns else xs - r
+    right = np.minimum(xs + r, w - 1) if config.edge_columns else xs + r
     for d in range(n):
         total = np.zeros((h, w))
         count = np.zeros((h, w))
@@ -169,7 +173,7 @@ def direct_costs(
             fx, fy = np.clip(px - x0, 0, None), np.clip(py - y0, 0, None)
             fx[fx < 1e-6], fy[fy < 1e-6] = 0.0, 0.0
             x1, y1 = x0 + (fx > 0), y0 + (fy > 0)
-            inside = (x0 - r >= 0) & (x1 + r <= w - 1) & (y0 - r >= 0) & (y1 + r <= h - 1)
+            inside = (x0 - xs + left >= 0) & (x1 - xs + right <= w - 1) & (y0 - r >= 0) & (y1 + r <= h - 1)
             xi0, yi0 = np.clip(x0, 0, w - 1).astype(int), np.clip(y0, 0, h - 1).astype(int)
             xi1, yi1 = np.clip(x1, 0, w - 1).astype(int), np.clip(y1, 0, h - 1).astype(int)
             sample = (
@@ -195,17 +199,20 @@ def direct_costs(
         [(1.0, 0.0), (-0.5, 0.0), (0.3, 0.7), (0.0, -1.0)],  # interpolated along x, along both, upwards
     ],
 )
-def test_fused_kernel_equals_the_direct_cost_computation(offsets: list[tuple[float, float]]) -> None:
+@pytest.mark.parametrize("edge_columns", [True, False])
+def test_fused_kernel_equals_the_direct_cost_computation(
+    offsets: list[tuple[float, float]], edge_columns: bool
+) -> None:
     # small enough that views leave the image at large disparities (the partial-view segments)
     rng = np.random.default_rng(3)
     ref = rng.integers(0, 256, (36, 48)).astype(np.uint8)
     views = [View(rng.integers(0, 256, ref.shape).astype(np.uint8), offset) for offset in offsets]
-    config = StereoConfig(disparities=12)
+    config = StereoConfig(disparities=12, edge_columns=edge_columns)
     result = match(ref, views, config)
     costs, blank, no_view = direct_costs(ref, views, config)
     h, w = ref.shape
     inside = np.zeros((h, w), dtype=bool)
-    inside[R : h - R, R : w - R] = True
+    inside[R : h - R, 0 if edge_columns else R : w if edge_columns else w - R] = True
     best = costs.min(axis=0)
     expected_confidence = 1.0 - best / blank
     np.testing.assert_allclose(result.confidence[inside], expected_confidence[inside], atol=1e-4)
@@ -328,22 +335,37 @@ def test_no_geometry_means_no_floor_or_high_rule() -> None:
     assert not np.any((result.reason == Reason.FLOOR) | (result.reason == Reason.HIGH))
 
 
-def test_border_is_the_frame_and_the_disparities_no_view_can_see() -> None:
-    n = StereoConfig().disparities
+@pytest.mark.parametrize("edge_columns", [True, False])
+def test_border_is_the_frame_and_the_disparities_no_view_can_see(edge_columns: bool) -> None:
+    config = StereoConfig(edge_columns=edge_columns)
+    n = config.disparities
     xs, ys = grid()
     ref = texture(xs, ys)
     ys_i, xs_i = np.mgrid[0:H, 0:W]
-    frame = (xs_i < R) | (xs_i > W - 1 - R) | (ys_i < R) | (ys_i > H - 1 - R)
+    # the rows the window cannot reach, and without edge_columns the columns too
+    frame = (ys_i < R) | (ys_i > H - 1 - R)
+    edges = (xs_i < R) | (xs_i > W - 1 - R)
+    if not edge_columns:
+        frame |= edges
     right = xs_i > W - 1 - R - (n - 1)  # the left view's window leaves the image at d = n - 1
     bottom = ys_i > H - 1 - R - (n - 1)  # so does the top view's
-    binocular = match(ref, [View(texture(xs - 3, ys), (1.0, 0.0))])
+    binocular = match(ref, [View(texture(xs - 3, ys), (1.0, 0.0))], config)
     np.testing.assert_array_equal(binocular.reason == Reason.BORDER, frame | right)
     # trinocular: the top view keeps the right strip usable, except where it leaves the image too
-    trinocular = match(ref, [View(texture(xs - 3, ys), (1.0, 0.0)), View(texture(xs, ys - 3), (0.0, 1.0))])
+    trinocular = match(
+        ref, [View(texture(xs - 3, ys), (1.0, 0.0)), View(texture(xs, ys - 3), (0.0, 1.0))], config
+    )
     np.testing.assert_array_equal(trinocular.reason == Reason.BORDER, frame | (right & bottom))
     strip = right & ~bottom & ~frame
     assert np.mean(trinocular.disparity[strip] == 3) >= 0.9
     assert np.all(np.isnan(binocular.winner[frame]))
+    if edge_columns:  # the clipped windows find the disparity in the edge columns too
+        assert np.mean(trinocular.disparity[edges & ~frame & ~bottom] == 3) >= 0.9
+        # the left pair alone: the reference's LoG there holds its reflected border, the view's does
+        # not, so fewer pass the confidence test; those that do are right
+        left_edge = binocular.disparity[edges & ~frame & ~right]
+        assert np.mean(left_edge == 3) >= 0.7
+        assert np.all(left_edge[np.isfinite(left_edge)] == 3)
 
 
 def test_uniqueness_rejects_a_repeating_pattern_when_enabled() -> None:
