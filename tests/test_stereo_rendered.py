@@ -135,8 +135,9 @@ def test_planar_map_ranges_bracket_the_true_nearest_obstacle(lab_frames: list[Ri
             near, far = planar.range_near[col], planar.range_far[col]
             inside += bool(planar.valid[col] and near <= nearest[col] <= far)
     assert considered > 600
-    # Of the columns with a reading, the interval brackets the truth in >= 95 % (0.96 measured).
+    # Of the columns with a reading, the interval brackets the truth in >= 95 % (0.959 measured).
     assert inside / read >= 0.95
-    # Counting the columns without a reading as misses too: 0.93 measured, short of the 0.95
-    # (the misses: desk tops seen edge-on at 2.5-3.5 m, and columns where no pixel survives).
-    assert inside / considered >= 0.92
+    # Counting the columns without a reading as misses too (0.957 measured; 0.932 before the edge
+    # columns had readings). The misses left: the lower parts of desk and chair fronts at 2.5-3.5 m
+    # (floor rule, low confidence) with the wall behind read instead, and foreground fattening.
+    assert inside / considered >= 0.95
