@@ -7,7 +7,7 @@ A functional core over plain arrays: it knows nothing of the world, the renderer
   ``window`` x ``window`` window between the reference LoG at (x, y) and the view's LoG at
   ``(x + ox d, y + oy d)`` (multi-baseline, Okutomi and Kanade); the disparity of minimum SAD wins.
   In the ``window // 2`` columns at the left and right edges the window is clipped to the image
-  (:func:`_sad_edges`, ``StereoConfig.edge_columns``). It then validates each pixel and records the
+  (``StereoConfig.edge_columns``). It then validates each pixel and records the
   first rule that rejected it (:class:`Reason`), in this order: the border, the confidence
   ``c = 1 - S_min / S_blank``, the optional uniqueness test, the vertical consistency of the
   winners, the floor and the height limit (these two need a :class:`RigGeometry`).
@@ -342,6 +342,7 @@ def _sad_rows(
     width,
     r,
     want_costs,
+    edges,
     best_d,
     best_s,
     s_minus,
@@ -365,6 +366,11 @@ def _sad_rows(
     from the block's first window, then one row enters and one leaves per output row. The row buffers
     cost, row_best, row_d and acc are indexed by column - r; lo, hi and cuts keep per disparity the
     column ranges whose windows are inside each view and the segments between their ends.
+
+    With ``edges`` the same outputs for the columns x < r and x > W-1-r, with the window clipped to
+    the image's columns: sums of the same column sums (S_blank too), so the confidence means what it
+    means elsewhere; a view counts when its clipped window is inside its image, with the same
+    V / count scaling. Edge slot k is column k for k < r, else W - 2r + k.
     """
     height, wp = ref_p.shape
     n_views, n_disp = shift_x.shape
@@ -385,6 +391,29 @@ def _sad_rows(
     n_cuts = np.zeros(n_disp, dtype=np.int64)
     mask_of = np.full(n_disp, -1, dtype=np.int64)
     integer_d = np.empty(n_disp, dtype=np.bool_)
+    n_edge = 2 * r if edges else 0
+    edge_col = np.empty(n_edge, dtype=np.int64)
+    edge_a = np.empty(n_edge, dtype=np.int64)  # the clipped window's first and last columns
+    edge_b = np.empty(n_edge, dtype=np.int64)
+    for k in range(n_edge):
+        x = k if k < r else width - 2 * r + k
+        edge_col[k], edge_a[k], edge_b[k] = x, max(0, x - r), min(width - 1, x + r)
+    # the views whose clipped window is inside their image along x, per disparity and edge column
+    edge_in_x = np.zeros((n_disp, n_edge), dtype=np.int64)
+    for d in range(n_disp):
+        for k in range(n_edge):
+            for v in range(n_views):
+                ex = 1 if frac_x[v, d] > 0.0 else 0
+                if edge_a[k] + shift_x[v, d] >= 0 and edge_b[k] + shift_x[v, d] + ex <= width - 1:
+                    edge_in_x[d, k] |= 1 << v
+    # a left edge column's window sum is a prefix of the first 2r column sums, a right one's a suffix
+    # of the last 2r
+    edge_sum = np.empty(n_edge, dtype=np.float32)
+    edge_total = np.empty(n_edge, dtype=np.float32)
+    edge_count = np.empty(n_edge, dtype=np.int64)
+    edge_cost = np.empty((n_disp, n_edge), dtype=np.float32)
+    edge_best = np.empty(n_edge, dtype=np.float32)
+    edge_d = np.empty(n_edge, dtype=np.int32)
     for d in range(n_disp):
         integer_d[d] = True
         for v in range(n_views):
@@ -404,6 +433,12 @@ def _sad_rows(
                 blank[y, ru + _U(i)] += abs_col[_U(i) + ku]
         for i in range(n_out):
             blank[y, ru + _U(i)] *= n_views
+        for k in range(n_edge):
+            total = np.float32(0.0)
+            for c in range(edge_a[k], edge_b[k] + 1):
+                total += abs_col[c]
+            blank[y, edge_col[k]] = total * n_views
+            edge_best[k], edge_d[k] = np.inf, -1
         for i in range(span):
             row_best[i] = np.inf
             row_d[i] = -1
@@ -564,6 +599,43 @@ def _sad_rows(
         for i in range(n_out):
             best_s[y, ru + _U(i)] = row_best[i]
             best_d[y, ru + _U(i)] = row_d[i]
+        # the edge columns' clipped windows, from the column sums the disparities left for this row
+        # (a loop of its own: inside the disparity loop it slowed the vectorised loops by a fifth)
+        for d in range(n_disp):
+            for k in range(n_edge):
+                edge_total[k], edge_count[k] = 0.0, 0
+            for v in range(n_views):
+                if not mask_of[d] & (1 << v):  # the view's window leaves its image on this row
+                    continue
+                prefix = suffix = np.float32(0.0)
+                for j in range(2 * r):
+                    prefix += colsum[v, d, j]
+                    suffix += colsum[v, d, width - 1 - j]
+                    if j >= r:  # edge columns j - r (left) and W - 1 - (j - r) (right)
+                        edge_sum[j - r], edge_sum[2 * r - 1 - (j - r)] = prefix, suffix
+                for k in range(n_edge):
+                    if edge_in_x[d, k] & (1 << v):
+                        edge_total[k] += edge_sum[k]
+                        edge_count[k] += 1
+            for k in range(n_edge):
+                n_in = edge_count[k]
+                c_edge = edge_total[k] * np.float32(n_views / n_in) if n_in > 0 else np.float32(np.inf)
+                if n_in == 0:
+                    border[y, edge_col[k]] = True
+                edge_cost[d, k] = c_edge
+                if c_edge < edge_best[k]:  # ties keep the smaller d
+                    edge_best[k], edge_d[k] = c_edge, d
+        for k in range(n_edge):
+            x, bd = edge_col[k], edge_d[k]
+            best_s[y, x], best_d[y, x] = edge_best[k], bd
+            if want_costs:
+                s_minus[y, x] = edge_cost[bd - 1, k] if bd >= 1 else np.inf
+                s_plus[y, x] = edge_cost[bd + 1, k] if 0 <= bd < n_disp - 1 else np.inf
+                other = np.float32(np.inf)
+                for d in range(n_disp):
+                    if abs(d - bd) > 1 and edge_cost[d, k] < other:
+                        other = edge_cost[d, k]
+                second[y, x] = other
         if want_costs:
             for i in range(n_out):
                 bd = row_d[i]
@@ -579,7 +651,8 @@ def _sad_rows(
 
 @numba.njit(cache=True, nogil=True)
 def _sad_blocks(first, step, block_rows, ref_p, views_p, shift_x, shift_y, frac_x, frac_y, pad_x, pad_y,
-                width, r, want_costs, best_d, best_s, s_minus, s_plus, second, blank, border):  # fmt: skip
+                width, r, want_costs, edges, best_d, best_s, s_minus, s_plus, second, blank,
+                border):  # fmt: skip
     """:func:`_sad_rows` over the row blocks first, first + step, ... of a fixed partition into blocks of
     ``block_rows`` rows; blocks are independent, so the result does not depend on who runs which."""
     height = ref_p.shape[0]
@@ -588,69 +661,7 @@ def _sad_blocks(first, step, block_rows, ref_p, views_p, shift_x, shift_y, frac_
         ya = r + block * block_rows
         yb = min(ya + block_rows, height - r)
         _sad_rows(ya, yb, ref_p, views_p, shift_x, shift_y, frac_x, frac_y, pad_x, pad_y, width, r,
-                  want_costs, best_d, best_s, s_minus, s_plus, second, blank, border)  # fmt: skip
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _sad_edges(ref_p, views_p, shift_x, shift_y, frac_x, frac_y, pad_x, pad_y, width, r, want_costs,
-               best_d, best_s, s_minus, s_plus, second, blank, border):  # fmt: skip
-    """:func:`_sad_rows`'s outputs for the columns the full window cannot reach (x < r and x > W-1-r),
-    rows r .. H-1-r, with the window clipped to the image's columns: the SAD and S_blank are sums
-    over the same clipped window, so the confidence ratio means what it means elsewhere. A view
-    counts at a disparity when its clipped window stays inside its image (as in the kernel, with the
-    same V / count scaling); none at some disparity is BORDER. A few columns: a plain loop."""
-    height = ref_p.shape[0]
-    n_views, n_disp = shift_x.shape
-    cost = np.empty(n_disp, dtype=np.float32)
-    for y in range(r, height - r):
-        for x in range(width):
-            if r <= x <= width - 1 - r:
-                continue
-            a, b = max(0, x - r), min(width - 1, x + r)
-            s = np.float32(0.0)
-            for yy in range(y - r, y + r + 1):
-                for xx in range(a, b + 1):
-                    s += abs(ref_p[yy, xx])
-            blank[y, x] = s * n_views
-            best, arg = np.float32(np.inf), -1
-            for d in range(n_disp):
-                total, n_in = np.float32(0.0), 0
-                for v in range(n_views):
-                    sx, sy, fx, fy = shift_x[v, d], shift_y[v, d], frac_x[v, d], frac_y[v, d]
-                    ex, ey = (1 if fx > 0.0 else 0), (1 if fy > 0.0 else 0)
-                    outside_x = a + sx < 0 or b + sx + ex > width - 1
-                    if outside_x or y - r + sy < 0 or y + r + sy + ey > height - 1:
-                        continue
-                    n_in += 1
-                    w00, w01 = np.float32((1.0 - fx) * (1.0 - fy)), np.float32(fx * (1.0 - fy))
-                    w10, w11 = np.float32((1.0 - fx) * fy), np.float32(fx * fy)
-                    for yy in range(y - r, y + r + 1):
-                        vr = pad_y + yy + sy
-                        for xx in range(a, b + 1):
-                            vc = pad_x + xx + sx
-                            sample = (
-                                w00 * views_p[v, vr, vc]
-                                + w01 * views_p[v, vr, vc + 1]
-                                + w10 * views_p[v, vr + 1, vc]
-                                + w11 * views_p[v, vr + 1, vc + 1]
-                            )
-                            total += abs(ref_p[yy, xx] - sample)
-                if n_in == 0:
-                    border[y, x] = True
-                    cost[d] = np.inf
-                    continue
-                cost[d] = total * np.float32(n_views / n_in)
-                if cost[d] < best:
-                    best, arg = cost[d], d
-            best_s[y, x], best_d[y, x] = best, arg
-            if want_costs:
-                s_minus[y, x] = cost[arg - 1] if arg >= 1 else np.inf
-                s_plus[y, x] = cost[arg + 1] if 0 <= arg < n_disp - 1 else np.inf
-                other = np.float32(np.inf)
-                for d in range(n_disp):
-                    if abs(d - arg) > 1 and cost[d] < other:
-                        other = cost[d]
-                second[y, x] = other
+                  want_costs, edges, best_d, best_s, s_minus, s_plus, second, blank, border)  # fmt: skip
 
 
 def _cpus() -> int:
@@ -801,8 +812,8 @@ def _validate(
     writing winner, confidence, disparity (NaN where invalid) and reason, all [H, W]. ``uniqueness``
     < 0 is off (s_minus, s_plus and second are then not read for any decision); ``rig`` = (fx, fy,
     cy, baseline, camera_height, cos tilt, sin tilt); ``edges``: the columns within r of the left and
-    right edges have winners too (see :func:`_sad_edges`). Every condition is evaluated for every pixel and
-    the first one that holds is selected, so the loops vectorise."""
+    right edges have winners too (clipped windows, see :func:`_sad_rows`). Every condition is
+    evaluated for every pixel and the first one that holds is selected, so the loops vectorise."""
     height, width = best_d.shape
     fx, fy, cy, baseline, camera_height, cos_tilt, sin_tilt = rig
     f_b = fx * baseline
@@ -878,6 +889,7 @@ def _run_sad(
     width: int,
     r: int,
     want_costs: bool,
+    edges: bool,
     out: tuple[np.ndarray, ...],
 ) -> None:
     """Run the kernel over the fixed row blocks (BLOCK_ROWS each), shared by up to SAD_THREADS threads.
@@ -886,7 +898,7 @@ def _run_sad(
     helper that starts late (a busy machine) costs at most one block of waiting, never a stall; and
     blocks are independent, so who runs which changes nothing in the result.
     """
-    args = (BLOCK_ROWS, ref_p, views_p, *shifts, *pads, width, r, want_costs, *out)
+    args = (BLOCK_ROWS, ref_p, views_p, *shifts, *pads, width, r, want_costs, edges, *out)
     n_blocks = -(-(ref_p.shape[0] - 2 * r) // BLOCK_ROWS)
     triples = ref_p.size * views_p.shape[0] * shifts[0].shape[1]
     threads = min(SAD_THREADS, n_blocks) if triples >= PARALLEL_MIN_WORK else 1
@@ -940,9 +952,7 @@ def match(
     else:  # not filled, and their rules are off: any array of the right shape will do
         s_minus = s_plus = second = best_s
     out = (best_d, best_s, s_minus, s_plus, second, blank, border)
-    _run_sad(ref_p, views_p, shifts, (pad_x, pad_y), w, r, want_costs, out)
-    if config.edge_columns:
-        _sad_edges(ref_p, views_p, *shifts, pad_x, pad_y, w, r, want_costs, *out)
+    _run_sad(ref_p, views_p, shifts, (pad_x, pad_y), w, r, want_costs, config.edge_columns, out)
     t2 = time.perf_counter()
 
     disparity = np.empty((h, w), dtype=np.float32)

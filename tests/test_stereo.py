@@ -3,6 +3,7 @@ planar map, the fused kernel against a direct computation, and the input errors.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -223,6 +224,19 @@ def test_fused_kernel_equals_the_direct_cost_computation(
     assert clear.mean() > 0.5
     np.testing.assert_array_equal(result.winner[clear], np.argmin(costs, axis=0)[clear])
     np.testing.assert_array_equal(result.reason == Reason.BORDER, ~inside | no_view)
+
+
+def test_edge_columns_change_nothing_but_the_edge_columns() -> None:
+    rng = np.random.default_rng(4)
+    ref = rng.integers(0, 256, (40, 52)).astype(np.uint8)
+    views = [View(rng.integers(0, 256, ref.shape).astype(np.uint8), o) for o in ((1.0, 0.0), (0.0, 1.0))]
+    for config in (StereoConfig(), StereoConfig(subpixel=True, uniqueness_ratio=0.1)):
+        on = match(ref, views, dataclasses.replace(config, edge_columns=True))
+        off = match(ref, views, dataclasses.replace(config, edge_columns=False))
+        for name in ("disparity", "winner", "confidence", "reason"):
+            np.testing.assert_array_equal(getattr(on, name)[:, R:-R], getattr(off, name)[:, R:-R])
+        assert np.all(off.reason[:, :R] == Reason.BORDER) and np.all(off.reason[:, -R:] == Reason.BORDER)
+        assert np.isfinite(on.winner[R:-R, :R]).all()
 
 
 def test_result_does_not_depend_on_the_thread_split(monkeypatch: pytest.MonkeyPatch) -> None:
