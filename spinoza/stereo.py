@@ -128,11 +128,15 @@ class StereoConfig:
     * ``subpixel`` (off): refine the winner by a parabola through the SAD at d-1, d, d+1.
     * ``uniqueness_ratio`` (off): when set, a pixel whose best SAD outside ``winner +- 1`` is not above
       ``S_min * (1 + ratio)`` is UNIQUENESS.
-    * ``edge_columns`` (ours, on): the window is clipped to the image in the ``window // 2`` columns
-      at its left and right edges (SAD and S_blank over the same clipped window), which are otherwise
-      BORDER: those columns of the planar map then carry readings too. Measured on twelve rendered
-      ``lab`` frames (the loop's settings): of the columns that see an obstacle within 4 m, 31 of 79
-      unbracketed ones were these four edge columns, none of which could hold a reading.
+    * ``edge_columns`` (ours, off): the window is clipped to the image in the ``window // 2``
+      columns at its left and right edges (SAD and S_blank over the same clipped window), which are
+      otherwise BORDER: those columns of the planar map then carry readings too. Measured on twelve
+      rendered ``lab`` frames (the loop's settings): of the columns that see an obstacle within 4 m,
+      31 of the 79 unbracketed ones were these four edge columns; with the option the planar map
+      brackets the true nearest obstacle in 0.957 of all such columns (0.932 without), and the lab
+      bad-pixel rate on obstacles stays 0.46 % (density 0.68 -> 0.70). Off by default because in the
+      closed loop it made ``office`` exploration run out of time and, in ``people``, the robot
+      drove into a walker (``lab``: explored 0.970, accuracy 0.966, no collision); not diagnosed.
     """
 
     disparities: int = 20
@@ -147,7 +151,7 @@ class StereoConfig:
     max_height: float | None = 1.8
     subpixel: bool = False
     uniqueness_ratio: float | None = None
-    edge_columns: bool = True
+    edge_columns: bool = False
 
     def __post_init__(self) -> None:
         if self.disparities < 2:

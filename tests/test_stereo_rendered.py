@@ -120,10 +120,13 @@ def test_floor_rejection_keeps_the_floor_out_of_the_planar_map(lab_frames: list[
     assert floor_points_on == 0
 
 
-def test_planar_map_ranges_bracket_the_true_nearest_obstacle(lab_frames: list[RigFrame]) -> None:
+@pytest.mark.parametrize("edge_columns", [False, True])
+def test_planar_map_ranges_bracket_the_true_nearest_obstacle(
+    lab_frames: list[RigFrame], edge_columns: bool
+) -> None:
     inside = considered = read = 0
     for frame in lab_frames:
-        planar = stereo.planar_map(match(frame), GEOMETRY)
+        planar = stereo.planar_map(match(frame, edge_columns=edge_columns), GEOMETRY)
         x, y, _ = true_points(frame)
         pose = frame.T_world_robot
         horizontal = np.hypot(x - pose.x, y - pose.y)
@@ -135,9 +138,11 @@ def test_planar_map_ranges_bracket_the_true_nearest_obstacle(lab_frames: list[Ri
             near, far = planar.range_near[col], planar.range_far[col]
             inside += bool(planar.valid[col] and near <= nearest[col] <= far)
     assert considered > 600
-    # Of the columns with a reading, the interval brackets the truth in >= 95 % (0.959 measured).
+    # Of the columns with a reading, the interval brackets the truth in >= 95 % (0.960 measured, 0.959
+    # with edge columns).
     assert inside / read >= 0.95
-    # Counting the columns without a reading as misses too (0.957 measured; 0.932 before the edge
-    # columns had readings). The misses left: the lower parts of desk and chair fronts at 2.5-3.5 m
-    # (floor rule, low confidence) with the wall behind read instead, and foreground fattening.
-    assert inside / considered >= 0.95
+    # Counting the columns without a reading as misses too: 0.932 measured (31 of the misses are the
+    # four edge columns the window cannot reach), 0.957 with edge_columns. The misses left: the lower
+    # parts of desk and chair fronts at 2.5-3.5 m (floor rule, low confidence) with the wall behind
+    # read instead, and foreground fattening.
+    assert inside / considered >= (0.95 if edge_columns else 0.92)
