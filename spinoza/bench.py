@@ -22,6 +22,7 @@ Tests never time things; this module does, for ``spinoza bench``. Each target re
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import statistics
 import time
@@ -277,27 +278,53 @@ def bench_serve(frames: int = 30) -> dict[str, Any]:
         httpx.post(f"{base}/api/explore", timeout=10)
         latencies: list[float] = []
         errors = 0
+        request = f"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n".encode()
 
-        async def client(http: httpx.AsyncClient, stop: float) -> None:
+        async def get_state(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> bytes:
+            """One keep-alive GET; the body (the server always sends Content-Length)."""
+            writer.write(request)
+            head = await reader.readuntil(b"\r\n\r\n")
+            status = int(head.split(b" ", 2)[1])
+            length = next(
+                int(line.split(b":", 1)[1])
+                for line in head.split(b"\r\n")
+                if line.lower().startswith(b"content-length:")
+            )
+            body = await reader.readexactly(length)
+            return body if status == 200 else b""
+
+        async def client(stop: float) -> None:
+            # a bare keep-alive connection per client: a full HTTP client library would cost the
+            # 2-core machine more CPU than the server it measures
             nonlocal errors
-            while time.monotonic() < stop:
-                t0 = time.monotonic()
-                try:
-                    response = await http.get(f"{base}/api/state")
-                    if response.status_code != 200:
+            reader, writer = await asyncio.open_connection("127.0.0.1", port)
+            try:
+                while time.monotonic() < stop:
+                    t0 = time.monotonic()
+                    try:
+                        if not await get_state(reader, writer):
+                            errors += 1
+                    except (OSError, asyncio.IncompleteReadError, ValueError, StopIteration):
                         errors += 1
-                except httpx.HTTPError:
-                    errors += 1
-                latencies.append((time.monotonic() - t0) * 1000.0)
-                await asyncio.sleep(max(0.0, 1.0 / LOAD_RATE_HZ - (time.monotonic() - t0)))
+                        writer.close()
+                        reader, writer = await asyncio.open_connection("127.0.0.1", port)
+                    latencies.append((time.monotonic() - t0) * 1000.0)
+                    await asyncio.sleep(max(0.0, 1.0 / LOAD_RATE_HZ - (time.monotonic() - t0)))
+            finally:
+                writer.close()
+
+        async def sim_time() -> float:
+            reader, writer = await asyncio.open_connection("127.0.0.1", port)
+            try:
+                return float(json.loads(await get_state(reader, writer))["time"])
+            finally:
+                writer.close()
 
         async def load() -> tuple[float, float]:
-            limits = httpx.Limits(max_connections=LOAD_CLIENTS)
-            async with httpx.AsyncClient(timeout=10, limits=limits) as http:
-                sim0, wall0 = (await http.get(f"{base}/api/state")).json()["time"], time.monotonic()
-                stop = time.monotonic() + LOAD_SECONDS
-                await asyncio.gather(*(client(http, stop) for _ in range(LOAD_CLIENTS)))
-                sim1, wall1 = (await http.get(f"{base}/api/state")).json()["time"], time.monotonic()
+            sim0, wall0 = await sim_time(), time.monotonic()
+            stop = time.monotonic() + LOAD_SECONDS
+            await asyncio.gather(*(client(stop) for _ in range(LOAD_CLIENTS)))
+            sim1, wall1 = await sim_time(), time.monotonic()
             return sim1 - sim0, wall1 - wall0
 
         sim, wall = asyncio.run(load())
