@@ -124,20 +124,22 @@ def test_the_viser_view_loads_shows_the_grid_and_is_embedded_in_the_dashboard(se
     port = httpx.get(f"{server}/api/viewer").json()["viser_port"]
     assert isinstance(port, int) and port > 0
     viser_url = f"http://127.0.0.1:{port}/"
+    # software WebGL needs the CPU the 20x simulation would take
+    assert httpx.post(f"{server}/api/sim", json={"speed": 1.0}).status_code == 200
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        page = browser.new_page(viewport={"width": 1200, "height": 800})
 
         page.goto(viser_url)
         page.wait_for_selector("canvas", timeout=60_000)
         shot = ARTIFACTS / "viser.png"
 
         def grid_seen() -> bool:
-            page.screenshot(path=str(shot))
+            page.screenshot(path=str(shot), timeout=120_000)
             unknown, clear = grid_share(shot)
             return unknown > 0.01 and clear > 0.001
 
-        assert wait_for(grid_seen, 60), f"no occupancy grid on the viser canvas (see {shot})"
+        assert wait_for(grid_seen, 120), f"no occupancy grid on the viser canvas (see {shot})"
 
         # the same view, embedded in the dashboard: the frame holds viser's client and its canvas
         # (no screenshot of it: software WebGL in a frame makes page screenshots take minutes)
