@@ -19,13 +19,19 @@ How it works: every camera is rendered as a *level* pinhole camera (optical axis
 all pixels of one image column share one azimuth. So each column is a single 2-D ray cast against
 the world's outlines, giving the ordered intervals where the ray is inside a solid; each pixel of the
 column then walks those intervals with its own slope to find the face, top, floor or ceiling it sees.
-A camera that is tilted (or, later, misaligned or distorted) is rendered through the level camera and
-a remap: a rotation about the optical centre is an exact homography, so nothing is approximated but
-the resampling.
+A camera that is tilted is rendered through the level camera and a remap: a rotation about the
+optical centre is an exact homography, so nothing is approximated but the resampling. A raw camera
+(:func:`make_raw_rig`: 320x240, lens distortion, misalignment) is rendered the same way: the level
+camera, at the lens's central pixel density and adaptively supersampled, is resampled bilinearly
+along each raw pixel's undistorted ray (measured: the target's corners found in these images sit
+within 0.1 px RMS of the true lens's projection). For a raw rig ``RigFrame.disparity`` is
+``f b / Z`` of the raw reference camera, indicative only; the truth in the rectified camera comes
+from :func:`spinoza.calibration.rectify_frame`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -57,6 +63,15 @@ class RigConfig:
     reference camera's centre above the floor; tilt (rad, positive looks down); hfov_deg (deg);
     image_size (width, height) px; noise_sigma (grey levels); gains of (ref, left, top);
     forward_offset (m) of the optical centres ahead of the robot's centre; supersample (odd).
+
+    The raw cameras (:func:`make_raw_rig`, used when ``model`` is ``"raw"``): ``raw_size`` (width,
+    height) px; ``raw_focal`` (px) the nominal focal length; ``distortion`` the nominal OpenCV
+    coefficients (k1, k2, p1, p2, k3); each camera's misalignment is drawn from ``rig_seed``: a
+    rotation of up to ``misalignment_deg`` (deg) about a random axis, an offset of up to
+    ``offset_mm`` (mm) of its optical centre, a principal-point offset of up to
+    ``principal_offset_px`` (px) per axis, and +-1 % on the focal length and +-5 % on each
+    distortion coefficient (no two lenses are alike). :func:`make_rig` ignores these fields: it
+    is the ideal rig, and the rectified geometry the stereo stage sees.
     """
 
     baseline: float = 0.10
@@ -68,6 +83,14 @@ class RigConfig:
     gains: tuple[float, float, float] = (1.0, 0.96, 1.04)
     forward_offset: float = 0.0
     supersample: int = 3
+    model: str = "raw"
+    raw_size: tuple[int, int] = (320, 240)
+    raw_focal: float = 165.0
+    distortion: tuple[float, float, float, float, float] = (-0.30, 0.09, 0.0008, -0.0006, 0.0)
+    misalignment_deg: float = 1.0
+    offset_mm: float = 2.0
+    principal_offset_px: float = 4.0
+    rig_seed: int = 1
 
     @staticmethod
     def from_spec(spec: RigSpec) -> RigConfig:
@@ -93,6 +116,11 @@ class Camera:
     R_robot_camera: np.ndarray
     gain: float
     noise_sigma: float
+    dist: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+    @property
+    def distorted(self) -> bool:
+        return any(k != 0.0 for k in self.dist)
 
     @property
     def K(self) -> np.ndarray:  # noqa: N802 (the conventional name of the intrinsic matrix)
@@ -100,8 +128,13 @@ class Camera:
         return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
 
     def project(self, points_robot: np.ndarray) -> np.ndarray:
-        """Pixel coordinates float64[N, 2] of robot-frame points float64[N, 3] (m)."""
+        """Pixel coordinates float64[N, 2] of robot-frame points float64[N, 3] (m), through the lens
+        distortion if any."""
         p = (np.asarray(points_robot, dtype=float) - np.asarray(self.position)) @ self.R_robot_camera
+        if self.distorted:
+            zero = np.zeros(3)
+            pixels, _ = cv2.projectPoints(p.reshape(-1, 1, 3), zero, zero, self.K, np.asarray(self.dist))
+            return np.asarray(pixels, dtype=float).reshape(-1, 2)
         return np.stack(
             [self.fx * p[:, 0] / p[:, 2] + self.cx, self.fy * p[:, 1] / p[:, 2] + self.cy], axis=1
         )
@@ -153,6 +186,59 @@ def make_rig(config: RigConfig = RigConfig()) -> Rig:
         for name, gain in zip(CAMERA_NAMES, config.gains, strict=True)
     )
     return Rig(config, (cams[0], cams[1], cams[2]))
+
+
+def _rotation(rng: np.random.Generator, max_angle: float) -> np.ndarray:
+    """A rotation by up to ``max_angle`` rad about a uniformly random axis."""
+    axis = rng.normal(size=3)
+    rvec = axis / np.linalg.norm(axis) * rng.uniform(0.0, max_angle)
+    return np.asarray(cv2.Rodrigues(rvec)[0])
+
+
+def make_raw_rig(config: RigConfig = RigConfig()) -> Rig:
+    """The physical rig: ``raw_size`` cameras with lens distortion and a small misalignment each,
+    drawn from ``config.rig_seed`` (one physical robot, one rig, whatever the run's seed).
+
+    This is the truth the renderer draws; the robot only knows what calibration recovers of it.
+    """
+    ideal = make_rig(config)
+    rng = np.random.default_rng(config.rig_seed)
+    width, height = config.raw_size
+    cams = []
+    for cam in ideal.cameras:
+        R_mis = _rotation(rng, math.radians(config.misalignment_deg))
+        direction = rng.normal(size=3)
+        offset = direction / np.linalg.norm(direction) * rng.uniform(0.0, config.offset_mm / 1000.0)
+        principal = rng.uniform(-config.principal_offset_px, config.principal_offset_px, 2)
+        fx = config.raw_focal * (1.0 + rng.uniform(-0.01, 0.01))
+        fy = fx * (1.0 + rng.uniform(-0.002, 0.002))
+        dist = np.asarray(config.distortion) * (1.0 + rng.uniform(-0.05, 0.05, 5))
+        cams.append(
+            dataclasses.replace(
+                cam,
+                width=width,
+                height=height,
+                fx=float(fx),
+                fy=float(fy),
+                cx=(width - 1) / 2.0 + float(principal[0]),
+                cy=(height - 1) / 2.0 + float(principal[1]),
+                position=tuple(float(v) for v in np.asarray(cam.position) + offset),  # type: ignore[arg-type]
+                R_robot_camera=cam.R_robot_camera @ R_mis,
+                dist=tuple(float(k) for k in dist),
+            )
+        )
+    return Rig(config, (cams[0], cams[1], cams[2]))
+
+
+def undistorted(cam: Camera, pixels: np.ndarray) -> np.ndarray:
+    """Normalised ideal coordinates float64[N, 2] (x / z, y / z in the camera frame) of the pixel
+    coordinates float64[N, 2] of ``cam``, inverting its distortion to 1e-10 px."""
+    pts = np.ascontiguousarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
+    if not cam.distorted:
+        return (pts.reshape(-1, 2) - [cam.cx, cam.cy]) / [cam.fx, cam.fy]
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-10)
+    out = cv2.undistortPoints(pts, cam.K, np.asarray(cam.dist), criteria=criteria)
+    return np.asarray(out, dtype=np.float64).reshape(-1, 2)
 
 
 @dataclass(frozen=True)
@@ -651,10 +737,13 @@ class _CameraPlan:
     map_x: np.ndarray | None = None
     map_y: np.ndarray | None = None
     z_scale: np.ndarray | None = None
+    subsampled: bool = True
 
 
 def _plan(cam: Camera, ss: int) -> _CameraPlan:
     R_level_camera = _R_ROBOT_LEVEL.T @ cam.R_robot_camera
+    if cam.distorted:
+        return _plan_distorted(cam, ss, R_level_camera)
     if np.allclose(R_level_camera, np.eye(3), atol=1e-12):
         xn = (np.arange(cam.width) - cam.cx) / cam.fx
         yn = (np.arange(cam.height) - cam.cy) / cam.fy
@@ -674,6 +763,37 @@ def _plan(cam: Camera, ss: int) -> _CameraPlan:
     map_y = ((ly - level_yn[0]) / step_y).astype(np.float32)
     return _CameraPlan(
         level_xn, level_yn, step_x, step_y, 1, map_x, map_y, (1.0 / rays[..., 2]).astype(np.float32)
+    )
+
+
+def _plan_distorted(cam: Camera, ss: int, R_level_camera: np.ndarray) -> _CameraPlan:
+    """A raw camera: the level camera, at the lens's central pixel density and adaptively
+    supersampled by the kernel, is resampled bilinearly at every raw pixel's undistorted ray.
+
+    Rendering the level camera at ss x density and area-averaging per raw pixel (as for a tilt) would
+    cost ss^2 as much; measured on the calibration target, the corners found in the bilinear
+    resampling are as accurate as the calibration needs (tests/test_calibration.py).
+    """
+    X, Y = np.meshgrid(np.arange(cam.width, dtype=float), np.arange(cam.height, dtype=float))
+    xy = undistorted(cam, np.stack([X.ravel(), Y.ravel()], axis=1))
+    rays = np.column_stack([xy, np.ones(len(xy))]) @ R_level_camera.T
+    if np.any(rays[:, 2] <= 1e-3):
+        raise ValueError(f"camera {cam.name}: the field of view reaches behind the level camera")
+    lx = (rays[:, 0] / rays[:, 2]).reshape(cam.height, cam.width)
+    ly = (rays[:, 1] / rays[:, 2]).reshape(cam.height, cam.width)
+    step = 1.0 / max(cam.fx, cam.fy)
+    level_xn = np.arange(lx.min() - 2 * step, lx.max() + 2 * step, step)
+    level_yn = np.arange(ly.min() - 2 * step, ly.max() + 2 * step, step)
+    return _CameraPlan(
+        level_xn,
+        level_yn,
+        step,
+        step,
+        ss,
+        ((lx - level_xn[0]) / step).astype(np.float32),
+        ((ly - level_yn[0]) / step).astype(np.float32),
+        (1.0 / rays[:, 2]).reshape(cam.height, cam.width).astype(np.float32),
+        subsampled=False,
     )
 
 
@@ -739,8 +859,9 @@ class Renderer:
                     value, plan.map_x, plan.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
                 )
                 depth = cv2.remap(depth, plan.map_x, plan.map_y, cv2.INTER_NEAREST) * plan.z_scale
-                value = cv2.resize(value, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
-                depth = depth[ss // 2 :: ss, ss // 2 :: ss]
+                if plan.subsampled:
+                    value = cv2.resize(value, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
+                    depth = depth[ss // 2 :: ss, ss // 2 :: ss]
             grey = value * cam.gain
             if rng is not None and cam.noise_sigma > 0:
                 grey = grey + rng.normal(0.0, cam.noise_sigma, grey.shape)

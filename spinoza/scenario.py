@@ -114,7 +114,13 @@ class CeilingSpec(_Textured):
 
 
 class RigSpec(_Model):
-    """The trinocular rig (DESIGN 3); see :class:`spinoza.render.RigConfig` for the meaning."""
+    """The trinocular rig (DESIGN 3); see :class:`spinoza.render.RigConfig` for the meaning.
+
+    ``model``: ``"raw"`` (the default) renders raw, distorted, slightly misaligned cameras that the
+    robot sees through a calibration (:mod:`spinoza.calibration`); ``"ideal"`` renders the ideal
+    rectified rig directly, for comparisons. ``rig_seed`` draws the misalignment: one physical rig,
+    whatever the run's seed.
+    """
 
     baseline: Annotated[float, Field(gt=0, le=1.0, allow_inf_nan=False)] = 0.10
     camera_height: Annotated[float, Field(gt=0, le=3.0, allow_inf_nan=False)] = 0.80
@@ -128,6 +134,20 @@ class RigSpec(_Model):
     gains: tuple[Positive, Positive, Positive] = (1.0, 0.96, 1.04)
     forward_offset: Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)] = 0.0
     supersample: Literal[1, 3, 5] = 3
+    model: Literal["raw", "ideal"] = "raw"
+    raw_size: tuple[Annotated[int, Field(ge=64, le=2048)], Annotated[int, Field(ge=48, le=2048)]] = (320, 240)
+    raw_focal: Annotated[float, Field(gt=10, le=5000, allow_inf_nan=False)] = 165.0
+    distortion: tuple[
+        Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)],
+        Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)],
+        Annotated[float, Field(ge=-0.05, le=0.05, allow_inf_nan=False)],
+        Annotated[float, Field(ge=-0.05, le=0.05, allow_inf_nan=False)],
+        Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)],
+    ] = (-0.30, 0.09, 0.0008, -0.0006, 0.0)
+    misalignment_deg: Annotated[float, Field(ge=0, le=5, allow_inf_nan=False)] = 1.0
+    offset_mm: Annotated[float, Field(ge=0, le=20, allow_inf_nan=False)] = 2.0
+    principal_offset_px: Annotated[float, Field(ge=0, le=20, allow_inf_nan=False)] = 4.0
+    rig_seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 1
 
 
 class WallSpec(_Textured):
