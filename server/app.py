@@ -17,6 +17,7 @@ from fastapi.staticfiles import StaticFiles
 
 from server.routes import router
 from server.runner import Runner
+from spinoza.robot import RobotConfig
 
 DEFAULT_HOST = "127.0.0.1"  # DESIGN 8: local only unless asked
 DEFAULT_PORT = 8000
@@ -45,6 +46,7 @@ def create_app(
     seed: int | None = None,
     speed: float = 1.0,
     start_runner: bool = True,
+    rig: str | None = None,
 ) -> FastAPI:
     """The app over a new runner on ``scenario`` (a shipped name or a file).
 
@@ -52,7 +54,7 @@ def create_app(
     server starts. With ``start_runner`` False the lifespan leaves the runner unstarted (for tests that
     drive it themselves).
     """
-    runner = Runner(scenario, seed=seed, speed=speed)
+    runner = Runner(scenario, seed=seed, speed=speed, config=RobotConfig(rig_file=rig))
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -93,8 +95,9 @@ def serve(
     port: int = DEFAULT_PORT,
     speed: float = 1.0,
     seed: int | None = None,
+    rig: str | None = None,
 ) -> None:
-    """Run the service with uvicorn until interrupted."""
+    """Run the service with uvicorn until interrupted; ``rig``: a rig file (default the shipped one)."""
     import uvicorn
 
-    uvicorn.run(create_app(scenario, seed=seed, speed=speed), host=host, port=port, log_level="info")
+    uvicorn.run(create_app(scenario, seed=seed, speed=speed, rig=rig), host=host, port=port, log_level="info")

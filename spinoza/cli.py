@@ -1,7 +1,8 @@
 """The ``spinoza`` command line (DESIGN 5).
 
 Exit codes: 0 success, 1 bad input (a one-line reason on stderr), 3 task not completed.
-Subcommands: ``render`` (what the robot's cameras see, with the truth beside it), ``stereo`` (our
+Subcommands: ``calibrate`` (the rig's calibration from the target, to a rig file), ``render`` (what
+the robot's cameras see, with the truth beside it), ``stereo`` (our
 stereo and validation on anyone's image files), ``run`` (the closed loop, headless, with metrics),
 ``plan`` (the safe wavefront on a map), ``serve`` (the live service from ``server/``) and ``bench``
 (timings as ratios against a peer in the same process).
@@ -20,8 +21,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from spinoza import bench, grid, imageio, mapfiles, metrics, planning, stereo
-from spinoza.render import CAMERA_NAMES, Renderer, RigConfig, make_rig
+from spinoza import bench, calibration, grid, imageio, mapfiles, metrics, planning, stereo
+from spinoza.calibration import CalibrationError, RigFileError
+from spinoza.render import CAMERA_NAMES, Renderer, RigConfig, make_raw_rig, make_rig
 from spinoza.robot import Robot, RobotConfig
 from spinoza.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 from spinoza.world import World
@@ -65,13 +67,79 @@ def _with_pose(scenario: Scenario, pose: tuple[float, ...]) -> Scenario:
         raise CliError(str(error).splitlines()[0]) from None
 
 
+def _calibration(scenario: Scenario, rig: str | None) -> calibration.RigCalibration | None:
+    """The rig file that calibrates the scenario's raw rig (None for an ideal rig)."""
+    if scenario.rig.model != "raw":
+        if rig is not None:
+            raise CliError(
+                f"--rig: scenario {scenario.name!r} has an ideal rig (rig.model 'ideal'), nothing to rectify"
+            )
+        return None
+    return calibration.load_rig(calibration.DEFAULT_RIG_FILE if rig is None else rig, scenario.rig)
+
+
+def _fmt_pair(values: list[float], digits: int = 3) -> str:
+    return f"{values[0]:.{digits}f} (true {values[1]:.{digits}f})"
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    scenario = _load(args)
+    out = Path(args.out)
+    if out.suffix.lower() != ".json":
+        raise CliError(f"--out: the rig file must end in .json, got {out.name!r}")
+    poses = calibration.DEFAULT_POSES
+    if scenario.rig.model != "raw":
+        raise CliError(f"--scenario: {scenario.name!r} has an ideal rig (rig.model 'ideal')")
+    calibration.find_target(scenario)  # no target: refused before the progress bar starts
+    with tqdm(total=2 * len(poses), unit="step", file=sys.stderr, disable=args.quiet, leave=False) as bar:
+        run = calibration.calibrate(scenario, poses, progress=lambda _: bar.update(1))
+    try:
+        calibration.save_rig(out, run.calibration)
+    except OSError as error:
+        raise CliError(f"--out: cannot write {out}: {error.strerror}") from None
+    report = calibration.truth_report(run, scenario)
+    if args.json:
+        print(json.dumps(report))
+        return EXIT_OK
+    print(f"calibrated {scenario.name} from {report['views']} views x 3 cameras; wrote {out}")
+    print(f"reprojection RMS {report['rms_px']:.3f} px")
+    for name, cam in report["cameras"].items():
+        print(
+            f"  {name}: fx {_fmt_pair(cam['fx'])}, fy {_fmt_pair(cam['fy'])} "
+            f"(focal error {cam['focal_error_pct']:.3f} %), cx {_fmt_pair(cam['cx'])}, "
+            f"cy {_fmt_pair(cam['cy'])} (error {cam['principal_error_px']:.3f} px), "
+            f"rms {cam['rms_px']:.3f} px"
+        )
+        print(
+            f"        k1 {_fmt_pair([cam['dist'][0][0], cam['dist'][1][0]], 4)}, "
+            f"k2 {_fmt_pair([cam['dist'][0][1], cam['dist'][1][1]], 4)}; "
+            f"position (mm) {cam['position_mm'][0]} (true {cam['position_mm'][1]}), "
+            f"rotation error {cam['rotation_error_deg']:.3f} deg"
+        )
+    (cx, cy), (tx, ty) = report["centre_of_rotation"]
+    print(
+        f"centre of rotation ({cx:.4f}, {cy:.4f}) m (true ({tx:.4f}, {ty:.4f})): "
+        f"error {report['centre_of_rotation_error_mm']:.2f} mm"
+    )
+    residual = report["rectified_residual_px"]
+    print(
+        f"rectified, on the target: left pair vertical disparity {residual['left_vertical']:.3f} px RMS, "
+        f"top pair horizontal disparity {residual['top_horizontal']:.3f} px RMS; top view offset "
+        f"{report['top_offset']}, optical axis yaw {report['optical_yaw_deg']:.2f} deg, "
+        f"pitch {report['optical_pitch_deg']:.2f} deg"
+    )
+    return EXIT_OK
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     scenario = _load(args)
     if args.pose is not None:
         scenario = _with_pose(scenario, _floats(args.pose, 3, "--pose"))
     seed = scenario.seed if args.seed is None else args.seed
     world = World(scenario)
-    renderer = Renderer(make_rig(RigConfig.from_spec(scenario.rig)))
+    calib = _calibration(scenario, args.rig)
+    config = RigConfig.from_spec(scenario.rig)
+    renderer = Renderer(make_rig(config) if calib is None else make_raw_rig(config))
     frame = renderer.render(world.snapshot(), np.random.default_rng(seed))
     out = Path(args.out)
     try:
@@ -79,6 +147,12 @@ def cmd_render(args: argparse.Namespace) -> int:
     except OSError as error:
         raise CliError(f"--out: cannot create {out}: {error.strerror}") from None
     written: list[Path] = []
+    if calib is not None:
+        for name in CAMERA_NAMES:
+            imageio.write_png(out / f"raw_{name}.png", frame.images[name])
+            written.append(out / f"raw_{name}.png")
+        # what the stereo stage sees, with the truth in the rectified reference camera
+        frame = calibration.rectify_frame(frame, calibration.warp_tables(calib), calib)
     for name in CAMERA_NAMES:
         imageio.write_png(out / f"{name}.png", frame.images[name])
         imageio.write_pfm(out / f"depth_{name}.pfm", frame.depth[name])
@@ -185,7 +259,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.max_sim_time is not None and not (math.isfinite(args.max_sim_time) and args.max_sim_time > 0):
         raise CliError(f"--max-sim-time: must be a positive number of seconds, got {args.max_sim_time}")
     goal = _floats(args.goal, 2, "--goal") if args.goal is not None else None
-    robot = Robot(RobotConfig(views=args.views, truth_sensor=args.truth_sensor))
+    _calibration(scenario, args.rig)  # a bad rig file is refused before anything runs
+    robot = Robot(RobotConfig(views=args.views, truth_sensor=args.truth_sensor, rig_file=args.rig))
     robot.reset(scenario, args.seed)
     try:
         if goal is not None:
@@ -306,11 +381,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise CliError(f"--port: must be 1..65535, got {args.port}")
     if not (math.isfinite(args.speed) and 0 < args.speed <= 50):
         raise CliError(f"--speed: must be in (0, 50], got {args.speed}")
-    _load(args)  # a bad scenario or seed is refused here, before anything starts
+    _calibration(_load(args), args.rig)  # a bad scenario, seed or rig file is refused before anything starts
     from server.app import serve  # the service lives in server/; the library never imports it
 
     print(f"Spinoza on http://{args.host}:{args.port}/ (REST API and its docs at /docs); Ctrl-C stops it")
-    serve(args.scenario, host=args.host, port=args.port, speed=args.speed, seed=args.seed)
+    serve(args.scenario, host=args.host, port=args.port, speed=args.speed, seed=args.seed, rig=args.rig)
     return EXIT_OK
 
 
@@ -329,12 +404,21 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="spinoza", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
+    rig_help = "a rig file from spinoza calibrate (default: the shipped calibration of the default rig)"
+    calibrate = sub.add_parser("calibrate", help="calibrate the rig from the target; write a rig file")
+    calibrate.add_argument("--scenario", default="calibration", help="a world with a checkerboard target")
+    calibrate.add_argument("--out", required=True, help="the rig file to write (.json)")
+    calibrate.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    calibrate.add_argument("--quiet", action="store_true", help="no progress bar")
+    calibrate.set_defaults(func=cmd_calibrate)
+
     render = sub.add_parser("render", help="render what the three cameras see, with true depth and disparity")
     render.add_argument("--scenario", required=True, help="a shipped name, a .json file, or a map file")
     render.add_argument("--pose", help="X,Y,THETA in metres and radians (default: the scenario's start)")
     render.add_argument("--resolution", type=float, help="metres per pixel or cell of a map file")
     render.add_argument("--seed", type=int, help="camera-noise seed (default: the scenario's)")
     render.add_argument("--out", required=True, help="directory for the PNG and PFM files")
+    render.add_argument("--rig", help=rig_help)
     render.set_defaults(func=cmd_render)
 
     stereo_parser = sub.add_parser("stereo", help="the stereo and validation stages on image files")
@@ -369,6 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="print the final metrics as one JSON object")
     run.add_argument("--out", help="directory for the map (PGM+YAML, PNG), trajectory (CSV) and last images")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--rig", help=rig_help)
     run.set_defaults(func=cmd_run)
 
     plan = sub.add_parser("plan", help="plan a path on a map file or scenario with the safe wavefront")
@@ -393,6 +478,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve_parser.add_argument("--port", type=int, default=8000)
     serve_parser.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
     serve_parser.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    serve_parser.add_argument("--rig", help=rig_help)
     serve_parser.set_defaults(func=cmd_serve)
 
     bench_parser = sub.add_parser("bench", help="benchmarks, as ratios against a peer in the same process")
@@ -408,7 +494,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except (CliError, ScenarioError, imageio.ImageFileError) as error:
+    except (CliError, ScenarioError, imageio.ImageFileError, RigFileError, CalibrationError) as error:
         print(f"spinoza {args.command}: {error}".splitlines()[0], file=sys.stderr)
         return EXIT_BAD_INPUT
 

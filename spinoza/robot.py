@@ -31,11 +31,11 @@ from typing import Literal
 
 import numpy as np
 
-from spinoza import control, explore, grid, planning, stereo
+from spinoza import calibration, control, explore, grid, planning, stereo
 from spinoza.control import ControlConfig
 from spinoza.geometry import Pose2
 from spinoza.grid import GridConfig
-from spinoza.render import VIEW_OFFSETS, Renderer, Rig, RigConfig, RigFrame, make_rig
+from spinoza.render import VIEW_OFFSETS, Renderer, Rig, RigConfig, RigFrame, make_raw_rig, make_rig
 from spinoza.scenario import Scenario
 from spinoza.stereo import PlanarMap, RigGeometry, StereoConfig, StereoResult, View
 from spinoza.world import DT_DEFAULT, World
@@ -64,11 +64,18 @@ def rig_geometry(rig: Rig) -> RigGeometry:
     )
 
 
-def stereo_views(frame: RigFrame, views: Views = "trinocular") -> tuple[np.ndarray, list[View]]:
-    """The reference image and the views that the stereo stage matches it against."""
+def stereo_views(
+    frame: RigFrame,
+    views: Views = "trinocular",
+    offsets: dict[str, tuple[float, float]] | None = None,
+) -> tuple[np.ndarray, list[View]]:
+    """The reference image and the views that the stereo stage matches it against; ``offsets`` per
+    view (default the ideal rig's, :data:`~spinoza.render.VIEW_OFFSETS`; a calibrated rig's are
+    :attr:`~spinoza.calibration.RigCalibration.view_offsets`)."""
     if views not in VIEW_SETS:
         raise ValueError(f"views must be one of {sorted(VIEW_SETS)}, got {views!r}")
-    return frame.images["ref"], [View(frame.images[name], VIEW_OFFSETS[name]) for name in VIEW_SETS[views]]
+    table = VIEW_OFFSETS if offsets is None else offsets
+    return frame.images["ref"], [View(frame.images[name], table[name]) for name in VIEW_SETS[views]]
 
 
 @dataclass(frozen=True)
@@ -85,17 +92,21 @@ class RobotConfig:
     control: ControlConfig = field(default_factory=ControlConfig)
     alpha_max: float = 8.0
     safe_distance: float = 0.60
+    # the calibration of a raw rig (a rig file); None: the shipped calibration of the default rig
+    rig_file: str | None = None
 
 
 @dataclass(frozen=True)
 class Perception:
-    """One stereo frame: the images and truth, the stereo result (None with the truth sensor), the
-    planar map, and the odometry pose it was mapped at."""
+    """One stereo frame: the images the stereo stage saw and their truth (rectified, for a raw rig),
+    the stereo result (None with the truth sensor), the planar map, the odometry pose it was mapped
+    at, and for a raw rig the raw frame it came from."""
 
     frame: RigFrame
     stereo: StereoResult | None
     planar: PlanarMap
     T_odom_robot: Pose2
+    raw: RigFrame | None = None
 
 
 @dataclass(frozen=True)
@@ -131,9 +142,24 @@ class Robot:
         self.seed = scenario.seed if seed is None else seed
         self.rng = np.random.default_rng(self.seed)
         self.world = World(scenario)
-        self.rig = make_rig(RigConfig.from_spec(scenario.rig))
-        self.geometry = rig_geometry(self.rig)
-        self.renderer = Renderer(self.rig)
+        rig_config = RigConfig.from_spec(scenario.rig)
+        self.rig = make_rig(rig_config)  # the ideal rig: the truth sensor's columns
+        self.calibration: calibration.RigCalibration | None = None
+        self.tables: calibration.WarpTables | None = None
+        self.view_offsets: dict[str, tuple[float, float]] | None = None
+        self.optical_yaw = 0.0
+        if scenario.rig.model == "raw":
+            # the renderer draws the physical rig; the robot knows only its calibration (a rig file)
+            rig_file = calibration.DEFAULT_RIG_FILE if cfg.rig_file is None else cfg.rig_file
+            self.calibration = calibration.load_rig(rig_file, scenario.rig)
+            self.tables = calibration.warp_tables(self.calibration)
+            self.geometry = calibration.stereo_geometry(self.calibration)
+            self.view_offsets = self.calibration.view_offsets
+            self.optical_yaw = calibration.optical_yaw(self.calibration)
+            self.renderer = Renderer(make_raw_rig(rig_config))
+        else:
+            self.geometry = rig_geometry(self.rig)
+            self.renderer = Renderer(self.rig)
         self.planner_config = planning.PlannerConfig(
             resolution=scenario.grid_resolution,
             robot_radius=scenario.robot.radius,
@@ -255,15 +281,21 @@ class Robot:
 
     def _perceive(self) -> None:
         world = self._require_world()
-        frame = self.renderer.render(world.snapshot(), self.rng)
+        raw = self.renderer.render(world.snapshot(), self.rng)
+        frame = raw
+        if self.tables is not None and self.calibration is not None:
+            frame = calibration.rectify_frame(raw, self.tables, self.calibration)
         pose = self.odometry.pose
         if self.config.truth_sensor:
             result = None
             planar = self._truth_planar_map(frame)
         else:
-            reference, views = stereo_views(frame, self.config.views)
+            reference, views = stereo_views(frame, self.config.views, self.view_offsets)
             result = stereo.match(reference, views, self.config.stereo, self.geometry)
             planar = stereo.planar_map(result, self.geometry)
+            if self.optical_yaw != 0.0:
+                # the planar map's bearings are about the optical axis; it points optical_yaw off forward
+                planar = dataclasses.replace(planar, bearing=planar.bearing + self.optical_yaw)
         self.grid = grid.update(
             self.grid,
             pose,
@@ -278,7 +310,7 @@ class Robot:
         self._obstacles_world = np.column_stack(
             [pose.x + planar.range[ok] * np.cos(heading), pose.y + planar.range[ok] * np.sin(heading)]
         )
-        self.last = Perception(frame, result, planar, pose)
+        self.last = Perception(frame, result, planar, pose, raw if self.tables is not None else None)
         self.frames += 1
         if self.mode in ("goto", "explore"):
             self._replan()
