@@ -6,10 +6,11 @@ A functional core over plain arrays: it knows nothing of the world, the renderer
 * :func:`match` loops over the disparities ``d = 0 .. N-1`` and sums, over every view, the SAD of a
   ``window`` x ``window`` window between the reference LoG at (x, y) and the view's LoG at
   ``(x + ox d, y + oy d)`` (multi-baseline, Okutomi and Kanade); the disparity of minimum SAD wins.
-  It then validates each pixel and records the first rule that rejected it (:class:`Reason`), in this
-  order: the border, the confidence ``c = 1 - S_min / S_blank``, the optional uniqueness test, the
-  vertical consistency of the winners, the floor and the height limit (these two need a
-  :class:`RigGeometry`).
+  In the ``window // 2`` columns at the left and right edges the window is clipped to the image
+  (``StereoConfig.edge_columns``). It then validates each pixel and records the
+  first rule that rejected it (:class:`Reason`), in this order: the border, the confidence
+  ``c = 1 - S_min / S_blank``, the optional uniqueness test, the vertical consistency of the
+  winners, the floor and the height limit (these two need a :class:`RigGeometry`).
 * :func:`planar_map` keeps the nearest valid point of every image column (the largest disparity) with
   its bearing, horizontal range and range interval in the robot frame.
 
@@ -58,7 +59,9 @@ class Reason(IntEnum):
     """Why a pixel is invalid (the first rule that rejected it), as stored in ``StereoResult.reason``."""
 
     VALID = REASON_VALID
-    BORDER = REASON_BORDER  # the reference window, or every view's window at some disparity, leaves the image
+    # the reference window leaves the image (rows; columns too without edge_columns), or every
+    # view's window does at some disparity
+    BORDER = REASON_BORDER
     LOW_CONFIDENCE = REASON_LOW_CONFIDENCE  # c = 1 - S_min / S_blank under the threshold (paper 3.3)
     VERTICAL = REASON_VERTICAL  # the winner differs from the pixel above or below (paper 3.3)
     FLOOR = REASON_FLOOR  # the 3-D point lies on or below the floor (paper 3.3)
@@ -125,6 +128,15 @@ class StereoConfig:
     * ``subpixel`` (off): refine the winner by a parabola through the SAD at d-1, d, d+1.
     * ``uniqueness_ratio`` (off): when set, a pixel whose best SAD outside ``winner +- 1`` is not above
       ``S_min * (1 + ratio)`` is UNIQUENESS.
+    * ``edge_columns`` (ours, off): the window is clipped to the image in the ``window // 2``
+      columns at its left and right edges (SAD and S_blank over the same clipped window), which are
+      otherwise BORDER: those columns of the planar map then carry readings too. Measured on twelve
+      rendered ``lab`` frames (the loop's settings): of the columns that see an obstacle within 4 m,
+      31 of the 79 unbracketed ones were these four edge columns; with the option the planar map
+      brackets the true nearest obstacle in 0.957 of all such columns (0.932 without), and the lab
+      bad-pixel rate on obstacles stays 0.46 % (density 0.68 -> 0.70). Off by default because in the
+      closed loop it made ``office`` exploration run out of time and, in ``people``, the robot
+      drove into a walker (``lab``: explored 0.970, accuracy 0.966, no collision); not diagnosed.
     """
 
     disparities: int = 20
@@ -139,6 +151,7 @@ class StereoConfig:
     max_height: float | None = 1.8
     subpixel: bool = False
     uniqueness_ratio: float | None = None
+    edge_columns: bool = False
 
     def __post_init__(self) -> None:
         if self.disparities < 2:
@@ -333,6 +346,7 @@ def _sad_rows(
     width,
     r,
     want_costs,
+    edges,
     best_d,
     best_s,
     s_minus,
@@ -356,6 +370,11 @@ def _sad_rows(
     from the block's first window, then one row enters and one leaves per output row. The row buffers
     cost, row_best, row_d and acc are indexed by column - r; lo, hi and cuts keep per disparity the
     column ranges whose windows are inside each view and the segments between their ends.
+
+    With ``edges`` the same outputs for the columns x < r and x > W-1-r, with the window clipped to
+    the image's columns: sums of the same column sums (S_blank too), so the confidence means what it
+    means elsewhere; a view counts when its clipped window is inside its image, with the same
+    V / count scaling. Edge slot k is column k for k < r, else W - 2r + k.
     """
     height, wp = ref_p.shape
     n_views, n_disp = shift_x.shape
@@ -376,6 +395,29 @@ def _sad_rows(
     n_cuts = np.zeros(n_disp, dtype=np.int64)
     mask_of = np.full(n_disp, -1, dtype=np.int64)
     integer_d = np.empty(n_disp, dtype=np.bool_)
+    n_edge = 2 * r if edges else 0
+    edge_col = np.empty(n_edge, dtype=np.int64)
+    edge_a = np.empty(n_edge, dtype=np.int64)  # the clipped window's first and last columns
+    edge_b = np.empty(n_edge, dtype=np.int64)
+    for k in range(n_edge):
+        x = k if k < r else width - 2 * r + k
+        edge_col[k], edge_a[k], edge_b[k] = x, max(0, x - r), min(width - 1, x + r)
+    # the views whose clipped window is inside their image along x, per disparity and edge column
+    edge_in_x = np.zeros((n_disp, n_edge), dtype=np.int64)
+    for d in range(n_disp):
+        for k in range(n_edge):
+            for v in range(n_views):
+                ex = 1 if frac_x[v, d] > 0.0 else 0
+                if edge_a[k] + shift_x[v, d] >= 0 and edge_b[k] + shift_x[v, d] + ex <= width - 1:
+                    edge_in_x[d, k] |= 1 << v
+    # a left edge column's window sum is a prefix of the first 2r column sums, a right one's a suffix
+    # of the last 2r
+    edge_sum = np.empty(n_edge, dtype=np.float32)
+    edge_total = np.empty(n_edge, dtype=np.float32)
+    edge_count = np.empty(n_edge, dtype=np.int64)
+    edge_cost = np.empty((n_disp, n_edge), dtype=np.float32)
+    edge_best = np.empty(n_edge, dtype=np.float32)
+    edge_d = np.empty(n_edge, dtype=np.int32)
     for d in range(n_disp):
         integer_d[d] = True
         for v in range(n_views):
@@ -395,6 +437,12 @@ def _sad_rows(
                 blank[y, ru + _U(i)] += abs_col[_U(i) + ku]
         for i in range(n_out):
             blank[y, ru + _U(i)] *= n_views
+        for k in range(n_edge):
+            total = np.float32(0.0)
+            for c in range(edge_a[k], edge_b[k] + 1):
+                total += abs_col[c]
+            blank[y, edge_col[k]] = total * n_views
+            edge_best[k], edge_d[k] = np.inf, -1
         for i in range(span):
             row_best[i] = np.inf
             row_d[i] = -1
@@ -555,6 +603,43 @@ def _sad_rows(
         for i in range(n_out):
             best_s[y, ru + _U(i)] = row_best[i]
             best_d[y, ru + _U(i)] = row_d[i]
+        # the edge columns' clipped windows, from the column sums the disparities left for this row
+        # (a loop of its own: inside the disparity loop it slowed the vectorised loops by a fifth)
+        for d in range(n_disp):
+            for k in range(n_edge):
+                edge_total[k], edge_count[k] = 0.0, 0
+            for v in range(n_views):
+                if not mask_of[d] & (1 << v):  # the view's window leaves its image on this row
+                    continue
+                prefix = suffix = np.float32(0.0)
+                for j in range(2 * r):
+                    prefix += colsum[v, d, j]
+                    suffix += colsum[v, d, width - 1 - j]
+                    if j >= r:  # edge columns j - r (left) and W - 1 - (j - r) (right)
+                        edge_sum[j - r], edge_sum[2 * r - 1 - (j - r)] = prefix, suffix
+                for k in range(n_edge):
+                    if edge_in_x[d, k] & (1 << v):
+                        edge_total[k] += edge_sum[k]
+                        edge_count[k] += 1
+            for k in range(n_edge):
+                n_in = edge_count[k]
+                c_edge = edge_total[k] * np.float32(n_views / n_in) if n_in > 0 else np.float32(np.inf)
+                if n_in == 0:
+                    border[y, edge_col[k]] = True
+                edge_cost[d, k] = c_edge
+                if c_edge < edge_best[k]:  # ties keep the smaller d
+                    edge_best[k], edge_d[k] = c_edge, d
+        for k in range(n_edge):
+            x, bd = edge_col[k], edge_d[k]
+            best_s[y, x], best_d[y, x] = edge_best[k], bd
+            if want_costs:
+                s_minus[y, x] = edge_cost[bd - 1, k] if bd >= 1 else np.inf
+                s_plus[y, x] = edge_cost[bd + 1, k] if 0 <= bd < n_disp - 1 else np.inf
+                other = np.float32(np.inf)
+                for d in range(n_disp):
+                    if abs(d - bd) > 1 and edge_cost[d, k] < other:
+                        other = edge_cost[d, k]
+                second[y, x] = other
         if want_costs:
             for i in range(n_out):
                 bd = row_d[i]
@@ -570,7 +655,8 @@ def _sad_rows(
 
 @numba.njit(cache=True, nogil=True)
 def _sad_blocks(first, step, block_rows, ref_p, views_p, shift_x, shift_y, frac_x, frac_y, pad_x, pad_y,
-                width, r, want_costs, best_d, best_s, s_minus, s_plus, second, blank, border):  # fmt: skip
+                width, r, want_costs, edges, best_d, best_s, s_minus, s_plus, second, blank,
+                border):  # fmt: skip
     """:func:`_sad_rows` over the row blocks first, first + step, ... of a fixed partition into blocks of
     ``block_rows`` rows; blocks are independent, so the result does not depend on who runs which."""
     height = ref_p.shape[0]
@@ -579,7 +665,7 @@ def _sad_blocks(first, step, block_rows, ref_p, views_p, shift_x, shift_y, frac_
         ya = r + block * block_rows
         yb = min(ya + block_rows, height - r)
         _sad_rows(ya, yb, ref_p, views_p, shift_x, shift_y, frac_x, frac_y, pad_x, pad_y, width, r,
-                  want_costs, best_d, best_s, s_minus, s_plus, second, blank, border)  # fmt: skip
+                  want_costs, edges, best_d, best_s, s_minus, s_plus, second, blank, border)  # fmt: skip
 
 
 def _cpus() -> int:
@@ -714,6 +800,7 @@ def _validate(
     vertical,
     tolerance,
     subpixel,
+    edges,
     floor,
     high,
     rig,
@@ -728,15 +815,17 @@ def _validate(
     """The rules in :func:`match`'s order (border, confidence, uniqueness, vertical, floor, high),
     writing winner, confidence, disparity (NaN where invalid) and reason, all [H, W]. ``uniqueness``
     < 0 is off (s_minus, s_plus and second are then not read for any decision); ``rig`` = (fx, fy,
-    cy, baseline, camera_height, cos tilt, sin tilt). Every condition is evaluated for every pixel and
-    the first one that holds is selected, so the loops vectorise."""
+    cy, baseline, camera_height, cos tilt, sin tilt); ``edges``: the columns within r of the left and
+    right edges have winners too (clipped windows, see :func:`_sad_rows`). Every condition is
+    evaluated for every pixel and the first one that holds is selected, so the loops vectorise."""
     height, width = best_d.shape
     fx, fy, cy, baseline, camera_height, cos_tilt, sin_tilt = rig
     f_b = fx * baseline
     uniqueness_on = uniqueness >= 0.0
     factor = np.float32(1.0 + max(uniqueness, 0.0))
-    n = width - 2 * r
-    ru = _U(r)
+    x0 = 0 if edges else r
+    n = width - 2 * x0
+    ru = _U(x0)
     for y in range(height):  # the frame the reference window cannot reach
         for x in range(width):
             winner[y, x] = np.nan
@@ -804,6 +893,7 @@ def _run_sad(
     width: int,
     r: int,
     want_costs: bool,
+    edges: bool,
     out: tuple[np.ndarray, ...],
 ) -> None:
     """Run the kernel over the fixed row blocks (BLOCK_ROWS each), shared by up to SAD_THREADS threads.
@@ -812,7 +902,7 @@ def _run_sad(
     helper that starts late (a busy machine) costs at most one block of waiting, never a stall; and
     blocks are independent, so who runs which changes nothing in the result.
     """
-    args = (BLOCK_ROWS, ref_p, views_p, *shifts, *pads, width, r, want_costs, *out)
+    args = (BLOCK_ROWS, ref_p, views_p, *shifts, *pads, width, r, want_costs, edges, *out)
     n_blocks = -(-(ref_p.shape[0] - 2 * r) // BLOCK_ROWS)
     triples = ref_p.size * views_p.shape[0] * shifts[0].shape[1]
     threads = min(SAD_THREADS, n_blocks) if triples >= PARALLEL_MIN_WORK else 1
@@ -866,7 +956,7 @@ def match(
     else:  # not filled, and their rules are off: any array of the right shape will do
         s_minus = s_plus = second = best_s
     out = (best_d, best_s, s_minus, s_plus, second, blank, border)
-    _run_sad(ref_p, views_p, shifts, (pad_x, pad_y), w, r, want_costs, out)
+    _run_sad(ref_p, views_p, shifts, (pad_x, pad_y), w, r, want_costs, config.edge_columns, out)
     t2 = time.perf_counter()
 
     disparity = np.empty((h, w), dtype=np.float32)
@@ -892,6 +982,7 @@ def match(
         config.vertical_consistency,
         float(config.vertical_tolerance),
         config.subpixel,
+        config.edge_columns,
         g is not None and config.floor_rejection,
         g is not None and config.max_height is not None,
         rig,
