@@ -10,7 +10,8 @@ the 128x120 rectified images the stereo stage matches:
 2. :func:`detect_corners`: ``cv2.findChessboardCorners`` and ``cv2.cornerSubPix``; a view where any
    camera misses the target is an error naming the camera and the pose.
 3. :func:`fit`: each camera's intrinsics and 5 distortion coefficients (``cv2.calibrateCamera``),
-   the rig's extrinsics (``cv2.stereoCalibrate`` of ref-left and ref-top, intrinsics fixed), and the
+   the rig's extrinsics (``cv2.stereoCalibrate`` of ref-left and ref-top, refining both cameras'
+   intrinsics with them), and the
    robot frame: its vertical is the axis of the rotations in place, its centre of rotation the point
    on that axis about which the cameras' centres turn (a linear least-squares fit over every camera
    and rotation: ``C_i - A = R_i (C_0 - A)``), its forward direction the one along which the
@@ -51,7 +52,15 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from spinoza import geometry
 from spinoza.geometry import Pose2
-from spinoza.render import CAMERA_NAMES, Renderer, Rig, RigConfig, RigFrame, make_raw_rig, make_rig
+from spinoza.render import (
+    CAMERA_NAMES,
+    Renderer,
+    Rig,
+    RigConfig,
+    RigFrame,
+    make_raw_rig,
+    make_rig,
+)
 from spinoza.scenario import BoxSpec, RigSpec, Scenario, format_validation_error
 from spinoza.stereo import RigGeometry
 from spinoza.world import World
@@ -324,15 +333,23 @@ def fit(
         poses_t = [_pose_of(r, t) for r, t in zip(rvecs, tvecs, strict=True)]
         R_tc[name] = [p[0] for p in poses_t]
         C_t[name] = [p[1] for p in poses_t]
-    # the rig's extrinsics: x_cam = R x_ref + T, intrinsics fixed
+    # the rig's extrinsics: x_cam = R x_ref + T, refined jointly with both cameras' intrinsics. With
+    # the intrinsics fixed, each camera's small focal error moves its distance to the target on its
+    # own, and the baseline's component along the optical axis took it up: 1.4 degrees of yaw in the
+    # rectifying rotation on the shipped rig (now 0.1-0.3). The ref camera keeps the left pair's
+    # refinement (the pair whose rows the stereo stage matches along), the others their own pair's.
     extr = {}
     for name in ("left", "top"):
-        _, _, _, _, _, R, T, _, _ = cv2.stereoCalibrate(
-            obj, corners["ref"], corners[name], K0["ref"], dist0["ref"], K0[name], dist0[name], size,
-            flags=cv2.CALIB_FIX_INTRINSIC,
+        _, K1, d1, K2, d2, R, T, _, _ = cv2.stereoCalibrate(
+            obj, corners["ref"], corners[name], K0["ref"].copy(), dist0["ref"].copy(), K0[name].copy(),
+            dist0[name].copy(), size, flags=cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_K3,
             criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12),
         )  # fmt: skip
         extr[name] = (np.asarray(R), np.asarray(T).reshape(3))
+        K0[name], dist0[name] = np.asarray(K2), np.asarray(d2).ravel()[:5]
+        if name == "left":
+            K_ref, dist_ref = np.asarray(K1), np.asarray(d1).ravel()[:5]
+    K0["ref"], dist0["ref"] = K_ref, dist_ref
     # the robot frame, in the target frame
     spin = [i for i, p in enumerate(poses) if p.forward == 0.0]
     if len(spin) < 3:
@@ -488,14 +505,17 @@ class WarpTables:
     """Per camera: ``maps[name]`` the fixed-point remap tables (``cv2.convertMaps``) from the raw
     image to the ``factor`` x supersampled rectified image; ``centre[name]`` float32[H, W, 2] the
     raw coordinates (px) of each rectified pixel's centre; ``z_factor[name]`` float32[H, W] the
-    rectified depth over the raw camera's depth along each rectified pixel's ray. ``size`` is the
-    rectified (width, height)."""
+    rectified depth over the raw camera's depth along each rectified pixel's ray;
+    ``needed[name]`` bool[raw H, raw W] the raw pixels the tables read: all a renderer needs to draw
+    (:class:`spinoza.render.Renderer`). ``size`` is the rectified
+    (width, height)."""
 
     size: tuple[int, int]
     factor: int
     maps: dict[str, tuple[np.ndarray, np.ndarray]]
     centre: dict[str, np.ndarray]
     z_factor: dict[str, np.ndarray]
+    needed: dict[str, np.ndarray]
 
 
 def _scaled_intrinsics(K: np.ndarray, factor: int) -> np.ndarray:
@@ -504,13 +524,30 @@ def _scaled_intrinsics(K: np.ndarray, factor: int) -> np.ndarray:
     return S @ K
 
 
+def _read_pixels(mx: np.ndarray, my: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """bool[H, W]: the raw pixels a bilinear remap at (mx, my) (px) reads, and their neighbours (the
+    nearest-pixel depth lookup, and rounding in the fixed-point tables)."""
+    width, height = size
+    out = np.zeros((height, width), dtype=bool)
+    x = np.clip(np.floor(mx).astype(np.int64), 0, width - 1)
+    y = np.clip(np.floor(my).astype(np.int64), 0, height - 1)
+    out[y, x] = True
+    # dilate by one pixel each way: floor(m) + 1, and a margin
+    padded = np.pad(out, 1)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            out |= padded[1 + dy : 1 + dy + height, 1 + dx : 1 + dx + width]
+    return out
+
+
 def warp_tables(calib: RigCalibration, factor: int = WARP_FACTOR) -> WarpTables:
     """The warp tables of the three cameras (``cv2.initUndistortRectifyMap``)."""
     if factor < 1 or factor % 2 == 0:
         raise ValueError(f"the warp factor must be odd and positive, got {factor}")
     width, height = calib.rectified_size
     big = _scaled_intrinsics(calib.K_rect, factor)
-    maps, centre, z_factor = {}, {}, {}
+    maps, centre, z_factor, needed = {}, {}, {}, {}
+    raw_w, raw_h = calib.raw_size
     X, Y = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
     rays = np.stack([X, Y, np.ones_like(X)], axis=-1) @ np.linalg.inv(calib.K_rect).T
     for cam in calib.cameras:
@@ -522,7 +559,8 @@ def warp_tables(calib: RigCalibration, factor: int = WARP_FACTOR) -> WarpTables:
         mid = factor // 2
         centre[cam.name] = np.stack([mx[mid::factor, mid::factor], my[mid::factor, mid::factor]], axis=-1)
         z_factor[cam.name] = (1.0 / (rays @ R1)[..., 2]).astype(np.float32)  # (R1^T r).z per ray r
-    return WarpTables((width, height), factor, maps, centre, z_factor)
+        needed[cam.name] = _read_pixels(mx, my, (raw_w, raw_h))
+    return WarpTables((width, height), factor, maps, centre, z_factor, needed)
 
 
 def rectify(images: dict[str, np.ndarray], tables: WarpTables) -> dict[str, np.ndarray]:

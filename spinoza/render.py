@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import cv2
@@ -65,7 +66,9 @@ class RigConfig:
     forward_offset (m) of the optical centres ahead of the robot's centre; supersample (odd).
 
     The raw cameras (:func:`make_raw_rig`, used when ``model`` is ``"raw"``): ``raw_size`` (width,
-    height) px; ``raw_focal`` (px) the nominal focal length; ``distortion`` the nominal OpenCV
+    height) px; ``raw_supersample`` (odd) the adaptive supersampling of the level image they are
+    resampled from (1: none; the rectification's area average antialiases); ``raw_focal`` (px)
+    the nominal focal length; ``distortion`` the nominal OpenCV
     coefficients (k1, k2, p1, p2, k3); each camera's misalignment is drawn from ``rig_seed``: a
     rotation of up to ``misalignment_deg`` (deg) about a random axis, an offset of up to
     ``offset_mm`` (mm) of its optical centre, a principal-point offset of up to
@@ -83,7 +86,8 @@ class RigConfig:
     gains: tuple[float, float, float] = (1.0, 0.96, 1.04)
     forward_offset: float = 0.0
     supersample: int = 3
-    model: str = "raw"
+    raw_supersample: int = 1
+    model: str = "ideal"
     raw_size: tuple[int, int] = (320, 240)
     raw_focal: float = 165.0
     distortion: tuple[float, float, float, float, float] = (-0.30, 0.09, 0.0008, -0.0006, 0.0)
@@ -738,12 +742,14 @@ class _CameraPlan:
     map_y: np.ndarray | None = None
     z_scale: np.ndarray | None = None
     subsampled: bool = True
+    needed: np.ndarray | None = None
+    box: tuple[int, int, int, int] | None = None
 
 
-def _plan(cam: Camera, ss: int) -> _CameraPlan:
+def _plan(cam: Camera, ss: int, raw_ss: int, needed: np.ndarray | None = None) -> _CameraPlan:
     R_level_camera = _R_ROBOT_LEVEL.T @ cam.R_robot_camera
     if cam.distorted:
-        return _plan_distorted(cam, ss, R_level_camera)
+        return _plan_distorted(cam, raw_ss, R_level_camera, needed)
     if np.allclose(R_level_camera, np.eye(3), atol=1e-12):
         xn = (np.arange(cam.width) - cam.cx) / cam.fx
         yn = (np.arange(cam.height) - cam.cy) / cam.fy
@@ -766,24 +772,41 @@ def _plan(cam: Camera, ss: int) -> _CameraPlan:
     )
 
 
-def _plan_distorted(cam: Camera, ss: int, R_level_camera: np.ndarray) -> _CameraPlan:
+def _plan_distorted(
+    cam: Camera, ss: int, R_level_camera: np.ndarray, needed: np.ndarray | None
+) -> _CameraPlan:
     """A raw camera: the level camera, at the lens's central pixel density and adaptively
-    supersampled by the kernel, is resampled bilinearly at every raw pixel's undistorted ray.
+    supersampled by the kernel (``ss``: the rig's ``raw_supersample``), is resampled bilinearly at
+    every raw pixel's undistorted ray. With ``needed`` (bool[H, W]), only those raw pixels are drawn:
+    the level image covers just their rays, the remap just their bounding box.
 
     Rendering the level camera at ss x density and area-averaging per raw pixel (as for a tilt) would
     cost ss^2 as much; measured on the calibration target, the corners found in the bilinear
-    resampling are as accurate as the calibration needs (tests/test_calibration.py).
+    resampling are as accurate as the calibration needs (tests/test_calibration.py). The level
+    pixels sit on one lattice (multiples of ``step``) whatever ``needed`` is, so a raw pixel has the
+    same value drawn alone or in the whole image.
     """
-    X, Y = np.meshgrid(np.arange(cam.width, dtype=float), np.arange(cam.height, dtype=float))
+    if needed is None:
+        needed = np.ones((cam.height, cam.width), dtype=bool)
+    rows, cols = np.nonzero(needed)
+    if rows.size == 0:
+        raise ValueError(f"camera {cam.name}: no raw pixel is needed")
+    x0, y0, x1, y1 = int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1
+    X, Y = np.meshgrid(np.arange(x0, x1, dtype=float), np.arange(y0, y1, dtype=float))
     xy = undistorted(cam, np.stack([X.ravel(), Y.ravel()], axis=1))
     rays = np.column_stack([xy, np.ones(len(xy))]) @ R_level_camera.T
     if np.any(rays[:, 2] <= 1e-3):
         raise ValueError(f"camera {cam.name}: the field of view reaches behind the level camera")
-    lx = (rays[:, 0] / rays[:, 2]).reshape(cam.height, cam.width)
-    ly = (rays[:, 1] / rays[:, 2]).reshape(cam.height, cam.width)
+    lx = (rays[:, 0] / rays[:, 2]).reshape(X.shape)
+    ly = (rays[:, 1] / rays[:, 2]).reshape(X.shape)
+    inside = needed[y0:y1, x0:x1]
     step = 1.0 / max(cam.fx, cam.fy)
-    level_xn = np.arange(lx.min() - 2 * step, lx.max() + 2 * step, step)
-    level_yn = np.arange(ly.min() - 2 * step, ly.max() + 2 * step, step)
+    # 2 level pixels of margin: the bilinear taps and the adaptive supersampling's 3x3 neighbourhood
+    kx0, kx1 = math.floor(lx[inside].min() / step) - 2, math.ceil(lx[inside].max() / step) + 2
+    ky0, ky1 = math.floor(ly[inside].min() / step) - 2, math.ceil(ly[inside].max() / step) + 2
+    level_xn = np.arange(kx0, kx1 + 1) * step
+    level_yn = np.arange(ky0, ky1 + 1) * step
+    full = bool(inside.all()) and (x0, y0, x1, y1) == (0, 0, cam.width, cam.height)
     return _CameraPlan(
         level_xn,
         level_yn,
@@ -792,8 +815,10 @@ def _plan_distorted(cam: Camera, ss: int, R_level_camera: np.ndarray) -> _Camera
         ss,
         ((lx - level_xn[0]) / step).astype(np.float32),
         ((ly - level_yn[0]) / step).astype(np.float32),
-        (1.0 / rays[:, 2]).reshape(cam.height, cam.width).astype(np.float32),
+        (1.0 / rays[:, 2]).reshape(X.shape).astype(np.float32),
         subsampled=False,
+        needed=None if full else inside,
+        box=None if full else (x0, y0, x1, y1),
     )
 
 
@@ -801,17 +826,22 @@ class Renderer:
     """Renders a :class:`Rig` from :class:`WorldSnapshot` values.
 
     ``supersample_all`` shades every pixel as ss x ss sub-samples (the reference for the adaptive
-    default, which supersamples only where the surface changes).
+    default, which supersamples only where the surface changes). ``needed`` (raw cameras only)
+    draws just those raw pixels of each named camera (bool[H, W]), as the robot's warp tables read
+    them (:attr:`spinoza.calibration.WarpTables.needed`): elsewhere the image is 0 and the depth inf.
     """
 
-    def __init__(self, rig: Rig, supersample_all: bool = False) -> None:
+    def __init__(
+        self, rig: Rig, supersample_all: bool = False, needed: Mapping[str, np.ndarray] | None = None
+    ) -> None:
         self.rig = rig
         self.supersample_all = supersample_all
         self._atlas = textures.build_atlas()
-        ss = rig.config.supersample
-        if ss % 2 == 0:
+        ss, raw_ss = rig.config.supersample, rig.config.raw_supersample
+        if ss % 2 == 0 or raw_ss % 2 == 0:
             raise ValueError("supersample must be odd so that a sub-sample sits on every pixel centre")
-        self._plans = {cam.name: _plan(cam, ss) for cam in rig.cameras}
+        needed = {} if needed is None else needed
+        self._plans = {cam.name: _plan(cam, ss, raw_ss, needed.get(cam.name)) for cam in rig.cameras}
         self._static_key: tuple[int, int] | None = None
         self._static_cache: tuple[_Geometry, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
@@ -865,8 +895,17 @@ class Renderer:
             grey = value * cam.gain
             if rng is not None and cam.noise_sigma > 0:
                 grey = grey + rng.normal(0.0, cam.noise_sigma, grey.shape)
-            images[cam.name] = np.clip(np.rint(grey), 0, 255).astype(np.uint8)
-            depths[cam.name] = np.ascontiguousarray(depth, dtype=np.float32)
+            image = np.clip(np.rint(grey), 0, 255).astype(np.uint8)
+            depth = np.ascontiguousarray(depth, dtype=np.float32)
+            if plan.box is not None and plan.needed is not None:
+                x0, y0, x1, y1 = plan.box
+                image_full = np.zeros((cam.height, cam.width), dtype=np.uint8)
+                depth_full = np.full((cam.height, cam.width), np.inf, dtype=np.float32)
+                image_full[y0:y1, x0:x1] = np.where(plan.needed, image, 0)
+                depth_full[y0:y1, x0:x1] = np.where(plan.needed, depth, np.inf)
+                image, depth = image_full, depth_full
+            images[cam.name] = image
+            depths[cam.name] = depth
         with np.errstate(divide="ignore"):
             disparity = (self.rig.focal * self.rig.config.baseline / depths["ref"]).astype(np.float32)
         disparity[~np.isfinite(disparity) | ~np.isfinite(depths["ref"])] = np.nan

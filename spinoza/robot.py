@@ -147,7 +147,7 @@ class Robot:
         self.tables: calibration.WarpTables | None = None
         self.view_offsets: dict[str, tuple[float, float]] | None = None
         self.optical_yaw = 0.0
-        if scenario.rig.model == "raw":
+        if scenario.rig.model == "raw" or self.config.rig_file is not None:  # a rig file implies raw cameras
             # the renderer draws the physical rig; the robot knows only its calibration (a rig file)
             rig_file = calibration.DEFAULT_RIG_FILE if self.config.rig_file is None else self.config.rig_file
             self.calibration = calibration.load_rig(rig_file, scenario.rig)
@@ -155,7 +155,9 @@ class Robot:
             self.geometry = calibration.stereo_geometry(self.calibration)
             self.view_offsets = self.calibration.view_offsets
             self.optical_yaw = calibration.optical_yaw(self.calibration)
-            self.renderer = Renderer(make_raw_rig(rig_config))
+            # only the raw pixels the warp tables read are rendered
+            raw_config = dataclasses.replace(rig_config, model="raw")
+            self.renderer = Renderer(make_raw_rig(raw_config), needed=self.tables.needed)
         else:
             self.geometry = rig_geometry(self.rig)
             self.renderer = Renderer(self.rig)

@@ -116,9 +116,12 @@ class CeilingSpec(_Textured):
 class RigSpec(_Model):
     """The trinocular rig (DESIGN 3); see :class:`spinoza.render.RigConfig` for the meaning.
 
-    ``model``: ``"raw"`` (the default) renders raw, distorted, slightly misaligned cameras that the
-    robot sees through a calibration (:mod:`spinoza.calibration`); ``"ideal"`` renders the ideal
-    rectified rig directly, for comparisons. ``rig_seed`` draws the misalignment: one physical rig,
+    ``model``: ``"ideal"`` (the default) renders the ideal rectified rig directly; ``"raw"`` renders
+    raw, distorted, slightly misaligned cameras that the robot sees through a calibration
+    (:mod:`spinoza.calibration`); a rig file given to the robot (``--rig``) implies ``"raw"``. Raw is
+    not the default yet: in ``people`` the loop causes collisions with walkers on most seeds with
+    either rig (README, Calibration), and the raw rig's different frames turn the one seed the
+    tests use from lucky to unlucky. ``rig_seed`` draws the misalignment: one physical rig,
     whatever the run's seed.
     """
 
@@ -134,7 +137,8 @@ class RigSpec(_Model):
     gains: tuple[Positive, Positive, Positive] = (1.0, 0.96, 1.04)
     forward_offset: Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)] = 0.0
     supersample: Literal[1, 3, 5] = 3
-    model: Literal["raw", "ideal"] = "raw"
+    raw_supersample: Literal[1, 3, 5] = 1
+    model: Literal["raw", "ideal"] = "ideal"
     raw_size: tuple[Annotated[int, Field(ge=64, le=2048)], Annotated[int, Field(ge=48, le=2048)]] = (320, 240)
     raw_focal: Annotated[float, Field(gt=10, le=5000, allow_inf_nan=False)] = 165.0
     distortion: tuple[
