@@ -68,12 +68,9 @@ def _with_pose(scenario: Scenario, pose: tuple[float, ...]) -> Scenario:
 
 
 def _calibration(scenario: Scenario, rig: str | None) -> calibration.RigCalibration | None:
-    """The rig file that calibrates the scenario's raw rig (None for an ideal rig)."""
-    if scenario.rig.model != "raw":
-        if rig is not None:
-            raise CliError(
-                f"--rig: scenario {scenario.name!r} has an ideal rig (rig.model 'ideal'), nothing to rectify"
-            )
+    """The rig file that calibrates the scenario's raw rig (None for an ideal rig); ``--rig`` implies
+    raw cameras."""
+    if scenario.rig.model != "raw" and rig is None:
         return None
     return calibration.load_rig(calibration.DEFAULT_RIG_FILE if rig is None else rig, scenario.rig)
 

@@ -27,6 +27,10 @@ from spinoza.world import World
 LOOP_STEREO = RobotConfig().stereo
 
 
+def _raw(scenario: Scenario) -> Scenario:
+    return scenario.model_copy(update={"rig": scenario.rig.model_copy(update={"model": "raw"})})
+
+
 @pytest.fixture(scope="session")
 def scenario() -> Scenario:
     return load_scenario("calibration")
@@ -153,7 +157,7 @@ def _broken(tmp_path: Path, change: object) -> Path:
             "R_robot_camera is not a rot",
         ),
         (lambda d: d["cameras"]["top"]["position"].__setitem__(0, 0.03), "R_robot_rect does not align"),
-        (lambda d: d["cameras"]["top"]["position"].__setitem__(2, 0.8), "top.position: 0.0029 m from ref"),
+        (lambda d: d["cameras"]["top"]["position"].__setitem__(2, 0.8), "top.position: 0.00"),
         (lambda d: d["cameras"]["ref"]["dist"].pop(), "cameras.ref.dist"),
         (lambda d: d.__setitem__("format", "other"), "format"),
     ],
@@ -178,8 +182,10 @@ def test_a_target_out_of_view_is_a_clear_error(scenario: Scenario) -> None:
 
 
 def test_a_world_without_a_target_cannot_be_calibrated() -> None:
-    with pytest.raises(CalibrationError, match="no checkerboard target"):
+    with pytest.raises(CalibrationError, match="ideal rig"):
         calibration.calibrate(load_scenario("lab"))
+    with pytest.raises(CalibrationError, match="no checkerboard target"):
+        calibration.calibrate(_raw(load_scenario("lab")))
 
 
 # -- stereo on rectified raw images -----------------------------------------------------------------
@@ -267,7 +273,7 @@ def test_the_rectified_truth_matches_the_ideal_cameras_truth_to_calibration_accu
 
 def test_the_robot_sees_raw_images_through_its_rig_file() -> None:
     robot = Robot()
-    robot.reset(load_scenario("lab"))
+    robot.reset(_raw(load_scenario("lab")))
     assert robot.calibration is not None and robot.last is not None and robot.last.raw is not None
     assert robot.last.raw.images["ref"].shape == (240, 320)
     assert robot.last.frame.images["ref"].shape == (120, 128)
@@ -276,12 +282,17 @@ def test_the_robot_sees_raw_images_through_its_rig_file() -> None:
     assert robot.view_offsets == shipped.view_offsets
 
 
-def test_an_ideal_rig_needs_no_rig_file() -> None:
-    scenario = load_scenario("lab")
-    ideal = scenario.model_copy(update={"rig": scenario.rig.model_copy(update={"model": "ideal"})})
-    robot = Robot(RobotConfig(rig_file="/nonexistent.json"))
-    robot.reset(ideal)
+def test_an_ideal_rig_needs_no_rig_file(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(calibration, "DEFAULT_RIG_FILE", Path("/nonexistent.json"))
+    robot = Robot()
+    robot.reset(load_scenario("lab"))  # the default rig is ideal
     assert robot.calibration is None and robot.last is not None and robot.last.raw is None
+
+
+def test_a_rig_file_implies_raw_cameras() -> None:
+    robot = Robot(RobotConfig(rig_file=str(calibration.DEFAULT_RIG_FILE)))
+    robot.reset(load_scenario("lab"))
+    assert robot.calibration is not None and robot.last is not None and robot.last.raw is not None
 
 
 def test_calibrate_writes_a_rig_file_and_reports_beside_the_truth(
