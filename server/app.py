@@ -17,6 +17,7 @@ from fastapi.staticfiles import StaticFiles
 
 from server.routes import router
 from server.runner import Runner
+from spinoza.robot import RobotConfig
 
 DEFAULT_HOST = "127.0.0.1"  # DESIGN 8: local only unless asked
 DEFAULT_PORT = 8000
@@ -46,6 +47,7 @@ def create_app(
     seed: int | None = None,
     speed: float = 1.0,
     start_runner: bool = True,
+    rig: str | None = None,
     viser_port: int | None = None,
     viser_host: str = DEFAULT_HOST,
 ) -> FastAPI:
@@ -53,10 +55,11 @@ def create_app(
 
     The scenario is loaded here, so a bad one raises :class:`spinoza.scenario.ScenarioError` before any
     server starts. With ``start_runner`` False the lifespan leaves the runner unstarted (for tests that
-    drive it themselves). With a ``viser_port`` (0: any free port) the lifespan also starts the viser
-    view there (:mod:`server.viz`); ``GET /api/viewer`` tells the dashboard the port it got.
+    drive it themselves). ``rig`` is a rig file (default: the shipped calibration). With a
+    ``viser_port`` (0: any free port) the lifespan also starts the viser view there
+    (:mod:`server.viz`); ``GET /api/viewer`` tells the dashboard the port it got.
     """
-    runner = Runner(scenario, seed=seed, speed=speed)
+    runner = Runner(scenario, seed=seed, speed=speed, config=RobotConfig(rig_file=rig))
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -106,10 +109,12 @@ def serve(
     port: int = DEFAULT_PORT,
     speed: float = 1.0,
     seed: int | None = None,
+    rig: str | None = None,
     viser_port: int | None = DEFAULT_VISER_PORT,
 ) -> None:
-    """Run the service with uvicorn until interrupted; viser on ``viser_port`` (None: no viser)."""
+    """Run the service with uvicorn until interrupted; ``rig``: a rig file (default the shipped one);
+    viser on ``viser_port`` (None: no viser)."""
     import uvicorn
 
-    app = create_app(scenario, seed=seed, speed=speed, viser_port=viser_port, viser_host=host)
+    app = create_app(scenario, seed=seed, speed=speed, rig=rig, viser_port=viser_port, viser_host=host)
     uvicorn.run(app, host=host, port=port, log_level="info")
