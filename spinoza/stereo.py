@@ -559,24 +559,35 @@ def _sad_rows(
                         border[y, _U(a) + _U(i)] = True
                         cost[d, base + _U(i)] = np.inf
                     continue
+                if r == 2 and not want_costs and n_in == n_views:  # the paper's 5x5 window, all views
+                    # (their scale V / V is exactly 1: no multiply)
+                    for i in range(m):
+                        iu = base + _U(i)
+                        c = tsum[iu] + tsum[iu + _U(1)] + tsum[iu + _U(2)]
+                        c = c + tsum[iu + _U(3)] + tsum[iu + _U(4)]  # the same order: left to right
+                        better = c < row_best[iu]
+                        row_best[iu] = c if better else row_best[iu]
+                        row_d[iu] = d if better else row_d[iu]
+                    continue
+                if r == 2 and not want_costs and n_in == 1:  # one view, scaled to V (indexed: no slice)
+                    scale = np.float32(n_views)
+                    for i in range(m):
+                        iu = base + _U(i)
+                        c = scale * (
+                            colsum[only, d, iu]
+                            + colsum[only, d, iu + _U(1)]
+                            + colsum[only, d, iu + _U(2)]
+                            + colsum[only, d, iu + _U(3)]
+                            + colsum[only, d, iu + _U(4)]
+                        )
+                        better = c < row_best[iu]
+                        row_best[iu] = c if better else row_best[iu]
+                        row_d[iu] = d if better else row_d[iu]
+                    continue
                 if n_in == n_views or n_in == 1:
                     # every view (their summed column sums) or just one (scaled to V views)
                     src = tsum if n_in == n_views else colsum[only, d]
                     scale = np.float32(n_views / n_in)
-                    if r == 2 and not want_costs:  # the paper's 5x5 window
-                        for i in range(m):
-                            iu = base + _U(i)
-                            c = scale * (
-                                src[iu]
-                                + src[iu + _U(1)]
-                                + src[iu + _U(2)]
-                                + src[iu + _U(3)]
-                                + src[iu + _U(4)]
-                            )
-                            better = c < row_best[iu]
-                            row_best[iu] = c if better else row_best[iu]
-                            row_d[iu] = d if better else row_d[iu]
-                        continue
                     for i in range(m):
                         acc[base + _U(i)] = src[base + _U(i)]
                     for k in range(1, 2 * r + 1):
@@ -709,16 +720,18 @@ def _check_inputs(reference: np.ndarray, views: Sequence[View], config: StereoCo
         raise ValueError(f"the images ({h}x{w}) are smaller than the {config.window}x{config.window} window")
 
 
-def _shifts(views: Sequence[View], n_disp: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+Shifts = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _shifts(views: Sequence[View], n_disp: int) -> tuple[Shifts, tuple[int, int]]:
     """Integer and fractional parts of offset x d per view and disparity (px): shift_x, shift_y
-    int64[V, N] and frac_x, frac_y float64[V, N] in [0, 1). Read-only (cached per rig)."""
+    int64[V, N] and frac_x, frac_y float64[V, N] in [0, 1); and the views' buffer padding (pad_x, pad_y)
+    px, the largest |shift| + 2. Read-only (cached per rig: the reductions cost microseconds a call)."""
     return _shifts_of(tuple((float(v.offset[0]), float(v.offset[1])) for v in views), n_disp)
 
 
 @functools.lru_cache(maxsize=64)
-def _shifts_of(
-    offsets: tuple[tuple[float, float], ...], n_disp: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _shifts_of(offsets: tuple[tuple[float, float], ...], n_disp: int) -> tuple[Shifts, tuple[int, int]]:
     d = np.arange(n_disp, dtype=np.float64)
     parts = []
     for axis in (0, 1):
@@ -731,7 +744,7 @@ def _shifts_of(
     (sx, fx), (sy, fy) = parts
     for array in (sx, sy, fx, fy):
         array.flags.writeable = False
-    return sx, sy, fx, fy
+    return (sx, sy, fx, fy), (int(np.abs(sx).max()) + 2, int(np.abs(sy).max()) + 2)
 
 
 _SCRATCH = threading.local()
@@ -749,15 +762,15 @@ def _scratch(name: str, shape: tuple[int, ...], dtype: type, zero: bool = False)
 
 
 def _padded_log(
-    reference: np.ndarray, views: Sequence[View], sigma: float, sx: np.ndarray, sy: np.ndarray
+    reference: np.ndarray, views: Sequence[View], sigma: float, pads: tuple[int, int]
 ) -> tuple[np.ndarray, np.ndarray, int, int]:
     """The LoG of every image, written into the kernel's zero-padded buffers (see VECTOR_ALIGN): ref
-    float32[H, wp] and views float32[V, H + 2 pad_y, wp + 2 pad_x + 1], pad >= the largest |shift| + 2.
+    float32[H, wp] and views float32[V, H + 2 pad_y, wp + 2 pad_x + 1], ``pads`` = (pad_x, pad_y) px from
+    :func:`_shifts`.
     The buffers are per-thread scratch: only their interiors are ever written, so the padding stays 0."""
     h, w = reference.shape
     wp = -(-w // VECTOR_ALIGN) * VECTOR_ALIGN
-    pad_x = int(np.abs(sx).max()) + 2
-    pad_y = int(np.abs(sy).max()) + 2
+    pad_x, pad_y = pads
     ref_p = _scratch("ref_p", (h, wp), np.float32, zero=True)
     _laplacian_into(_gaussian_blur(reference, sigma), ref_p, 0, 0)
     views_p = _scratch("views_p", (len(views), h + 2 * pad_y, wp + 2 * pad_x + 1), np.float32, zero=True)
@@ -826,8 +839,10 @@ def _validate(
     x0 = 0 if edges else r
     n = width - 2 * x0
     ru = _U(x0)
-    for y in range(height):  # the frame the reference window cannot reach
-        for x in range(width):
+    for y in range(height):  # the frame the reference window cannot reach (just it: no double writes)
+        inner = r <= y < height - r
+        for k in range(2 * x0 if inner else width):
+            x = k if not inner or k < x0 else width - 2 * x0 + k
             winner[y, x] = np.nan
             confidence[y, x] = np.nan
             disparity[y, x] = np.nan
@@ -838,10 +853,7 @@ def _validate(
             winner[y, xu] = best_d[y, xu]
             b = blank[y, xu]
             confidence[y, xu] = 1.0 - best_s[y, xu] / b if b > MIN_BLANK_SAD else 0.0
-    for y in range(r, height - r):  # the candidate disparity: the winner, or its parabola vertex
-        for i in range(n):
-            xu = ru + _U(i)
-            disparity[y, xu] = winner[y, xu]
+            disparity[y, xu] = winner[y, xu]  # the candidate: the winner, or (below) its parabola vertex
         if subpixel:  # a loop of its own: a branch inside the rules' loop would stop it vectorising
             for i in range(n):
                 xu = ru + _U(i)
@@ -888,7 +900,7 @@ def _validate(
 def _run_sad(
     ref_p: np.ndarray,
     views_p: np.ndarray,
-    shifts: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    shifts: Shifts,
     pads: tuple[int, int],
     width: int,
     r: int,
@@ -939,8 +951,8 @@ def match(
     n_disp, r = config.disparities, config.window // 2
     h, w = reference.shape
     t0 = time.perf_counter()
-    shifts = _shifts(views, n_disp)
-    ref_p, views_p, pad_x, pad_y = _padded_log(reference, views, config.log_sigma, shifts[0], shifts[1])
+    shifts, pads = _shifts(views, n_disp)
+    ref_p, views_p, pad_x, pad_y = _padded_log(reference, views, config.log_sigma, pads)
     t1 = time.perf_counter()
     # the kernel's outputs (scratch: it writes every pixel the rules read, border is reset here)
     best_d = _scratch("best_d", (h, w), np.int32)

@@ -226,6 +226,33 @@ def test_fused_kernel_equals_the_direct_cost_computation(
     np.testing.assert_array_equal(result.reason == Reason.BORDER, ~inside | no_view)
 
 
+@pytest.mark.parametrize(
+    "offsets",
+    [[(1.0, 0.0)], [(1.0, 0.0), (0.0, 1.0)], [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -2.0)]],
+)
+@pytest.mark.parametrize("edge_columns", [True, False])
+def test_the_fast_5x5_paths_equal_the_general_cost_path_bit_for_bit(
+    offsets: list[tuple[float, float]], edge_columns: bool
+) -> None:
+    # With sub-pixel on the kernel stores every cost and sums each window in a general loop (the
+    # reference path); without it the 5x5 window has its own loops (all views unscaled, one view
+    # scaled, no slices). Both sum in the same order, so winners and confidences must agree to the
+    # bit, on random images (views leaving the image: the partial segments) and on a rendered frame.
+    rng = np.random.default_rng(5)
+    ref = rng.integers(0, 256, (36, 48)).astype(np.uint8)
+    cases = [(ref, [View(rng.integers(0, 256, ref.shape).astype(np.uint8), o) for o in offsets], 12)]
+    xs, ys = grid(120, 128)
+    shifted = [View(texture(xs - 6 * ox, ys - 6 * oy, seed=1), (ox, oy)) for ox, oy in offsets]
+    cases.append((texture(xs, ys, seed=1), shifted, 20))
+    for image, views, disparities in cases:
+        config = StereoConfig(disparities=disparities, edge_columns=edge_columns)
+        fast = match(image, views, config)
+        general = match(image, views, dataclasses.replace(config, subpixel=True))
+        assert np.isfinite(fast.winner).mean() > 0.5
+        for name in ("winner", "confidence", "reason"):  # no geometry: subpixel changes no rule
+            np.testing.assert_array_equal(getattr(fast, name), getattr(general, name))
+
+
 def test_edge_columns_change_nothing_but_the_edge_columns() -> None:
     rng = np.random.default_rng(4)
     ref = rng.integers(0, 256, (40, 52)).astype(np.uint8)
