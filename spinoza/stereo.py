@@ -31,6 +31,10 @@ cv2.StereoBM (blockSize 5, numDisparities 16 k) on the same rendered ``lab`` fra
 interleaved runs, whole :func:`match` (LoG, SAD, rules) against StereoBM's ``compute``:
 128x120, 20 disparities: trinocular 0.46 ms, StereoBM 0.40 ms (x1.17), binocular 0.33 ms (x0.84);
 640x480, 64 disparities: trinocular 10.9 ms, StereoBM 8.8 ms (x1.24), binocular 8.5 ms (x0.96).
+Where a 128x120x20 trinocular call goes (10th percentiles of 2000 calls, load on the machine): SAD
+kernel ~290 us, three LoGs ~80 us (cv2's blur 18.5 us and the Laplacian 6 us each; a numba call's
+dispatch is ~1 us, not the cost), rules ~31 us, Python around them ~10 us. Against the previous
+version in the same process, interleaved: 0.91x the time at 128x120x20, 0.94x at 640x480x64.
 """
 
 from __future__ import annotations
@@ -128,15 +132,24 @@ class StereoConfig:
     * ``subpixel`` (off): refine the winner by a parabola through the SAD at d-1, d, d+1.
     * ``uniqueness_ratio`` (off): when set, a pixel whose best SAD outside ``winner +- 1`` is not above
       ``S_min * (1 + ratio)`` is UNIQUENESS.
-    * ``edge_columns`` (ours, off): the window is clipped to the image in the ``window // 2``
-      columns at its left and right edges (SAD and S_blank over the same clipped window), which are
-      otherwise BORDER: those columns of the planar map then carry readings too. Measured on twelve
-      rendered ``lab`` frames (the loop's settings): of the columns that see an obstacle within 4 m,
-      31 of the 79 unbracketed ones were these four edge columns; with the option the planar map
-      brackets the true nearest obstacle in 0.957 of all such columns (0.932 without), and the lab
-      bad-pixel rate on obstacles stays 0.46 % (density 0.68 -> 0.70). Off by default because in the
-      closed loop it made ``office`` exploration run out of time and, in ``people``, the robot
-      drove into a walker (``lab``: explored 0.970, accuracy 0.966, no collision); not diagnosed.
+    * ``edge_columns`` (ours, off): the window is clipped to the image in the ``window // 2`` columns at
+      its left and right edges (SAD and S_blank over the same clipped window), which are otherwise
+      BORDER: those columns of the planar map then carry readings too. Measured on twelve rendered
+      ``lab`` frames (the loop's settings): of the columns that see an obstacle within 4 m, 31 of the 79
+      unbracketed ones were these four edge columns; with the option the planar map brackets the true
+      nearest obstacle in 0.957 of all such columns (0.932 without), and the lab bad-pixel rate on
+      obstacles stays 0.46 % (density 0.68 -> 0.70). The edge readings are as good as their neighbours'
+      (30 ``office`` poses: bad pixels 0.1-1.0 % in columns 0, 1, 126, 127, the planar map brackets the
+      truth there in 0.93-0.96 of columns; in ``people``'s loop 1.0-2.1 % against 2.1 % elsewhere).
+      Still off by default, because the loop's failures with it on are not the readings': ``office``
+      (default seed) ends in a control deadlock, the safety stop held on by obstacle points (columns
+      12-14, not edge ones) on the corridor's boundary while the heading error is 0, so nothing turns
+      the robot (before it, a 3 mm graze of a corner at bearing 55 deg, outside the field of view); seed
+      1 deadlocks the same way with the option off (and off, the default seed reports ``explored`` after
+      166 s with 0.62 of the free space seen). In ``people`` the robot causes 0 / 1 collisions off / on
+      with the default seed, 5 / 6 with seed 1 and 4 / 5 with seed 2; of the 6 contacts examined, 5 were
+      with walkers beside the robot (bearings 47-82 deg), outside the 80 deg field of view. A different
+      trajectory by chance meets those; both belong to control.
     """
 
     disparities: int = 20

@@ -142,7 +142,8 @@ def test_planar_map_ranges_bracket_the_true_nearest_obstacle(
     # with edge columns).
     assert inside / read >= 0.95
     # Counting the columns without a reading as misses too: 0.932 measured (31 of the misses are the
-    # four edge columns the window cannot reach), 0.957 with edge_columns. The misses left: the lower
-    # parts of desk and chair fronts at 2.5-3.5 m (floor rule, low confidence) with the wall behind
-    # read instead, and foreground fattening.
+    # four edge columns the window cannot reach), 0.957 with edge_columns (off in the loop: its
+    # office deadlock and people collisions are control's, see StereoConfig.edge_columns). The misses
+    # left: the lower parts of desk and chair fronts at 2.5-3.5 m (floor rule, low confidence) with
+    # the wall behind read instead, and foreground fattening.
     assert inside / considered >= (0.95 if edge_columns else 0.92)
