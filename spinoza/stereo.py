@@ -31,6 +31,10 @@ cv2.StereoBM (blockSize 5, numDisparities 16 k) on the same rendered ``lab`` fra
 interleaved runs, whole :func:`match` (LoG, SAD, rules) against StereoBM's ``compute``:
 128x120, 20 disparities: trinocular 0.46 ms, StereoBM 0.40 ms (x1.17), binocular 0.33 ms (x0.84);
 640x480, 64 disparities: trinocular 10.9 ms, StereoBM 8.8 ms (x1.24), binocular 8.5 ms (x0.96).
+Where a 128x120x20 trinocular call goes (10th percentiles of 2000 calls, load on the machine): SAD
+kernel ~290 us, three LoGs ~80 us (cv2's blur 18.5 us and the Laplacian 6 us each; a numba call's
+dispatch is ~1 us, not the cost), rules ~31 us, Python around them ~10 us. Against the previous
+version in the same process, interleaved: 0.91x the time at 128x120x20, 0.94x at 640x480x64.
 """
 
 from __future__ import annotations
@@ -128,15 +132,24 @@ class StereoConfig:
     * ``subpixel`` (off): refine the winner by a parabola through the SAD at d-1, d, d+1.
     * ``uniqueness_ratio`` (off): when set, a pixel whose best SAD outside ``winner +- 1`` is not above
       ``S_min * (1 + ratio)`` is UNIQUENESS.
-    * ``edge_columns`` (ours, off): the window is clipped to the image in the ``window // 2``
-      columns at its left and right edges (SAD and S_blank over the same clipped window), which are
-      otherwise BORDER: those columns of the planar map then carry readings too. Measured on twelve
-      rendered ``lab`` frames (the loop's settings): of the columns that see an obstacle within 4 m,
-      31 of the 79 unbracketed ones were these four edge columns; with the option the planar map
-      brackets the true nearest obstacle in 0.957 of all such columns (0.932 without), and the lab
-      bad-pixel rate on obstacles stays 0.46 % (density 0.68 -> 0.70). Off by default because in the
-      closed loop it made ``office`` exploration run out of time and, in ``people``, the robot
-      drove into a walker (``lab``: explored 0.970, accuracy 0.966, no collision); not diagnosed.
+    * ``edge_columns`` (ours, off): the window is clipped to the image in the ``window // 2`` columns at
+      its left and right edges (SAD and S_blank over the same clipped window), which are otherwise
+      BORDER: those columns of the planar map then carry readings too. Measured on twelve rendered
+      ``lab`` frames (the loop's settings): of the columns that see an obstacle within 4 m, 31 of the 79
+      unbracketed ones were these four edge columns; with the option the planar map brackets the true
+      nearest obstacle in 0.957 of all such columns (0.932 without), and the lab bad-pixel rate on
+      obstacles stays 0.46 % (density 0.68 -> 0.70). The edge readings are as good as their neighbours'
+      (30 ``office`` poses: bad pixels 0.1-1.0 % in columns 0, 1, 126, 127, the planar map brackets the
+      truth there in 0.93-0.96 of columns; in ``people``'s loop 1.0-2.1 % against 2.1 % elsewhere).
+      Still off by default, because the loop's failures with it on are not the readings': ``office``
+      (default seed) ends in a control deadlock, the safety stop held on by obstacle points (columns
+      12-14, not edge ones) on the corridor's boundary while the heading error is 0, so nothing turns
+      the robot (before it, a 3 mm graze of a corner at bearing 55 deg, outside the field of view); seed
+      1 deadlocks the same way with the option off (and off, the default seed reports ``explored`` after
+      166 s with 0.62 of the free space seen). In ``people`` the robot causes 0 / 1 collisions off / on
+      with the default seed, 5 / 6 with seed 1 and 4 / 5 with seed 2; of the 6 contacts examined, 5 were
+      with walkers beside the robot (bearings 47-82 deg), outside the 80 deg field of view. A different
+      trajectory by chance meets those; both belong to control.
     """
 
     disparities: int = 20
@@ -559,24 +572,35 @@ def _sad_rows(
                         border[y, _U(a) + _U(i)] = True
                         cost[d, base + _U(i)] = np.inf
                     continue
+                if r == 2 and not want_costs and n_in == n_views:  # the paper's 5x5 window, all views
+                    # (their scale V / V is exactly 1: no multiply)
+                    for i in range(m):
+                        iu = base + _U(i)
+                        c = tsum[iu] + tsum[iu + _U(1)] + tsum[iu + _U(2)]
+                        c = c + tsum[iu + _U(3)] + tsum[iu + _U(4)]  # the same order: left to right
+                        better = c < row_best[iu]
+                        row_best[iu] = c if better else row_best[iu]
+                        row_d[iu] = d if better else row_d[iu]
+                    continue
+                if r == 2 and not want_costs and n_in == 1:  # one view, scaled to V (indexed: no slice)
+                    scale = np.float32(n_views)
+                    for i in range(m):
+                        iu = base + _U(i)
+                        c = scale * (
+                            colsum[only, d, iu]
+                            + colsum[only, d, iu + _U(1)]
+                            + colsum[only, d, iu + _U(2)]
+                            + colsum[only, d, iu + _U(3)]
+                            + colsum[only, d, iu + _U(4)]
+                        )
+                        better = c < row_best[iu]
+                        row_best[iu] = c if better else row_best[iu]
+                        row_d[iu] = d if better else row_d[iu]
+                    continue
                 if n_in == n_views or n_in == 1:
                     # every view (their summed column sums) or just one (scaled to V views)
                     src = tsum if n_in == n_views else colsum[only, d]
                     scale = np.float32(n_views / n_in)
-                    if r == 2 and not want_costs:  # the paper's 5x5 window
-                        for i in range(m):
-                            iu = base + _U(i)
-                            c = scale * (
-                                src[iu]
-                                + src[iu + _U(1)]
-                                + src[iu + _U(2)]
-                                + src[iu + _U(3)]
-                                + src[iu + _U(4)]
-                            )
-                            better = c < row_best[iu]
-                            row_best[iu] = c if better else row_best[iu]
-                            row_d[iu] = d if better else row_d[iu]
-                        continue
                     for i in range(m):
                         acc[base + _U(i)] = src[base + _U(i)]
                     for k in range(1, 2 * r + 1):
@@ -709,16 +733,18 @@ def _check_inputs(reference: np.ndarray, views: Sequence[View], config: StereoCo
         raise ValueError(f"the images ({h}x{w}) are smaller than the {config.window}x{config.window} window")
 
 
-def _shifts(views: Sequence[View], n_disp: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+Shifts = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _shifts(views: Sequence[View], n_disp: int) -> tuple[Shifts, tuple[int, int]]:
     """Integer and fractional parts of offset x d per view and disparity (px): shift_x, shift_y
-    int64[V, N] and frac_x, frac_y float64[V, N] in [0, 1). Read-only (cached per rig)."""
+    int64[V, N] and frac_x, frac_y float64[V, N] in [0, 1); and the views' buffer padding (pad_x, pad_y)
+    px, the largest |shift| + 2. Read-only (cached per rig: the reductions cost microseconds a call)."""
     return _shifts_of(tuple((float(v.offset[0]), float(v.offset[1])) for v in views), n_disp)
 
 
 @functools.lru_cache(maxsize=64)
-def _shifts_of(
-    offsets: tuple[tuple[float, float], ...], n_disp: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _shifts_of(offsets: tuple[tuple[float, float], ...], n_disp: int) -> tuple[Shifts, tuple[int, int]]:
     d = np.arange(n_disp, dtype=np.float64)
     parts = []
     for axis in (0, 1):
@@ -731,7 +757,7 @@ def _shifts_of(
     (sx, fx), (sy, fy) = parts
     for array in (sx, sy, fx, fy):
         array.flags.writeable = False
-    return sx, sy, fx, fy
+    return (sx, sy, fx, fy), (int(np.abs(sx).max()) + 2, int(np.abs(sy).max()) + 2)
 
 
 _SCRATCH = threading.local()
@@ -749,15 +775,15 @@ def _scratch(name: str, shape: tuple[int, ...], dtype: type, zero: bool = False)
 
 
 def _padded_log(
-    reference: np.ndarray, views: Sequence[View], sigma: float, sx: np.ndarray, sy: np.ndarray
+    reference: np.ndarray, views: Sequence[View], sigma: float, pads: tuple[int, int]
 ) -> tuple[np.ndarray, np.ndarray, int, int]:
     """The LoG of every image, written into the kernel's zero-padded buffers (see VECTOR_ALIGN): ref
-    float32[H, wp] and views float32[V, H + 2 pad_y, wp + 2 pad_x + 1], pad >= the largest |shift| + 2.
+    float32[H, wp] and views float32[V, H + 2 pad_y, wp + 2 pad_x + 1], ``pads`` = (pad_x, pad_y) px from
+    :func:`_shifts`.
     The buffers are per-thread scratch: only their interiors are ever written, so the padding stays 0."""
     h, w = reference.shape
     wp = -(-w // VECTOR_ALIGN) * VECTOR_ALIGN
-    pad_x = int(np.abs(sx).max()) + 2
-    pad_y = int(np.abs(sy).max()) + 2
+    pad_x, pad_y = pads
     ref_p = _scratch("ref_p", (h, wp), np.float32, zero=True)
     _laplacian_into(_gaussian_blur(reference, sigma), ref_p, 0, 0)
     views_p = _scratch("views_p", (len(views), h + 2 * pad_y, wp + 2 * pad_x + 1), np.float32, zero=True)
@@ -826,8 +852,10 @@ def _validate(
     x0 = 0 if edges else r
     n = width - 2 * x0
     ru = _U(x0)
-    for y in range(height):  # the frame the reference window cannot reach
-        for x in range(width):
+    for y in range(height):  # the frame the reference window cannot reach (just it: no double writes)
+        inner = r <= y < height - r
+        for k in range(2 * x0 if inner else width):
+            x = k if not inner or k < x0 else width - 2 * x0 + k
             winner[y, x] = np.nan
             confidence[y, x] = np.nan
             disparity[y, x] = np.nan
@@ -838,10 +866,7 @@ def _validate(
             winner[y, xu] = best_d[y, xu]
             b = blank[y, xu]
             confidence[y, xu] = 1.0 - best_s[y, xu] / b if b > MIN_BLANK_SAD else 0.0
-    for y in range(r, height - r):  # the candidate disparity: the winner, or its parabola vertex
-        for i in range(n):
-            xu = ru + _U(i)
-            disparity[y, xu] = winner[y, xu]
+            disparity[y, xu] = winner[y, xu]  # the candidate: the winner, or (below) its parabola vertex
         if subpixel:  # a loop of its own: a branch inside the rules' loop would stop it vectorising
             for i in range(n):
                 xu = ru + _U(i)
@@ -888,7 +913,7 @@ def _validate(
 def _run_sad(
     ref_p: np.ndarray,
     views_p: np.ndarray,
-    shifts: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    shifts: Shifts,
     pads: tuple[int, int],
     width: int,
     r: int,
@@ -939,8 +964,8 @@ def match(
     n_disp, r = config.disparities, config.window // 2
     h, w = reference.shape
     t0 = time.perf_counter()
-    shifts = _shifts(views, n_disp)
-    ref_p, views_p, pad_x, pad_y = _padded_log(reference, views, config.log_sigma, shifts[0], shifts[1])
+    shifts, pads = _shifts(views, n_disp)
+    ref_p, views_p, pad_x, pad_y = _padded_log(reference, views, config.log_sigma, pads)
     t1 = time.perf_counter()
     # the kernel's outputs (scratch: it writes every pixel the rules read, border is reset here)
     best_d = _scratch("best_d", (h, w), np.int32)
