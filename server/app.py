@@ -3,6 +3,7 @@ lifespan and injected into the routes (``request.app.state.runner``)."""
 
 from __future__ import annotations
 
+import gc
 import math
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -72,12 +73,18 @@ def create_app(
                 viz = Viz(runner, host=viser_host, port=viser_port)
                 viz.start()
                 app.state.viser_port = viz.port
+            # Start-up leaves hundreds of thousands of long-lived objects (numba, viser, pydantic, the
+            # world); each full collection walked them all and paused every request for 60-140 ms
+            # (measured: p99 of `spinoza bench serve` 100-240 ms; frozen, 15-18 ms).
+            gc.collect()
+            gc.freeze()
         try:
             yield
         finally:
             if viz is not None:
                 viz.close()
             runner.close()
+            gc.unfreeze()  # this app's objects may be collected again once it is gone
 
     app = FastAPI(
         title="Spinoza",

@@ -247,8 +247,11 @@ LOAD_SECONDS = 20.0
 
 def bench_serve(frames: int = 30) -> dict[str, Any]:
     """A bounded load check on loopback: ``spinoza serve`` in a child process at speed 1, and
-    LOAD_CLIENTS clients polling ``/api/state`` at LOAD_RATE_HZ for LOAD_SECONDS; the latency
-    percentiles and the simulation's achieved real-time factor (simulated over wall seconds)."""
+    LOAD_CLIENTS clients polling ``/api/state`` at LOAD_RATE_HZ for LOAD_SECONDS, their phases spread
+    evenly over one period; the latency percentiles and the simulation's achieved real-time factor
+    (simulated over wall seconds). Measured here: clients started in lockstep, all asking at the same
+    instant every period, see p50 about 13 ms and p99 about 130 ms (the 50th request of a burst waits
+    for the 49 before it, in the server and in the load generator alike)."""
     import asyncio
     import socket
     import subprocess
@@ -293,10 +296,11 @@ def bench_serve(frames: int = 30) -> dict[str, Any]:
             body = await reader.readexactly(length)
             return body if status == 200 else b""
 
-        async def client(stop: float) -> None:
+        async def client(stop: float, phase: float) -> None:
             # a bare keep-alive connection per client: a full HTTP client library would cost the
             # 2-core machine more CPU than the server it measures
             nonlocal errors
+            await asyncio.sleep(phase)
             reader, writer = await asyncio.open_connection("127.0.0.1", port)
             try:
                 while time.monotonic() < stop:
@@ -323,7 +327,10 @@ def bench_serve(frames: int = 30) -> dict[str, Any]:
         async def load() -> tuple[float, float]:
             sim0, wall0 = await sim_time(), time.monotonic()
             stop = time.monotonic() + LOAD_SECONDS
-            await asyncio.gather(*(client(stop) for _ in range(LOAD_CLIENTS)))
+            # independent clients poll at independent phases: spread their starts over one period
+            # (started in lockstep, all 50 would ask at the same instant every 100 ms)
+            period = 1.0 / LOAD_RATE_HZ
+            await asyncio.gather(*(client(stop, i * period / LOAD_CLIENTS) for i in range(LOAD_CLIENTS)))
             sim1, wall1 = await sim_time(), time.monotonic()
             return sim1 - sim0, wall1 - wall0
 
