@@ -34,8 +34,8 @@ import cv2
 import numba
 import numpy as np
 
-from spinoza import metrics, stereo
-from spinoza.render import Renderer, RigConfig, RigFrame, make_rig
+from spinoza import calibration, metrics, stereo
+from spinoza.render import Renderer, RigConfig, RigFrame, make_raw_rig, make_rig
 from spinoza.robot import rig_geometry, stereo_views
 from spinoza.scenario import load_scenario, shipped_scenarios
 from spinoza.world import World
@@ -75,7 +75,20 @@ def bench_render(frames: int = 30) -> dict[str, Any]:
 
     ours = median_ms(frame(adaptive), frames)
     peer = median_ms(frame(reference), max(frames // 3, 3))
+    # the raw rig as the loop runs it with the shipped calibration: raw images, then the warp tables
+    calib = calibration.load_rig(calibration.DEFAULT_RIG_FILE, scenario.rig)
+    tables = calibration.warp_tables(calib)
+    raw_rig = make_raw_rig(dataclasses.replace(rig.config, model="raw"))
+    raw_renderer = Renderer(raw_rig, needed=tables.needed)
+
+    def raw_frame() -> object:
+        state["i"] += 1
+        raw = raw_renderer.render(snapshots[state["i"] % len(snapshots)], rng)
+        return calibration.rectify_frame(raw, tables, calib)
+
+    raw_ms = median_ms(raw_frame, frames)
     w, h = rig.config.image_size
+    rw, rh = raw_rig.config.raw_size
     return {
         "scenario": scenario.name,
         "images": f"3 x {w}x{h}, supersample {rig.config.supersample}",
@@ -84,6 +97,9 @@ def bench_render(frames: int = 30) -> dict[str, Any]:
         "peer": "the same renderer supersampling every pixel",
         "peer_ms": round(peer, 3),
         "ratio_to_peer": round(ours / peer, 3),
+        "raw_rig_frame": f"3 x {rw}x{rh} raw (the pixels the warp tables read), rectified to 3 x {w}x{h}",
+        "raw_rig_frame_ms": round(raw_ms, 3),
+        "raw_over_ideal_rig_frame": round(raw_ms / ours, 3),
     }
 
 

@@ -55,6 +55,8 @@ def test_bench_render_reports_ms_share_and_ratio(capsys: pytest.CaptureFixture[s
     result = json.loads(capsys.readouterr().out)["render"]
     assert result["share_of_frame_period"] == pytest.approx(result["rig_frame_ms"] / 500.0, rel=1e-2)
     assert result["ratio_to_peer"] == pytest.approx(result["rig_frame_ms"] / result["peer_ms"], rel=1e-2)
+    raw_ratio = result["raw_rig_frame_ms"] / result["rig_frame_ms"]
+    assert result["raw_over_ideal_rig_frame"] == pytest.approx(raw_ratio, rel=1e-2)
 
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
