@@ -501,6 +501,12 @@ class Runner:
 
 
 # -- images (reader side, from immutable published data) ------------------------------------------
+def distance_field(data: Published) -> np.ndarray:
+    """o: metres from each cell to the nearest blocked cell of the published map (float64[R, C])."""
+    classes = grid.classify(data.grid.values, data.grid_config)
+    return planning.obstacle_distance(classes == grid.BLOCKED, data.resolution)
+
+
 def field_to_grey(field_: np.ndarray) -> np.ndarray:
     """A field normalised to uint8 grey over its finite values, north up; black where not finite."""
     finite = np.isfinite(field_)
@@ -554,8 +560,7 @@ def _image(name: str, data: Published) -> np.ndarray:
     if name == "planar":
         return _planar_plot(perception)
     if name == "distance":
-        classes = grid.classify(data.grid.values, data.grid_config)
-        return field_to_grey(planning.obstacle_distance(classes == grid.BLOCKED, data.resolution))
+        return field_to_grey(distance_field(data))
     if name == "cost":
         if data.wave is None:
             return np.zeros(data.grid.shape, dtype=np.uint8)

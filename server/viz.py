@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 from collections.abc import Callable
 from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Any
@@ -35,7 +34,7 @@ import viser
 import viser.transforms as vtf
 
 from server import runner as commands
-from server.runner import PARAMS, Published, Runner, field_to_grey
+from server.runner import PARAMS, Published, Runner, distance_field, field_to_grey
 from spinoza import grid
 from spinoza.geometry import Pose2, triangulate
 from spinoza.render import CAMERA_NAMES, Rig
@@ -216,14 +215,6 @@ class Viz:
     def port(self) -> int:
         return int(self.server.get_port())
 
-    def wait_drawn(self, timeout: float = 10.0) -> None:
-        """Block until a refresh has drawn the floor (start-up and tests)."""
-        deadline = time.monotonic() + timeout
-        while "/floor/occupancy" not in self._drawn:
-            if time.monotonic() > deadline:
-                raise TimeoutError("the viser view has drawn nothing yet")
-            time.sleep(POLL_PERIOD)
-
     # -- life cycle ----------------------------------------------------------------------------------
     def start(self) -> None:
         self._thread = threading.Thread(target=self._loop, name="spinoza-viser", daemon=True)
@@ -350,9 +341,8 @@ class Viz:
         for name in ("/world/walls", "/world/obstacles", "/world/movers"):
             if name in self._drawn:
                 self._drawn[name].visible = self._show_world.value
-        for name in ("/perception/cloud",):
-            if name in self._drawn:
-                self._drawn[name].visible = self._show_cloud.value
+        if "/perception/cloud" in self._drawn:
+            self._drawn["/perception/cloud"].visible = self._show_cloud.value
         for control in self._handles.values():
             control.visible = self._show_handles.value
         for layer in FLOOR_LAYERS:
@@ -392,12 +382,9 @@ class Viz:
             if self._drawn.get("plan_key") != plan_key:
                 self._drawn["plan_key"] = plan_key
                 self._draw_plan(state)
-            if self._drawn.get("gui_state") != (
-                state.get("scenario"),
-                state.get("running"),
-                state.get("speed"),
-            ):
-                self._drawn["gui_state"] = (state.get("scenario"), state.get("running"), state.get("speed"))
+            gui_key = (state.get("scenario"), state.get("running"), state.get("speed"))
+            if self._drawn.get("gui_state") != gui_key:
+                self._drawn["gui_state"] = gui_key
                 self._sync_gui(state)
             if redrawn:
                 self._apply_visibility()
@@ -451,10 +438,7 @@ class Viz:
         layer = self._floor.value
         # the hidden fields are computed only while someone looks at them
         if layer == "distance":
-            from spinoza import planning
-
-            distance = planning.obstacle_distance(classes == grid.BLOCKED, data.resolution)
-            self._texture("/floor/distance", field_rgb(distance), data, FLOOR_Z["distance"])
+            self._texture("/floor/distance", field_rgb(distance_field(data)), data, FLOOR_Z["distance"])
         if layer == "cost":
             wave = data.wave if data.wave is not None else np.full(classes.shape, np.nan)
             self._texture("/floor/cost", field_rgb(wave), data, FLOOR_Z["cost"])

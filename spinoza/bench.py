@@ -35,7 +35,7 @@ import numba
 import numpy as np
 
 from spinoza import calibration, metrics, stereo
-from spinoza.render import Renderer, RigConfig, RigFrame, make_raw_rig, make_rig
+from spinoza.render import Renderer, RigConfig, RigFrame, make_rig
 from spinoza.robot import rig_geometry, stereo_views
 from spinoza.scenario import load_scenario, shipped_scenarios
 from spinoza.world import World
@@ -78,8 +78,7 @@ def bench_render(frames: int = 30) -> dict[str, Any]:
     # the raw rig as the loop runs it with the shipped calibration: raw images, then the warp tables
     calib = calibration.load_rig(calibration.DEFAULT_RIG_FILE, scenario.rig)
     tables = calibration.warp_tables(calib)
-    raw_rig = make_raw_rig(dataclasses.replace(rig.config, model="raw"))
-    raw_renderer = Renderer(raw_rig, needed=tables.needed)
+    raw_renderer = calibration.raw_renderer(rig.config, tables)
 
     def raw_frame() -> object:
         state["i"] += 1
@@ -88,7 +87,7 @@ def bench_render(frames: int = 30) -> dict[str, Any]:
 
     raw_ms = median_ms(raw_frame, frames)
     w, h = rig.config.image_size
-    rw, rh = raw_rig.config.raw_size
+    rw, rh = rig.config.raw_size
     return {
         "scenario": scenario.name,
         "images": f"3 x {w}x{h}, supersample {rig.config.supersample}",

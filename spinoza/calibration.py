@@ -563,6 +563,12 @@ def warp_tables(calib: RigCalibration, factor: int = WARP_FACTOR) -> WarpTables:
     return WarpTables((width, height), factor, maps, centre, z_factor, needed)
 
 
+def raw_renderer(rig_config: RigConfig, tables: WarpTables) -> Renderer:
+    """The renderer of the physical (raw) cameras of ``rig_config`` that draws only the raw pixels
+    ``tables`` read: the loop's renderer when it sees through a calibration."""
+    return Renderer(make_raw_rig(dataclasses.replace(rig_config, model="raw")), needed=tables.needed)
+
+
 def rectify(images: dict[str, np.ndarray], tables: WarpTables) -> dict[str, np.ndarray]:
     """The raw uint8 images, warped and area-averaged to the rectified size."""
     out = {}

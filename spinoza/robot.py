@@ -35,7 +35,7 @@ from spinoza import calibration, control, explore, grid, planning, stereo
 from spinoza.control import ControlConfig
 from spinoza.geometry import Pose2
 from spinoza.grid import GridConfig
-from spinoza.render import VIEW_OFFSETS, Renderer, Rig, RigConfig, RigFrame, make_raw_rig, make_rig
+from spinoza.render import VIEW_OFFSETS, Renderer, Rig, RigConfig, RigFrame, make_rig
 from spinoza.scenario import Scenario
 from spinoza.stereo import PlanarMap, RigGeometry, StereoConfig, StereoResult, View
 from spinoza.world import DT_DEFAULT, World
@@ -155,9 +155,7 @@ class Robot:
             self.geometry = calibration.stereo_geometry(self.calibration)
             self.view_offsets = self.calibration.view_offsets
             self.optical_yaw = calibration.optical_yaw(self.calibration)
-            # only the raw pixels the warp tables read are rendered
-            raw_config = dataclasses.replace(rig_config, model="raw")
-            self.renderer = Renderer(make_raw_rig(raw_config), needed=self.tables.needed)
+            self.renderer = calibration.raw_renderer(rig_config, self.tables)
         else:
             self.geometry = rig_geometry(self.rig)
             self.renderer = Renderer(self.rig)
