@@ -86,12 +86,19 @@ class RobotConfig:
     frame_every: int = 10  # control steps per stereo frame (2 Hz)
     views: Views = "trinocular"
     truth_sensor: bool = False
-    # sub-pixel disparities: the planar map's range needs them (see spinoza.stereo.planar_map)
-    stereo: StereoConfig = field(default_factory=lambda: StereoConfig(subpixel=True))
+    # sub-pixel disparities: the planar map's range needs them (see spinoza.stereo.planar_map); edge
+    # columns: readings in the four columns the 5x5 window cannot otherwise reach (0.957 of the columns
+    # that see an obstacle within 4 m are bracketed with them, 0.932 without)
+    stereo: StereoConfig = field(default_factory=lambda: StereoConfig(subpixel=True, edge_columns=True))
     grid: GridConfig = field(default_factory=GridConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     alpha_max: float = 8.0
     safe_distance: float = 0.60
+    # m the planner keeps beyond the robot's radius from blocked cells (Nav2's inflation): chamfer
+    # distances run between cell centres, up to half a cell's diagonal from the obstacle's edge, and
+    # the safety stop's corridor is control.corridor_margin wider than the robot (a path that passes
+    # readings inside it stops the robot for good)
+    clearance_margin: float = 0.05
     # the calibration of a raw rig (a rig file); None: the shipped calibration of the default rig
     rig_file: str | None = None
 
@@ -275,10 +282,11 @@ class Robot:
         """The stages' configs from the loop's and the scenario's (robot size, speed, cell size)."""
         cfg, scenario = self.config, self.scenario
         assert scenario is not None
+        clearance = scenario.robot.radius + cfg.clearance_margin
         self.planner_config = planning.PlannerConfig(
             resolution=scenario.grid_resolution,
-            robot_radius=scenario.robot.radius,
-            safe_distance=max(cfg.safe_distance, scenario.robot.radius + scenario.grid_resolution),
+            robot_radius=clearance,
+            safe_distance=max(cfg.safe_distance, clearance + scenario.grid_resolution),
             alpha_max=cfg.alpha_max,
         )
         self.grid_config = dataclasses.replace(

@@ -141,15 +141,10 @@ class StereoConfig:
       obstacles stays 0.46 % (density 0.68 -> 0.70). The edge readings are as good as their neighbours'
       (30 ``office`` poses: bad pixels 0.1-1.0 % in columns 0, 1, 126, 127, the planar map brackets the
       truth there in 0.93-0.96 of columns; in ``people``'s loop 1.0-2.1 % against 2.1 % elsewhere).
-      Still off by default, because the loop's failures with it on are not the readings': ``office``
-      (default seed) ends in a control deadlock, the safety stop held on by obstacle points (columns
-      12-14, not edge ones) on the corridor's boundary while the heading error is 0, so nothing turns
-      the robot (before it, a 3 mm graze of a corner at bearing 55 deg, outside the field of view); seed
-      1 deadlocks the same way with the option off (and off, the default seed reports ``explored`` after
-      166 s with 0.62 of the free space seen). In ``people`` the robot causes 0 / 1 collisions off / on
-      with the default seed, 5 / 6 with seed 1 and 4 / 5 with seed 2; of the 6 contacts examined, 5 were
-      with walkers beside the robot (bearings 47-82 deg), outside the 80 deg field of view. A different
-      trajectory by chance meets those; both belong to control.
+      Off here (the paper's matcher has no such columns); the robot's loop turns it on
+      (``RobotConfig.stereo``). It was off in the loop while the planner kept only the robot's radius
+      from obstacles: paths then passed readings inside the safety stop's wider corridor, and
+      ``office`` stood still for ever; ``RobotConfig.clearance_margin`` closed that gap.
     """
 
     disparities: int = 20

@@ -138,12 +138,11 @@ def test_planar_map_ranges_bracket_the_true_nearest_obstacle(
             near, far = planar.range_near[col], planar.range_far[col]
             inside += bool(planar.valid[col] and near <= nearest[col] <= far)
     assert considered > 600
-    # Of the columns with a reading, the interval brackets the truth in >= 95 % (0.960 measured, 0.959
-    # with edge columns).
+    # Of the columns with a reading, the interval brackets the truth in >= 95 % (0.959 measured with edge
+    # columns, 0.960 without).
     assert inside / read >= 0.95
-    # Counting the columns without a reading as misses too: 0.932 measured (31 of the misses are the
-    # four edge columns the window cannot reach), 0.957 with edge_columns (off in the loop: its
-    # office deadlock and people collisions are control's, see StereoConfig.edge_columns). The misses
-    # left: the lower parts of desk and chair fronts at 2.5-3.5 m (floor rule, low confidence) with
-    # the wall behind read instead, and foreground fattening.
+    # Counting the columns without a reading as misses too: 0.957 with edge_columns (the loop's
+    # setting), 0.932 without (31 of the misses are then the four edge columns the window cannot
+    # reach). The misses left: the lower parts of desk and chair fronts at 2.5-3.5 m (floor rule, low
+    # confidence) with the wall behind read instead, and foreground fattening.
     assert inside / considered >= (0.95 if edge_columns else 0.92)
