@@ -629,22 +629,50 @@ def _sad_rows(
             best_d[y, ru + _U(i)] = row_d[i]
         # the edge columns' clipped windows, from the column sums the disparities left for this row
         # (a loop of its own: inside the disparity loop it slowed the vectorised loops by a fifth)
-        for d in range(n_disp):
-            for k in range(n_edge):
-                edge_total[k], edge_count[k] = 0.0, 0
-            for v in range(n_views):
-                if not mask_of[d] & (1 << v):  # the view's window leaves its image on this row
-                    continue
-                prefix = suffix = np.float32(0.0)
-                for j in range(2 * r):
-                    prefix += colsum[v, d, j]
-                    suffix += colsum[v, d, width - 1 - j]
-                    if j >= r:  # edge columns j - r (left) and W - 1 - (j - r) (right)
-                        edge_sum[j - r], edge_sum[2 * r - 1 - (j - r)] = prefix, suffix
+        for d in range(n_disp if edges else 0):
+            if r == 2:
+                # the same sums with the four columns' totals in scalars (in arrays each view cost a
+                # store and a load per column: 0.85x the edge kernel's time at 128x120x20 trinocular)
+                t0 = t1 = t2 = t3 = np.float32(0.0)
+                n0 = n1 = n2 = n3 = 0
+                last = _U(width - 1)
+                for v in range(n_views):
+                    bit = 1 << v
+                    if not mask_of[d] & bit:  # the view's window leaves its image on this row
+                        continue
+                    p2 = np.float32(0.0) + colsum[v, d, 0] + colsum[v, d, 1] + colsum[v, d, 2]
+                    s2 = np.float32(0.0) + colsum[v, d, last] + colsum[v, d, last - _U(1)]
+                    s2 = s2 + colsum[v, d, last - _U(2)]
+                    if edge_in_x[d, 0] & bit:  # column 0: column sums 0 .. 2
+                        t0 += p2
+                        n0 += 1
+                    if edge_in_x[d, 1] & bit:  # column 1: 0 .. 3
+                        t1 += p2 + colsum[v, d, 3]
+                        n1 += 1
+                    if edge_in_x[d, 2] & bit:  # column W - 2: W - 4 .. W - 1, summed from the right
+                        t2 += s2 + colsum[v, d, last - _U(3)]
+                        n2 += 1
+                    if edge_in_x[d, 3] & bit:  # column W - 1: W - 3 .. W - 1
+                        t3 += s2
+                        n3 += 1
+                edge_total[0], edge_total[1], edge_total[2], edge_total[3] = t0, t1, t2, t3
+                edge_count[0], edge_count[1], edge_count[2], edge_count[3] = n0, n1, n2, n3
+            else:
                 for k in range(n_edge):
-                    if edge_in_x[d, k] & (1 << v):
-                        edge_total[k] += edge_sum[k]
-                        edge_count[k] += 1
+                    edge_total[k], edge_count[k] = 0.0, 0
+                for v in range(n_views):
+                    if not mask_of[d] & (1 << v):  # the view's window leaves its image on this row
+                        continue
+                    prefix = suffix = np.float32(0.0)
+                    for j in range(2 * r):
+                        prefix += colsum[v, d, j]
+                        suffix += colsum[v, d, width - 1 - j]
+                        if j >= r:  # edge columns j - r (left) and W - 1 - (j - r) (right)
+                            edge_sum[j - r], edge_sum[2 * r - 1 - (j - r)] = prefix, suffix
+                    for k in range(n_edge):
+                        if edge_in_x[d, k] & (1 << v):
+                            edge_total[k] += edge_sum[k]
+                            edge_count[k] += 1
             for k in range(n_edge):
                 n_in = edge_count[k]
                 c_edge = edge_total[k] * np.float32(n_views / n_in) if n_in > 0 else np.float32(np.inf)
