@@ -437,19 +437,29 @@ def _sad_rows(
             integer_d[d] = integer_d[d] and frac_x[v, d] == 0.0 and frac_y[v, d] == 0.0
     for y in range(ya, yb):
         # S_blank: |ref| summed afresh (no running subtraction), so a blank window gives exactly 0
-        for i in range(wp):
-            abs_col[i] = 0.0
-        for yy in range(y - r, y + r + 1):
+        if r == 2:  # the same sums in the same order, one pass each
             for i in range(wp):
-                abs_col[i] += abs(ref_p[yy, i])
-        for i in range(n_out):
-            blank[y, ru + _U(i)] = abs_col[i]
-        for k in range(1, 2 * r + 1):
-            ku = _U(k)
+                iu = _U(i)
+                column = np.float32(0.0) + abs(ref_p[y - 2, iu]) + abs(ref_p[y - 1, iu]) + abs(ref_p[y, iu])
+                abs_col[iu] = column + abs(ref_p[y + 1, iu]) + abs(ref_p[y + 2, iu])
             for i in range(n_out):
-                blank[y, ru + _U(i)] += abs_col[_U(i) + ku]
-        for i in range(n_out):
-            blank[y, ru + _U(i)] *= n_views
+                iu = _U(i)
+                window = abs_col[iu] + abs_col[iu + _U(1)] + abs_col[iu + _U(2)]
+                blank[y, ru + iu] = (window + abs_col[iu + _U(3)] + abs_col[iu + _U(4)]) * n_views
+        else:
+            for i in range(wp):
+                abs_col[i] = 0.0
+            for yy in range(y - r, y + r + 1):
+                for i in range(wp):
+                    abs_col[i] += abs(ref_p[yy, i])
+            for i in range(n_out):
+                blank[y, ru + _U(i)] = abs_col[i]
+            for k in range(1, 2 * r + 1):
+                ku = _U(k)
+                for i in range(n_out):
+                    blank[y, ru + _U(i)] += abs_col[_U(i) + ku]
+            for i in range(n_out):
+                blank[y, ru + _U(i)] *= n_views
         for k in range(n_edge):
             total = np.float32(0.0)
             for c in range(edge_a[k], edge_b[k] + 1):
