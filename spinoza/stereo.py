@@ -344,7 +344,7 @@ def laplacian_of_gaussian(image: np.ndarray, sigma: float) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _sad_rows(
     ya,
     yb,
@@ -720,25 +720,14 @@ def _sad_blocks(first, step, block_rows, ref_p, views_p, shift_x, shift_y, frac_
                 width, r, want_costs, edges, best_d, best_s, s_minus, s_plus, second, blank,
                 border):  # fmt: skip
     """:func:`_sad_rows` over the row blocks first, first + step, ... of a fixed partition into blocks of
-    ``block_rows`` rows; blocks are independent, so the result does not depend on who runs which.
-
-    :func:`_sad_rows` is inlined, once per branch below: the paper's 5x5 window without the stored costs
-    (with and without edge columns) gets copies with r, want_costs and edges as constants, which LLVM
-    folds into the loops (measured: 0.88x the kernel's time at 128x120x20 trinocular)."""
+    ``block_rows`` rows; blocks are independent, so the result does not depend on who runs which."""
     height = ref_p.shape[0]
     n_blocks = (height - 2 * r + block_rows - 1) // block_rows
     for block in range(first, n_blocks, step):
         ya = r + block * block_rows
         yb = min(ya + block_rows, height - r)
-        if r == 2 and not want_costs and not edges:
-            _sad_rows(ya, yb, ref_p, views_p, shift_x, shift_y, frac_x, frac_y, pad_x, pad_y, width, 2,
-                      False, False, best_d, best_s, s_minus, s_plus, second, blank, border)  # fmt: skip
-        elif r == 2 and not want_costs:
-            _sad_rows(ya, yb, ref_p, views_p, shift_x, shift_y, frac_x, frac_y, pad_x, pad_y, width, 2,
-                      False, True, best_d, best_s, s_minus, s_plus, second, blank, border)  # fmt: skip
-        else:
-            _sad_rows(ya, yb, ref_p, views_p, shift_x, shift_y, frac_x, frac_y, pad_x, pad_y, width, r,
-                      want_costs, edges, best_d, best_s, s_minus, s_plus, second, blank, border)  # fmt: skip
+        _sad_rows(ya, yb, ref_p, views_p, shift_x, shift_y, frac_x, frac_y, pad_x, pad_y, width, r,
+                  want_costs, edges, best_d, best_s, s_minus, s_plus, second, blank, border)  # fmt: skip
 
 
 def _cpus() -> int:
