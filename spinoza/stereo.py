@@ -29,12 +29,16 @@ Memory: views x N x W floats per block. Blocks have a fixed size and are indepen
 does not depend on how many threads share them. Measured on this 2-core machine against
 cv2.StereoBM (blockSize 5, numDisparities 16 k) on the same rendered ``lab`` frame, medians of
 interleaved runs, whole :func:`match` (LoG, SAD, rules) against StereoBM's ``compute``:
-128x120, 20 disparities: trinocular 0.46 ms, StereoBM 0.40 ms (x1.17), binocular 0.33 ms (x0.84);
-640x480, 64 disparities: trinocular 10.9 ms, StereoBM 8.8 ms (x1.24), binocular 8.5 ms (x0.96).
-Where a 128x120x20 trinocular call goes (10th percentiles of 2000 calls, load on the machine): SAD
-kernel ~290 us, three LoGs ~80 us (cv2's blur 18.5 us and the Laplacian 6 us each; a numba call's
-dispatch is ~1 us, not the cost), rules ~31 us, Python around them ~10 us. Against the previous
-version in the same process, interleaved: 0.91x the time at 128x120x20, 0.94x at 640x480x64.
+128x120, 20 disparities: trinocular 0.41-0.42 ms against StereoBM's 0.40-0.42 ms (x0.99-1.03, with
+``edge_columns`` 0.44-0.46 ms, x1.11), binocular 0.29 ms; 640x480, 64 disparities: not slower than
+before within the noise (the earlier quiet-machine figures: trinocular 10.9 ms, StereoBM 8.8 ms).
+These are medians of interleaved runs on a loaded machine (another process's simulations on both
+cores), against the previous version in the same process: 0.89x the time at 128x120x20 (0.90x with
+edge columns). Where a 128x120x20 trinocular call goes (10th percentiles of 2000 calls, earlier, on
+a quieter machine): SAD kernel ~290 us before the one-pass S_blank and the scalar edge sums (now
+~0.88x that), three LoGs ~80 us (cv2's blur 18.5 us and the Laplacian 6 us each; a numba call's
+dispatch is ~1 us, not the cost; the blur is compute, not per-call overhead: one call over the three
+images stacked takes as long), rules ~28 us, Python around them ~10 us.
 """
 
 from __future__ import annotations
@@ -432,19 +436,29 @@ def _sad_rows(
             integer_d[d] = integer_d[d] and frac_x[v, d] == 0.0 and frac_y[v, d] == 0.0
     for y in range(ya, yb):
         # S_blank: |ref| summed afresh (no running subtraction), so a blank window gives exactly 0
-        for i in range(wp):
-            abs_col[i] = 0.0
-        for yy in range(y - r, y + r + 1):
+        if r == 2:  # the same sums in the same order, one pass each
             for i in range(wp):
-                abs_col[i] += abs(ref_p[yy, i])
-        for i in range(n_out):
-            blank[y, ru + _U(i)] = abs_col[i]
-        for k in range(1, 2 * r + 1):
-            ku = _U(k)
+                iu = _U(i)
+                column = np.float32(0.0) + abs(ref_p[y - 2, iu]) + abs(ref_p[y - 1, iu]) + abs(ref_p[y, iu])
+                abs_col[iu] = column + abs(ref_p[y + 1, iu]) + abs(ref_p[y + 2, iu])
             for i in range(n_out):
-                blank[y, ru + _U(i)] += abs_col[_U(i) + ku]
-        for i in range(n_out):
-            blank[y, ru + _U(i)] *= n_views
+                iu = _U(i)
+                window = abs_col[iu] + abs_col[iu + _U(1)] + abs_col[iu + _U(2)]
+                blank[y, ru + iu] = (window + abs_col[iu + _U(3)] + abs_col[iu + _U(4)]) * n_views
+        else:
+            for i in range(wp):
+                abs_col[i] = 0.0
+            for yy in range(y - r, y + r + 1):
+                for i in range(wp):
+                    abs_col[i] += abs(ref_p[yy, i])
+            for i in range(n_out):
+                blank[y, ru + _U(i)] = abs_col[i]
+            for k in range(1, 2 * r + 1):
+                ku = _U(k)
+                for i in range(n_out):
+                    blank[y, ru + _U(i)] += abs_col[_U(i) + ku]
+            for i in range(n_out):
+                blank[y, ru + _U(i)] *= n_views
         for k in range(n_edge):
             total = np.float32(0.0)
             for c in range(edge_a[k], edge_b[k] + 1):
@@ -624,22 +638,50 @@ def _sad_rows(
             best_d[y, ru + _U(i)] = row_d[i]
         # the edge columns' clipped windows, from the column sums the disparities left for this row
         # (a loop of its own: inside the disparity loop it slowed the vectorised loops by a fifth)
-        for d in range(n_disp):
-            for k in range(n_edge):
-                edge_total[k], edge_count[k] = 0.0, 0
-            for v in range(n_views):
-                if not mask_of[d] & (1 << v):  # the view's window leaves its image on this row
-                    continue
-                prefix = suffix = np.float32(0.0)
-                for j in range(2 * r):
-                    prefix += colsum[v, d, j]
-                    suffix += colsum[v, d, width - 1 - j]
-                    if j >= r:  # edge columns j - r (left) and W - 1 - (j - r) (right)
-                        edge_sum[j - r], edge_sum[2 * r - 1 - (j - r)] = prefix, suffix
+        for d in range(n_disp if edges else 0):
+            if r == 2:
+                # the same sums with the four columns' totals in scalars (in arrays each view cost a
+                # store and a load per column: 0.85x the edge kernel's time at 128x120x20 trinocular)
+                t0 = t1 = t2 = t3 = np.float32(0.0)
+                n0 = n1 = n2 = n3 = 0
+                last = _U(width - 1)
+                for v in range(n_views):
+                    bit = 1 << v
+                    if not mask_of[d] & bit:  # the view's window leaves its image on this row
+                        continue
+                    p2 = np.float32(0.0) + colsum[v, d, 0] + colsum[v, d, 1] + colsum[v, d, 2]
+                    s2 = np.float32(0.0) + colsum[v, d, last] + colsum[v, d, last - _U(1)]
+                    s2 = s2 + colsum[v, d, last - _U(2)]
+                    if edge_in_x[d, 0] & bit:  # column 0: column sums 0 .. 2
+                        t0 += p2
+                        n0 += 1
+                    if edge_in_x[d, 1] & bit:  # column 1: 0 .. 3
+                        t1 += p2 + colsum[v, d, 3]
+                        n1 += 1
+                    if edge_in_x[d, 2] & bit:  # column W - 2: W - 4 .. W - 1, summed from the right
+                        t2 += s2 + colsum[v, d, last - _U(3)]
+                        n2 += 1
+                    if edge_in_x[d, 3] & bit:  # column W - 1: W - 3 .. W - 1
+                        t3 += s2
+                        n3 += 1
+                edge_total[0], edge_total[1], edge_total[2], edge_total[3] = t0, t1, t2, t3
+                edge_count[0], edge_count[1], edge_count[2], edge_count[3] = n0, n1, n2, n3
+            else:
                 for k in range(n_edge):
-                    if edge_in_x[d, k] & (1 << v):
-                        edge_total[k] += edge_sum[k]
-                        edge_count[k] += 1
+                    edge_total[k], edge_count[k] = 0.0, 0
+                for v in range(n_views):
+                    if not mask_of[d] & (1 << v):  # the view's window leaves its image on this row
+                        continue
+                    prefix = suffix = np.float32(0.0)
+                    for j in range(2 * r):
+                        prefix += colsum[v, d, j]
+                        suffix += colsum[v, d, width - 1 - j]
+                        if j >= r:  # edge columns j - r (left) and W - 1 - (j - r) (right)
+                            edge_sum[j - r], edge_sum[2 * r - 1 - (j - r)] = prefix, suffix
+                    for k in range(n_edge):
+                        if edge_in_x[d, k] & (1 << v):
+                            edge_total[k] += edge_sum[k]
+                            edge_count[k] += 1
             for k in range(n_edge):
                 n_in = edge_count[k]
                 c_edge = edge_total[k] * np.float32(n_views / n_in) if n_in > 0 else np.float32(np.inf)
