@@ -29,16 +29,16 @@ Memory: views x N x W floats per block. Blocks have a fixed size and are indepen
 does not depend on how many threads share them. Measured on this 2-core machine against
 cv2.StereoBM (blockSize 5, numDisparities 16 k) on the same rendered ``lab`` frame, medians of
 interleaved runs, whole :func:`match` (LoG, SAD, rules) against StereoBM's ``compute``:
-128x120, 20 disparities: trinocular 0.41-0.42 ms against StereoBM's 0.40-0.42 ms (x0.99-1.03, with
-``edge_columns`` 0.44-0.46 ms, x1.11), binocular 0.29 ms; 640x480, 64 disparities: not slower than
-before within the noise (the earlier quiet-machine figures: trinocular 10.9 ms, StereoBM 8.8 ms).
-These are medians of interleaved runs on a loaded machine (another process's simulations on both
-cores), against the previous version in the same process: 0.89x the time at 128x120x20 (0.90x with
-edge columns). Where a 128x120x20 trinocular call goes (10th percentiles of 2000 calls, earlier, on
-a quieter machine): SAD kernel ~290 us before the one-pass S_blank and the scalar edge sums (now
-~0.88x that), three LoGs ~80 us (cv2's blur 18.5 us and the Laplacian 6 us each; a numba call's
-dispatch is ~1 us, not the cost; the blur is compute, not per-call overhead: one call over the three
-images stacked takes as long), rules ~28 us, Python around them ~10 us.
+128x120, 20 disparities: trinocular 0.41-0.46 ms against StereoBM's 0.39-0.41 ms (x1.05-1.14), binocular
+0.29-0.32 ms; 640x480, 64 disparities: trinocular 13.2-15.3 ms against 13.8-14.1 ms (x0.95-1.11); three
+runs of ``spinoza bench stereo`` on a quiet machine. Against the previous version in the same process,
+interleaved (on a loaded machine): 0.89x the time at 128x120x20 (0.90x with ``edge_columns``, which
+cost about 0.03 ms more), the kernel alone single-threaded 0.98-1.02x at 640x480x64. Where a 128x120x20
+trinocular call goes (10th percentiles of 2000 calls, earlier, on a quieter machine): SAD kernel ~290 us
+before the one-pass S_blank and the scalar edge sums (now ~0.88x that), three LoGs ~80 us (cv2's blur
+18.5 us and the Laplacian 6 us each; a numba call's dispatch is ~1 us, not the cost; the blur is
+compute, not per-call overhead: one call over the three images stacked takes as long), rules ~28 us,
+Python around them ~10 us.
 """
 
 from __future__ import annotations
