@@ -65,21 +65,25 @@ FLOOR_Z = {"occupancy": 0.002, "distance": 0.004, "cost": 0.006}  # m: no z-figh
 
 
 # -- pure helpers (tested on their own) -------------------------------------------------------------
+# viser turns an image's plane by pi about its x axis (an image's rows run down, as a camera's do), so
+# a texture's row 0 lies towards the scene's -y: textures keep the grid's row order (row 0 at minimum
+# y), unlike the dashboard's north-up PNGs.
 def occupancy_rgb(classes: np.ndarray) -> np.ndarray:
-    """The grid's classes (int8[R, C], row 0 at minimum y) as an RGB texture uint8[R, C, 3], north up."""
+    """The grid's classes (int8[R, C], row 0 at minimum y) as an RGB texture uint8[R, C, 3] in the
+    same row order, for viser's floor."""
     image = np.empty((*classes.shape, 3), dtype=np.uint8)
     image[...] = UNKNOWN_RGB
     image[classes == grid.CLEAR] = CLEAR_RGB
     image[classes == grid.BLOCKED] = BLOCKED_RGB
-    return np.ascontiguousarray(image[::-1])
+    return image
 
 
 def field_rgb(field: np.ndarray) -> np.ndarray:
-    """A scalar field (float[R, C], row 0 at minimum y) as a colour-mapped texture uint8[R, C, 3],
-    north up: low values dark blue, high yellow; black where not finite."""
-    grey = field_to_grey(field)
+    """A scalar field (float[R, C], row 0 at minimum y) as a colour-mapped texture uint8[R, C, 3] in
+    the same row order, for viser's floor: low values dark blue, high yellow; black where not finite."""
+    grey = field_to_grey(field)[::-1]  # the dashboard's grey is north up
     rgb = cv2.cvtColor(cv2.applyColorMap(grey, cv2.COLORMAP_VIRIDIS), cv2.COLOR_BGR2RGB)
-    rgb[~np.isfinite(field)[::-1]] = 0
+    rgb[~np.isfinite(field)] = 0
     return rgb
 
 

@@ -46,13 +46,21 @@ def mesh_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
 
 
 # -- pure helpers ---------------------------------------------------------------------------------
-def test_occupancy_texture_colours_each_class_and_puts_north_up() -> None:
+def test_occupancy_texture_colours_each_class_and_keeps_the_grid_rows() -> None:
     classes = np.array([[grid.CLEAR, grid.BLOCKED, grid.UNKNOWN], [grid.UNKNOWN, grid.UNKNOWN, grid.CLEAR]])
     image = occupancy_rgb(classes.astype(np.int8))
     assert image.shape == (2, 3, 3) and image.dtype == np.uint8
-    # row 0 of the grid (minimum y, south) is the image's last row
-    assert [tuple(p) for p in image[1]] == [CLEAR_RGB, BLOCKED_RGB, UNKNOWN_RGB]
-    assert [tuple(p) for p in image[0]] == [UNKNOWN_RGB, UNKNOWN_RGB, CLEAR_RGB]
+    # row 0 of the grid (minimum y, south) is the image's first row: viser draws an image's row 0
+    # towards -y (its image plane is turned by pi about x)
+    assert [tuple(p) for p in image[0]] == [CLEAR_RGB, BLOCKED_RGB, UNKNOWN_RGB]
+    assert [tuple(p) for p in image[1]] == [UNKNOWN_RGB, UNKNOWN_RGB, CLEAR_RGB]
+
+
+def test_field_texture_keeps_the_grid_rows() -> None:
+    field_ = np.array([[0.0, 0.0], [1.0, np.inf]])  # row 0 (south) low, the north-east cell not finite
+    image = field_rgb(field_).astype(int)
+    assert image[0].sum() < image[1, 0].sum()
+    assert tuple(image[1, 1]) == (0, 0, 0)
 
 
 def test_field_texture_is_black_where_not_finite_and_keeps_the_order_of_values() -> None:
