@@ -18,7 +18,7 @@ from fastapi.staticfiles import StaticFiles
 
 from server.routes import router
 from server.runner import Runner
-from spinoza.robot import RobotConfig
+from spinoza.simulation import SimulationConfig
 
 DEFAULT_HOST = "127.0.0.1"  # DESIGN 8: local only unless asked
 DEFAULT_PORT = 8000
@@ -54,13 +54,13 @@ def create_app(
 ) -> FastAPI:
     """The app over a new runner on ``scenario`` (a shipped name or a file).
 
-    The scenario is loaded here, so a bad one raises :class:`spinoza.scenario.ScenarioError` before any
+    The scenario is loaded here, so a bad one raises :class:`spinoza.sim.scenario.ScenarioError` before any
     server starts. With ``start_runner`` False the lifespan leaves the runner unstarted (for tests that
     drive it themselves). ``rig`` is a rig file (default: the shipped calibration). With a
     ``viser_port`` (0: any free port) the lifespan also starts the viser view there
     (:mod:`server.viz`); ``GET /api/viewer`` tells the dashboard the port it got.
     """
-    runner = Runner(scenario, seed=seed, speed=speed, config=RobotConfig(rig_file=rig))
+    runner = Runner(scenario, seed=seed, speed=speed, sim_config=SimulationConfig(rig_file=rig))
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

@@ -30,9 +30,9 @@ from server.schemas import (
     StateResponse,
     Viewer,
 )
-from spinoza import grid
-from spinoza.scenario import ScenarioError, shipped_scenarios
-from spinoza.world import EditError, UnknownObstacleError
+from spinoza.mapping import grid
+from spinoza.sim.scenario import ScenarioError, shipped_scenarios
+from spinoza.sim.world import EditError, UnknownObstacleError
 
 ANSWER_TIMEOUT = 15.0  # s a request waits for the runner (a reset renders and compiles)
 STREAM_PERIOD = 0.1  # s: /api/stream at up to 10 Hz

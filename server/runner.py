@@ -1,4 +1,5 @@
-"""The runner: one :class:`~spinoza.robot.Robot` stepped in one background thread at real time x speed.
+"""The runner: one :class:`~spinoza.simulation.Simulation` and its agent stepped in one background thread
+at real time x speed.
 
 Everything that changes the simulation (REST, later viser) goes through :meth:`Runner.submit`: a small
 command object on one queue, applied by the thread between steps, answered through the command's
@@ -29,13 +30,16 @@ from typing import Any
 import cv2
 import numpy as np
 
-from spinoza import grid, imageio, planning
-from spinoza.grid import GridConfig, OccupancyGrid
+from spinoza import imageio
+from spinoza.agent import AgentConfig, Mode
+from spinoza.mapping.costmap import Costmap
+from spinoza.mapping.grid import GridConfig, OccupancyGrid
 from spinoza.metrics import Monitor
-from spinoza.render import Rig
-from spinoza.robot import Perception, Robot, RobotConfig
-from spinoza.scenario import ObstacleSpec, Scenario, ScenarioError, load_scenario, shipped_scenarios
-from spinoza.world import EditError, UnknownObstacleError, WorldSnapshot
+from spinoza.perception.frames import Perception
+from spinoza.sim.render import Rig
+from spinoza.sim.scenario import ObstacleSpec, Scenario, ScenarioError, load_scenario, shipped_scenarios
+from spinoza.sim.world import EditError, UnknownObstacleError, WorldSnapshot
+from spinoza.simulation import FrameTruth, Simulation, SimulationConfig
 
 METRICS_PERIOD = 0.5  # wall s between Monitor.summary calls (it rasterises the truth)
 SPEED_WINDOW = 5.0  # wall s over which the achieved real-time factor is measured
@@ -141,7 +145,7 @@ PARAMS = {
 }
 
 
-def params_of(config: RobotConfig) -> dict[str, float]:
+def params_of(config: AgentConfig) -> dict[str, float]:
     """The current values of :data:`PARAMS` in ``config``."""
     return {
         "alpha_max": config.alpha_max,
@@ -151,7 +155,7 @@ def params_of(config: RobotConfig) -> dict[str, float]:
     }
 
 
-def with_params(config: RobotConfig, values: dict[str, float]) -> RobotConfig:
+def with_params(config: AgentConfig, values: dict[str, float]) -> AgentConfig:
     """``config`` with some :data:`PARAMS` changed; ValueError naming a parameter that is unknown or
     out of its bounds (nothing is changed then)."""
     for name, value in values.items():
@@ -172,16 +176,19 @@ def with_params(config: RobotConfig, values: dict[str, float]) -> RobotConfig:
 
 @dataclass(frozen=True)
 class Published:
-    """The immutable outputs of the robot the readers may use (never the robot itself)."""
+    """The immutable outputs of the agent and the simulation the readers may use (never the objects
+    themselves)."""
 
     grid: OccupancyGrid
     grid_config: GridConfig
     resolution: float
+    costmap: Costmap  # the agent's costmap of this frame (the distance field is its clearance)
     perception: Perception | None
     wave: np.ndarray | None
     fx_baseline: float  # f b (px m): depth = f b / disparity
     rig: Rig  # the robot's cameras (robot frame)
     world: WorldSnapshot  # the truth, for display only
+    truth: FrameTruth | None  # the truth of the agent's last frame, for display only
 
 
 def plain(value: Any) -> Any:
@@ -205,11 +212,14 @@ class Runner:
         scenario: str | Scenario = "lab",
         seed: int | None = None,
         speed: float = 1.0,
-        config: RobotConfig | None = None,
+        config: AgentConfig | None = None,
+        sim_config: SimulationConfig | None = None,
     ) -> None:
         if not (math.isfinite(speed) and speed > 0):
             raise ValueError(f"speed must be a positive number, not {speed!r}")
-        self.robot = Robot(config)
+        self.sim = Simulation.with_agent(sim_config, config)
+        self.agent = self.sim.agent
+        assert self.agent is not None
         self._scenarios: dict[str, Scenario] = {}
         self._scenario = self._resolve(scenario)  # fails here, before any thread, on a bad scenario
         self._seed = seed
@@ -229,7 +239,7 @@ class Runner:
         self._snapshot_json: bytes | None = None
         self._published: Published | None = None
         self._obstacles: dict[int, ObstacleSpec] = {}
-        self._params = params_of(self.robot.config)
+        self._params = params_of(self.agent.config)
 
     # -- life cycle ----------------------------------------------------------------------------------
     def start(self) -> None:
@@ -333,13 +343,13 @@ class Runner:
 
     def _step(self) -> None:
         try:
-            self.robot.step()
-            self._monitor.observe(self.robot)
+            self.sim.step()
+            self._monitor.observe(self.sim)
         except Exception as error:
             self._fail("step", error)
             return
         now = time.monotonic()
-        self._deadline = max(self._deadline + self.robot.config.dt / self.speed, now - MAX_LAG)
+        self._deadline = max(self._deadline + self.sim.config.dt / self.speed, now - MAX_LAG)
         self._publish()
 
     def _apply(self, cmd: Command) -> None:
@@ -364,19 +374,19 @@ class Runner:
                 cmd.future.set_exception(failure)
 
     def _execute(self, cmd: Command) -> Any:
-        robot = self.robot
-        world = robot.world
-        assert world is not None
+        agent = self.agent
+        world = self.sim.world
+        assert world is not None and agent is not None
         match cmd:
             case SetGoal(x=x, y=y):
-                robot.set_goal(x, y)
+                agent.set_goal(x, y)
             case ClearGoal():
-                if robot.mode == "goto":
-                    robot.stop()
+                if agent.mode == Mode.GOTO:
+                    agent.stop()
             case Explore():
-                robot.start_exploring()
+                agent.start_exploring()
             case Stop():
-                robot.stop()
+                agent.stop()
             case SetSim(running=running, speed=speed):
                 if speed is not None:
                     if not (math.isfinite(speed) and speed > 0):
@@ -396,8 +406,8 @@ class Runner:
             case DeleteObstacle(obstacle_id=obstacle_id):
                 return world.delete_obstacle(obstacle_id)
             case SetParams(values=values):
-                robot.configure(with_params(robot.config, values))
-                return params_of(robot.config)
+                agent.configure(with_params(agent.config, values))
+                return params_of(agent.config)
             case _:
                 raise TypeError(f"unknown command {cmd!r}")
         return None
@@ -419,10 +429,10 @@ class Runner:
         return loaded
 
     def _reset(self, scenario: Scenario, seed: int | None) -> None:
-        self.robot.reset(scenario, seed)
+        self.sim.reset(scenario, seed)
         self._scenario = scenario
         self._monitor = Monitor()
-        self._monitor.observe(self.robot)
+        self._monitor.observe(self.sim)
         self.error = None
         self._deadline = time.monotonic()
         self._publish(force_metrics=True)
@@ -440,54 +450,59 @@ class Runner:
 
     def _publish(self, force_metrics: bool = False) -> None:
         """Copy the robot's state into plain data for the readers (runner thread only)."""
-        robot = self.robot
-        world = robot.world
-        assert world is not None and robot.scenario is not None
+        sim, agent = self.sim, self.agent
+        world = sim.world
+        assert world is not None and sim.scenario is not None and agent is not None
         now = time.monotonic()
-        s = robot.state()
+        s = agent.state()
+        sim_time = world.time
         samples = self._speed_samples
-        if samples and s.time < samples[-1][1]:
+        if samples and sim_time < samples[-1][1]:
             samples.clear()  # a reset: the simulated clock started again
-        samples.append((now, s.time))
+        samples.append((now, sim_time))
         while len(samples) > 2 and now - samples[0][0] > SPEED_WINDOW:
             samples.popleft()
         metrics = None
         if force_metrics or now - self._metrics_at >= METRICS_PERIOD:
-            metrics = plain(self._monitor.summary(robot))
+            metrics = plain(self._monitor.summary(sim))
             # the robot's own figure is simulated time over compute time; here what matters is the
             # speed achieved against the wall clock, over the last SPEED_WINDOW seconds
             metrics["compute_real_time_factor"] = metrics.get("real_time_factor")
             (w0, t0), (w1, t1) = samples[0], samples[-1]
             metrics["real_time_factor"] = round((t1 - t0) / (w1 - w0), 3) if w1 > w0 else None
             self._metrics_at = now
-        pose = s.T_world_robot
+        pose = world.robot_pose().wrapped()  # the truth, for display
+        velocity = world.robot_velocity()
         snapshot = {
-            "scenario": robot.scenario.name,
-            "seed": int(robot.seed),
-            "time": round(s.time, 4),
+            "scenario": sim.scenario.name,
+            "seed": int(sim.seed),
+            "time": round(sim_time, 4),
             "running": self.running,
             "speed": self.speed,
-            "mode": s.mode,
-            "status": s.status,
+            "mode": str(s.mode),
+            "status": str(s.status),
+            "unreachable": None if s.unreachable is None else str(s.unreachable),
             "pose": {"x": pose.x, "y": pose.y, "theta": pose.theta},
-            "velocity": {"v": s.velocity[0], "w": s.velocity[1]},
+            "velocity": {"v": velocity[0], "w": velocity[1]},
             "goal": None if s.goal is None else list(s.goal),
             "distance_remaining": s.distance_remaining,
             "path": [[round(x, 3), round(y, 3)] for x, y in s.path],
-            "collisions": s.collisions,
+            "collisions": world.collisions,
             "frames": s.frames,
             "error": self.error,
         }
-        geometry = robot.geometry
+        geometry = sim.spec.rig.geometry
         published = Published(
-            grid=robot.grid,
-            grid_config=robot.grid_config,
-            resolution=robot.planner_config.resolution,
-            perception=robot.last,
-            wave=robot.cost_field(),
+            grid=agent.grid,
+            grid_config=agent.stages.grid,
+            resolution=agent.stages.planner.resolution,
+            costmap=agent.costmap,
+            perception=agent.last,
+            wave=agent.cost_field(),
             fx_baseline=geometry.fx * geometry.baseline,
-            rig=robot.rig,
+            rig=sim.rig,
             world=world.snapshot(),
+            truth=sim.truth,
         )
         obstacles = world.obstacles()
         with self._lock:
@@ -497,14 +512,13 @@ class Runner:
             self._snapshot_json = None
             self._published = published
             self._obstacles = obstacles
-            self._params = params_of(robot.config)
+            self._params = params_of(agent.config)
 
 
 # -- images (reader side, from immutable published data) ------------------------------------------
 def distance_field(data: Published) -> np.ndarray:
-    """o: metres from each cell to the nearest blocked cell of the published map (float64[R, C])."""
-    classes = grid.classify(data.grid.values, data.grid_config)
-    return planning.obstacle_distance(classes == grid.BLOCKED, data.resolution)
+    """o: metres from each cell to the nearest blocked cell of the published costmap (float64[R, C])."""
+    return data.costmap.clearance
 
 
 def field_to_grey(field_: np.ndarray) -> np.ndarray:
@@ -541,17 +555,26 @@ def _planar_plot(perception: Perception | None) -> np.ndarray:
     return image
 
 
+def seen_images(data: Published) -> dict[str, np.ndarray]:
+    """The images of the agent's last frame as the stereo stage saw them; with a range scan, the
+    rendered ones (for display)."""
+    if data.perception is not None and data.perception.images:
+        return dict(data.perception.images)
+    return {} if data.truth is None else data.truth.frame.images
+
+
 def _image(name: str, data: Published) -> np.ndarray:
     perception = data.perception
     if name in ("ref", "left", "top"):
-        if perception is None:
-            return np.zeros((1, 1), dtype=np.uint8)
-        return perception.frame.images[name]
+        images = seen_images(data)
+        return images[name] if name in images else np.zeros((1, 1), dtype=np.uint8)
     if name == "depth":
         if perception is None:
             return np.zeros((1, 1), dtype=np.uint8)
         if perception.stereo is None:  # the truth sensor: show the true depth
-            depth = perception.frame.depth["ref"]
+            if data.truth is None:
+                return np.zeros((1, 1), dtype=np.uint8)
+            depth = data.truth.depth["ref"]
         else:
             disparity = perception.stereo.disparity.astype(np.float64)
             with np.errstate(divide="ignore", invalid="ignore"):

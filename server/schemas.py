@@ -12,7 +12,7 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, RootModel, StrictBool
 
 from server.runner import PARAMS
-from spinoza.scenario import ObstacleSpec
+from spinoza.sim.scenario import ObstacleSpec
 
 MAX_SPEED = 50.0  # simulated seconds per real second, at most
 MIN_SPEED = 0.01  # and at least: slower than that is a pause

@@ -34,12 +34,12 @@ import viser
 import viser.transforms as vtf
 
 from server import runner as commands
-from server.runner import PARAMS, Published, Runner, distance_field, field_to_grey
-from spinoza import grid
+from server.runner import PARAMS, Published, Runner, distance_field, field_to_grey, seen_images
 from spinoza.geometry import Pose2, triangulate
-from spinoza.render import CAMERA_NAMES, Rig
-from spinoza.scenario import BoxSpec, obstacle_center, shipped_scenarios
-from spinoza.world import Solid
+from spinoza.mapping import grid
+from spinoza.sim.render import CAMERA_NAMES, Rig
+from spinoza.sim.scenario import BoxSpec, obstacle_center, shipped_scenarios
+from spinoza.sim.world import Solid
 
 DEFAULT_VISER_PORT = 8080
 POLL_PERIOD = 0.05  # wall s between looks at the runner's snapshot (pose redraws at up to 20 Hz)
@@ -153,9 +153,8 @@ def planar_points(
 
 
 def _robot_to_world(p_robot: np.ndarray, T_world_robot: Pose2) -> np.ndarray:
-    c, s = math.cos(T_world_robot.theta), math.sin(T_world_robot.theta)
-    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return p_robot @ R.T + np.array([T_world_robot.x, T_world_robot.y, 0.0])
+    """Points float[N, 3] (m) of the robot frame in the world frame (heights unchanged)."""
+    return np.column_stack([T_world_robot.apply(p_robot[:, :2]), p_robot[:, 2]])
 
 
 def height_rgb(z: np.ndarray) -> np.ndarray:
@@ -550,8 +549,11 @@ class Viz:
         if perception is None:
             return
         scene = self.server.scene
+        images = seen_images(data)
         for name in CAMERA_NAMES:
-            image = _rgb(perception.frame.images[name])
+            if name not in images:
+                continue
+            image = _rgb(images[name])
             self._images[name].image = image
             frustum = self._drawn.get(f"/robot/cameras/{name}")
             if frustum is not None:

@@ -21,12 +21,19 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from spinoza import bench, calibration, grid, imageio, mapfiles, metrics, planning, stereo
-from spinoza.calibration import CalibrationError, RigFileError
-from spinoza.render import CAMERA_NAMES, Renderer, RigConfig, make_raw_rig, make_rig
-from spinoza.robot import Robot, RobotConfig
-from spinoza.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
-from spinoza.world import World
+from spinoza import bench, calibrate, imageio, metrics
+from spinoza.agent import AgentConfig, Mode
+from spinoza.calibrate import CalibrationError
+from spinoza.conventions import CAMERA_NAMES
+from spinoza.mapping import grid
+from spinoza.navigation import planning
+from spinoza.perception import calibration, stereo
+from spinoza.perception.calibration import RigFileError
+from spinoza.sim import mapfiles
+from spinoza.sim.render import Renderer, RigConfig, make_raw_rig, make_rig
+from spinoza.sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+from spinoza.sim.world import World
+from spinoza.simulation import Simulation, SimulationConfig
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_COMPLETED = 0, 1, 3
 DEFAULT_MAX_SIM_TIME = 1200.0  # s
@@ -72,7 +79,7 @@ def _calibration(scenario: Scenario, rig: str | None) -> calibration.RigCalibrat
     raw cameras."""
     if scenario.rig.model != "raw" and rig is None:
         return None
-    return calibration.load_rig(calibration.DEFAULT_RIG_FILE if rig is None else rig, scenario.rig)
+    return calibrate.load_rig(calibration.DEFAULT_RIG_FILE if rig is None else rig, scenario.rig)
 
 
 def _fmt_pair(values: list[float], digits: int = 3) -> str:
@@ -84,17 +91,17 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".json":
         raise CliError(f"--out: the rig file must end in .json, got {out.name!r}")
-    poses = calibration.DEFAULT_POSES
+    poses = calibrate.DEFAULT_POSES
     if scenario.rig.model != "raw":
         raise CliError(f"--scenario: {scenario.name!r} has an ideal rig (rig.model 'ideal')")
-    calibration.find_target(scenario)  # no target: refused before the progress bar starts
+    calibrate.find_target(scenario)  # no target: refused before the progress bar starts
     with tqdm(total=2 * len(poses), unit="step", file=sys.stderr, disable=args.quiet, leave=False) as bar:
-        run = calibration.calibrate(scenario, poses, progress=lambda _: bar.update(1))
+        run = calibrate.calibrate(scenario, poses, progress=lambda _: bar.update(1))
     try:
         calibration.save_rig(out, run.calibration)
     except OSError as error:
         raise CliError(f"--out: cannot write {out}: {error.strerror}") from None
-    report = calibration.truth_report(run, scenario)
+    report = calibrate.truth_report(run, scenario)
     if args.json:
         print(json.dumps(report))
         return EXIT_OK
@@ -149,7 +156,7 @@ def cmd_render(args: argparse.Namespace) -> int:
             imageio.write_png(out / f"raw_{name}.png", frame.images[name])
             written.append(out / f"raw_{name}.png")
         # what the stereo stage sees, with the truth in the rectified reference camera
-        frame = calibration.rectify_frame(frame, calibration.warp_tables(calib), calib)
+        frame = calibrate.rectify_frame(frame, calibration.warp_tables(calib), calib)
     for name in CAMERA_NAMES:
         imageio.write_png(out / f"{name}.png", frame.images[name])
         imageio.write_pfm(out / f"depth_{name}.pfm", frame.depth[name])
@@ -224,28 +231,31 @@ def cmd_stereo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _write_run_outputs(out: Path, robot: Robot, trajectory: list[tuple[float, ...]]) -> list[str]:
+def _write_run_outputs(out: Path, sim: Simulation, trajectory: list[tuple[float, ...]]) -> list[str]:
+    agent = sim.agent
+    assert agent is not None
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise CliError(f"--out: cannot create {out}: {error.strerror}") from None
-    pgm, yaml_path = grid.to_ros(robot.grid, out / "map", "trinary", robot.grid_config)
-    imageio.write_png(out / "map.png", grid.to_png(robot.grid))
+    pgm, yaml_path = grid.to_ros(agent.grid, out / "map", "trinary", agent.stages.grid)
+    imageio.write_png(out / "map.png", grid.to_png(agent.grid))
     with open(out / "trajectory.csv", "w", encoding="utf-8") as f:
         f.write("t,x,y,theta,odom_x,odom_y,odom_theta\n")
         f.writelines(",".join(f"{v:.4f}" for v in row) + "\n" for row in trajectory)
     written = [pgm.name, yaml_path.name, "map.png", "trajectory.csv"]
-    if robot.last is not None:
-        frame = robot.last.frame
-        for name, image in frame.images.items():
+    last = agent.last
+    if last is not None:
+        images = last.images if last.images else (sim.truth.frame.images if sim.truth is not None else {})
+        for name, image in images.items():
             imageio.write_png(out / f"{name}.png", image)
             written.append(f"{name}.png")
-        if robot.last.stereo is not None:
-            disparity = robot.last.stereo.disparity
+        if last.stereo is not None:
+            disparity = last.stereo.disparity
+            geometry = sim.spec.rig.geometry
             imageio.write_pfm(out / "disparity.pfm", disparity)
             imageio.write_png(
-                out / "depth.png",
-                imageio.depth_to_grey(robot.geometry.fx * robot.geometry.baseline / disparity),
+                out / "depth.png", imageio.depth_to_grey(geometry.fx * geometry.baseline / disparity)
             )
             written += ["disparity.pfm", "depth.png"]
     return written
@@ -257,35 +267,39 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise CliError(f"--max-sim-time: must be a positive number of seconds, got {args.max_sim_time}")
     goal = _floats(args.goal, 2, "--goal") if args.goal is not None else None
     _calibration(scenario, args.rig)  # a bad rig file is refused before anything runs
-    robot = Robot(RobotConfig(views=args.views, truth_sensor=args.truth_sensor, rig_file=args.rig))
-    robot.reset(scenario, args.seed)
+    sim = Simulation.with_agent(
+        SimulationConfig(truth_sensor=args.truth_sensor, rig_file=args.rig), AgentConfig(views=args.views)
+    )
+    sim.reset(scenario, args.seed)
+    agent = sim.agent
+    assert agent is not None
     try:
         if goal is not None:
-            robot.set_goal(goal[0], goal[1])
+            agent.set_goal(goal[0], goal[1])
         else:
-            robot.start_exploring()
+            agent.start_exploring()
     except ValueError as error:
         raise CliError(f"--goal: {error}") from None
     monitor = metrics.Monitor()
-    monitor.observe(robot)
+    monitor.observe(sim)
     limit = args.max_sim_time if args.max_sim_time is not None else DEFAULT_MAX_SIM_TIME
     trajectory: list[tuple[float, ...]] = []
-    world = robot.world
+    world = sim.world
     assert world is not None
     with tqdm(total=round(limit), unit="sim s", file=sys.stderr, disable=args.quiet, leave=False) as bar:
         shown = 0
-        while robot.mode in ("goto", "explore") and world.time < limit - 1e-9:
-            state = robot.step()
-            monitor.observe(robot)
-            p, o = state.T_world_robot, state.T_odom_robot
-            trajectory.append((state.time, p.x, p.y, p.theta, o.x, o.y, o.theta))
-            if int(state.time) > shown:
-                bar.update(int(state.time) - shown)
-                shown = int(state.time)
-                bar.set_postfix(status=state.status, collisions=state.collisions, refresh=False)
-    summary = monitor.summary(robot)
+        while agent.mode in (Mode.GOTO, Mode.EXPLORE) and world.time < limit - 1e-9:
+            sim.step()
+            monitor.observe(sim)
+            p, o = world.robot_pose().wrapped(), agent.T_odom_robot.wrapped()
+            trajectory.append((world.time, p.x, p.y, p.theta, o.x, o.y, o.theta))
+            if int(world.time) > shown:
+                bar.update(int(world.time) - shown)
+                shown = int(world.time)
+                bar.set_postfix(status=str(agent.status), collisions=world.collisions, refresh=False)
+    summary = monitor.summary(sim)
     if args.out:
-        summary["written"] = _write_run_outputs(Path(args.out), robot, trajectory)
+        summary["written"] = _write_run_outputs(Path(args.out), sim, trajectory)
     if args.json:
         print(json.dumps(summary))
     else:

@@ -16,20 +16,52 @@ import numpy as np
 Point = tuple[float, float]
 
 
+def wrap_angle(angle: float) -> float:
+    """``angle`` (rad) wrapped to (-pi, pi]."""
+    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi  # in [-pi, pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
 @dataclass(frozen=True)
 class Pose2:
-    """A planar pose: position (m) and heading (rad, counter-clockwise from +x)."""
+    """A planar pose ``T_a_b``: frame b's origin (m) and heading (rad, counter-clockwise from +x)
+    in frame a. Headings are kept as given; :meth:`wrapped` and :func:`wrap_angle` bring them to
+    (-pi, pi] where they are reported."""
 
     x: float
     y: float
     theta: float
 
     def compose(self, other: Pose2) -> Pose2:
-        """``self * other``: ``other`` expressed in this pose's frame, mapped to the outer frame."""
+        """``self * other`` (``T_a_b * T_b_c = T_a_c``): ``other`` expressed in this pose's frame,
+        mapped to the outer frame."""
         c, s = math.cos(self.theta), math.sin(self.theta)
         return Pose2(
             self.x + c * other.x - s * other.y, self.y + s * other.x + c * other.y, self.theta + other.theta
         )
+
+    def inverse(self) -> Pose2:
+        """``T_b_a`` for this ``T_a_b``: ``pose.compose(pose.inverse())`` is the identity."""
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        return Pose2(-c * self.x - s * self.y, s * self.x - c * self.y, -self.theta)
+
+    def between(self, other: Pose2) -> Pose2:
+        """``T_b_c = T_a_b^-1 * T_a_c``: ``other`` (in frame a) seen from this pose (the difference
+        taken before the rotation, which keeps small motions exact)."""
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        dx, dy = other.x - self.x, other.y - self.y
+        return Pose2(c * dx + s * dy, -s * dx + c * dy, other.theta - self.theta)
+
+    def apply(self, points: np.ndarray) -> np.ndarray:
+        """Points (float[N, 2] or float[2], m) in frame b mapped to frame a."""
+        p = np.asarray(points, dtype=float)
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        x, y = p[..., 0], p[..., 1]
+        return np.stack([self.x + c * x - s * y, self.y + s * x + c * y], axis=-1)
+
+    def wrapped(self) -> Pose2:
+        """The same pose with its heading in (-pi, pi]."""
+        return Pose2(self.x, self.y, wrap_angle(self.theta))
 
 
 def box_corners(center: Point, size: Point, angle: float) -> np.ndarray:

@@ -13,11 +13,11 @@ import cv2
 import numpy as np
 
 from spinoza.geometry import Pose2
-from spinoza.stereo import RigGeometry
-from spinoza.world import World
+from spinoza.perception.stereo import RigGeometry
+from spinoza.sim.world import World
 
 if TYPE_CHECKING:
-    from spinoza.robot import Robot
+    from spinoza.simulation import Simulation
 
 BAD_PIXEL_THRESHOLD = 1.0  # px, the Middlebury convention
 
@@ -183,28 +183,29 @@ def map_score(
 
 class Monitor:
     """Accumulates a run's metrics (DESIGN 6) from the outside of the loop: after every step it looks
-    at the robot's newest frame and the world's truth. The robot itself never sees any of this."""
+    at the agent's newest frame beside that frame's truth, and at the world. The agent itself never
+    sees any of this."""
 
     def __init__(self) -> None:
         self.stereo = StereoAccuracy(0, 0, 0, 0.0)
         self.range_errors: list[float] = []
         self._frames_seen = -1
 
-    def observe(self, robot: Robot) -> None:
+    def observe(self, sim: Simulation) -> None:
         """Call after reset and after every step."""
-        if robot.frames == self._frames_seen or robot.last is None:
+        agent, truth = sim.agent, sim.truth
+        if agent is None or agent.frames == self._frames_seen or agent.last is None or truth is None:
             return
-        self._frames_seen = robot.frames
-        perception = robot.last
-        frame = perception.frame
+        self._frames_seen = agent.frames
+        perception = agent.last
+        g = sim.spec.rig.geometry
         if perception.stereo is not None:
-            mask = obstacle_pixels(frame.depth["ref"], robot.geometry)
-            self.stereo = self.stereo + stereo_accuracy(perception.stereo.disparity, frame.disparity, mask)
+            mask = obstacle_pixels(truth.depth["ref"], g)
+            self.stereo = self.stereo + stereo_accuracy(perception.stereo.disparity, truth.disparity, mask)
         planar = perception.planar
         cols = np.flatnonzero(planar.valid & (planar.row >= 0))
         if cols.size:
-            depth = frame.depth["ref"][planar.row[cols], cols]
-            g = robot.geometry
+            depth = truth.depth["ref"][planar.row[cols], cols]
             xn = (cols - g.cx) / g.fx
             forward = depth + g.camera_position[0]
             left = -xn * depth + g.camera_position[1]
@@ -212,24 +213,25 @@ class Monitor:
             ok = np.isfinite(true_range)
             self.range_errors.extend(np.abs(planar.range[cols][ok] - true_range[ok]).tolist())
 
-    def summary(self, robot: Robot) -> dict[str, object]:
+    def summary(self, sim: Simulation) -> dict[str, object]:
         """The final metrics as one JSON-ready object."""
-        world = robot.world
-        scenario = robot.scenario
-        assert world is not None and scenario is not None
-        truth = world.raster(robot.grid.resolution)
-        start = robot.grid.world_to_cell(scenario.robot.start[0], scenario.robot.start[1])
-        reachable = reachable_free(truth, start, scenario.robot.radius, robot.grid.resolution)
-        score = map_score(robot.classes(), truth, reachable, robot.grid.resolution)
-        state = robot.state()
-        report = robot.exploration.report if robot.exploration is not None else None
+        world, scenario, agent = sim.world, sim.scenario, sim.agent
+        assert world is not None and scenario is not None and agent is not None
+        occupancy = agent.grid
+        truth = world.raster(occupancy.resolution)
+        start = occupancy.world_to_cell(scenario.robot.start[0], scenario.robot.start[1])
+        reachable = reachable_free(truth, start, scenario.robot.radius, occupancy.resolution)
+        score = map_score(agent.classes(), truth, reachable, occupancy.resolution)
+        state = agent.state()
+        report = agent.exploration.report if agent.exploration is not None else None
         return {
             "scenario": scenario.name,
-            "seed": robot.seed,
-            "mode": state.mode,
-            "status": state.status,
+            "seed": sim.seed,
+            "mode": str(state.mode),
+            "status": str(state.status),
             "goal": state.goal,
-            "views": "truth-sensor" if robot.config.truth_sensor else robot.config.views,
+            "unreachable": None if state.unreachable is None else str(state.unreachable),
+            "views": "truth-sensor" if sim.config.truth_sensor else agent.config.views,
             **score.as_dict(),
             "stereo_density": round(self.stereo.density, 4),
             "stereo_bad_pixel_rate": round(self.stereo.bad_pixel_rate, 4),
@@ -239,11 +241,11 @@ class Monitor:
             "collisions": world.collisions,
             "collisions_with_movers": world.collisions_movers,
             "collisions_caused_by_robot": world.collisions_caused_by_robot,
-            "distance_travelled": round(robot.distance_travelled, 3),
+            "distance_travelled": round(sim.distance_travelled, 3),
             "sim_time": round(world.time, 3),
-            "wall_time": round(robot.wall_time, 3),
-            "real_time_factor": round(world.time / robot.wall_time, 2) if robot.wall_time > 0 else None,
-            "min_clearance": round(robot.min_clearance, 4),
-            "frames": robot.frames,
+            "wall_time": round(sim.wall_time, 3),
+            "real_time_factor": round(world.time / sim.wall_time, 2) if sim.wall_time > 0 else None,
+            "min_clearance": round(sim.min_clearance, 4),
+            "frames": agent.frames,
             "unknown_left": report.as_dict() if report is not None else None,
         }

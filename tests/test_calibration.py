@@ -1,7 +1,7 @@
 """Facts about the raw cameras, their calibration and rectification (issue: calibration, paper 3.1).
 
 One calibration of the ``calibration`` world is made per session and shared by the tests; the truth it
-is compared with is the rendered rig (:func:`spinoza.render.make_raw_rig`), which the calibration
+is compared with is the rendered rig (:func:`spinoza.sim.render.make_raw_rig`), which the calibration
 itself never reads.
 """
 
@@ -16,15 +16,20 @@ import cv2
 import numpy as np
 import pytest
 
-from spinoza import calibration, imageio, metrics, stereo
-from spinoza.calibration import CalibrationError, CalibrationPose, CalibrationRun, RigFileError
+from spinoza import calibrate, imageio, metrics
+from spinoza.agent import AgentConfig
+from spinoza.calibrate import CalibrationError, CalibrationPose, CalibrationRun
 from spinoza.cli import main
-from spinoza.render import Renderer, Rig, RigConfig, make_raw_rig, make_rig
-from spinoza.robot import Robot, RobotConfig, rig_geometry, stereo_views
-from spinoza.scenario import Scenario, load_scenario
-from spinoza.world import World
+from spinoza.conventions import VIEW_OFFSETS
+from spinoza.perception import calibration, stereo
+from spinoza.perception.calibration import RigFileError
+from spinoza.perception.frames import stereo_views
+from spinoza.sim.render import Renderer, Rig, RigConfig, make_raw_rig, make_rig
+from spinoza.sim.scenario import Scenario, load_scenario
+from spinoza.sim.world import World
+from spinoza.simulation import Simulation, SimulationConfig, rig_geometry
 
-LOOP_STEREO = RobotConfig().stereo
+LOOP_STEREO = AgentConfig().stereo
 
 
 def _raw(scenario: Scenario) -> Scenario:
@@ -43,7 +48,7 @@ def truth(scenario: Scenario) -> Rig:
 
 @pytest.fixture(scope="session")
 def run(scenario: Scenario) -> CalibrationRun:
-    return calibration.calibrate(scenario)
+    return calibrate.calibrate(scenario)
 
 
 def test_raw_cameras_are_320x240_distorted_and_misaligned_within_the_limits(truth: Rig) -> None:
@@ -106,7 +111,7 @@ def test_extrinsics_are_recovered_to_a_few_mm_and_a_fraction_of_a_degree(
 
 
 def test_after_rectification_the_target_has_no_cross_disparity(run: CalibrationRun) -> None:
-    residual = calibration.rectified_residuals(run)
+    residual = calibrate.rectified_residuals(run)
     assert residual["left_vertical"] <= 0.3
     assert residual["top_horizontal"] <= 0.3
     # and the unrectified raw corners do have it: rectification is doing the work
@@ -117,7 +122,7 @@ def test_after_rectification_the_target_has_no_cross_disparity(run: CalibrationR
 
 
 def test_the_shipped_rig_file_is_what_calibration_gives_today(run: CalibrationRun) -> None:
-    shipped = calibration.load_rig(calibration.DEFAULT_RIG_FILE)
+    shipped = calibrate.load_rig(calibration.DEFAULT_RIG_FILE)
     fresh = run.calibration
     assert shipped.rig_seed == fresh.rig_seed == RigConfig().rig_seed
     for a, b in zip(shipped.cameras, fresh.cameras, strict=True):
@@ -131,7 +136,7 @@ def test_the_shipped_rig_file_is_what_calibration_gives_today(run: CalibrationRu
 def test_a_rig_file_round_trips(run: CalibrationRun, tmp_path: Path) -> None:
     path = tmp_path / "rig.json"
     calibration.save_rig(path, run.calibration)
-    back = calibration.load_rig(path)
+    back = calibrate.load_rig(path)
     for a, b in zip(back.cameras, run.calibration.cameras, strict=True):
         np.testing.assert_array_equal(a.K, b.K)
         assert a.dist == b.dist and a.position == b.position
@@ -164,13 +169,13 @@ def _broken(tmp_path: Path, change: object) -> Path:
 )
 def test_a_bad_rig_file_is_refused_naming_the_field(tmp_path: Path, change: object, message: str) -> None:
     with pytest.raises(RigFileError, match=message.replace(".", r"\.").replace("(", r"\(")):
-        calibration.load_rig(_broken(tmp_path, change))
+        calibrate.load_rig(_broken(tmp_path, change))
 
 
 def test_a_rig_file_of_another_rig_is_refused(tmp_path: Path) -> None:
     path = _broken(tmp_path, lambda d: d.__setitem__("rig_seed", 99))
     with pytest.raises(RigFileError, match=r"rig_seed 99.*rig_seed 1: run spinoza calibrate"):
-        calibration.load_rig(path, load_scenario("lab").rig)
+        calibrate.load_rig(path, load_scenario("lab").rig)
 
 
 def test_a_target_out_of_view_is_a_clear_error(scenario: Scenario) -> None:
@@ -178,14 +183,14 @@ def test_a_target_out_of_view_is_a_clear_error(scenario: Scenario) -> None:
     with pytest.raises(
         CalibrationError, match=r"view 2 \(forward \+0.00 m, yaw \+70.0 deg\): the target is out of view"
     ):
-        calibration.calibrate(scenario, poses)
+        calibrate.calibrate(scenario, poses)
 
 
 def test_a_world_without_a_target_cannot_be_calibrated() -> None:
     with pytest.raises(CalibrationError, match="ideal rig"):
-        calibration.calibrate(load_scenario("lab"))
+        calibrate.calibrate(load_scenario("lab"))
     with pytest.raises(CalibrationError, match="no checkerboard target"):
-        calibration.calibrate(_raw(load_scenario("lab")))
+        calibrate.calibrate(_raw(load_scenario("lab")))
 
 
 # -- stereo on rectified raw images -----------------------------------------------------------------
@@ -212,7 +217,7 @@ def lab_accuracy(run: CalibrationRun) -> dict[str, metrics.StereoAccuracy]:
     for seed, pose in enumerate(metrics.free_poses(world, 8, np.random.default_rng(11))):
         snapshot = dataclasses.replace(world.snapshot(), T_world_robot=pose)
         frame = ideal.render(snapshot, np.random.default_rng(seed))
-        ref, views = stereo_views(frame)
+        ref, views = stereo_views(frame.images, "trinocular", VIEW_OFFSETS)
         result = stereo.match(ref, views, LOOP_STEREO, ideal_geometry)
         add(
             "ideal",
@@ -221,14 +226,14 @@ def lab_accuracy(run: CalibrationRun) -> dict[str, metrics.StereoAccuracy]:
             metrics.obstacle_pixels(frame.depth["ref"], ideal_geometry),
         )
         raw_frame = raw.render(snapshot, np.random.default_rng(seed))
-        rectified = calibration.rectify_frame(raw_frame, tables, calib)
+        rectified = calibrate.rectify_frame(raw_frame, tables, calib)
         mask = metrics.obstacle_pixels(rectified.depth["ref"], geometry)
-        ref, views = stereo_views(rectified, offsets=calib.view_offsets)
+        ref, views = stereo_views(rectified.images, "trinocular", calib.view_offsets)
         add("rectified", stereo.match(ref, views, LOOP_STEREO, geometry).disparity, rectified.disparity, mask)
         plain = {
             k: cv2.resize(v, (128, 120), interpolation=cv2.INTER_AREA) for k, v in raw_frame.images.items()
         }
-        ref, views = stereo_views(dataclasses.replace(rectified, images=plain))
+        ref, views = stereo_views(plain, "trinocular", VIEW_OFFSETS)
         add(
             "tables off", stereo.match(ref, views, LOOP_STEREO, geometry).disparity, rectified.disparity, mask
         )
@@ -261,7 +266,7 @@ def test_the_rectified_truth_matches_the_ideal_cameras_truth_to_calibration_accu
     world = World(scenario)
     calib = run.calibration
     raw = Renderer(make_raw_rig(RigConfig.from_spec(scenario.rig))).render(world.snapshot())
-    rectified = calibration.rectify_frame(raw, calibration.warp_tables(calib), calib)
+    rectified = calibrate.rectify_frame(raw, calibration.warp_tables(calib), calib)
     ideal = Renderer(make_rig(RigConfig.from_spec(scenario.rig))).render(world.snapshot())
     both = np.isfinite(rectified.disparity) & np.isfinite(ideal.disparity)
     assert both.mean() > 0.9
@@ -272,27 +277,30 @@ def test_the_rectified_truth_matches_the_ideal_cameras_truth_to_calibration_accu
 
 
 def test_the_robot_sees_raw_images_through_its_rig_file() -> None:
-    robot = Robot()
-    robot.reset(_raw(load_scenario("lab")))
-    assert robot.calibration is not None and robot.last is not None and robot.last.raw is not None
-    assert robot.last.raw.images["ref"].shape == (240, 320)
-    assert robot.last.frame.images["ref"].shape == (120, 128)
-    shipped = calibration.load_rig(calibration.DEFAULT_RIG_FILE)
-    assert robot.geometry == calibration.stereo_geometry(shipped)
-    assert robot.view_offsets == shipped.view_offsets
+    sim = Simulation.with_agent()
+    observation = sim.reset(_raw(load_scenario("lab")))
+    agent = sim.agent
+    assert agent is not None and agent.spec is not None and agent.last is not None
+    assert observation.images is not None and observation.images["ref"].shape == (240, 320)
+    assert agent.last.images["ref"].shape == (120, 128)  # what the stereo stage saw: rectified
+    shipped = calibrate.load_rig(calibration.DEFAULT_RIG_FILE)
+    assert agent.spec.rig.geometry == calibration.stereo_geometry(shipped)
+    assert dict(agent.spec.rig.view_offsets) == shipped.view_offsets
 
 
 def test_an_ideal_rig_needs_no_rig_file(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(calibration, "DEFAULT_RIG_FILE", Path("/nonexistent.json"))
-    robot = Robot()
-    robot.reset(load_scenario("lab"))  # the default rig is ideal
-    assert robot.calibration is None and robot.last is not None and robot.last.raw is None
+    sim = Simulation.with_agent()
+    observation = sim.reset(load_scenario("lab"))  # the default rig is ideal
+    assert sim.calibration is None and sim.spec.rig.calibration is None
+    assert observation.images is not None and observation.images["ref"].shape == (120, 128)
 
 
 def test_a_rig_file_implies_raw_cameras() -> None:
-    robot = Robot(RobotConfig(rig_file=str(calibration.DEFAULT_RIG_FILE)))
-    robot.reset(load_scenario("lab"))
-    assert robot.calibration is not None and robot.last is not None and robot.last.raw is not None
+    sim = Simulation.with_agent(SimulationConfig(rig_file=str(calibration.DEFAULT_RIG_FILE)))
+    observation = sim.reset(load_scenario("lab"))
+    assert sim.spec.rig.calibration is not None
+    assert observation.images is not None and observation.images["ref"].shape == (240, 320)
 
 
 def test_calibrate_writes_a_rig_file_and_reports_beside_the_truth(
@@ -302,7 +310,7 @@ def test_calibrate_writes_a_rig_file_and_reports_beside_the_truth(
     assert main(["calibrate", "--scenario", "calibration", "--out", str(out), "--quiet"]) == 0
     text = capsys.readouterr().out
     assert "reprojection RMS" in text and "centre of rotation" in text and "(true " in text
-    calibration.load_rig(out, load_scenario("lab").rig)
+    calibrate.load_rig(out, load_scenario("lab").rig)
     assert (
         main(
             [

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
 import pytest
 
-from spinoza import control
 from spinoza.geometry import Pose2
+from spinoza.navigation import control
 
 CONFIG = control.ControlConfig()
 STRAIGHT = np.array([[x, 0.0] for x in np.arange(0.0, 3.01, 0.05)])
@@ -56,27 +55,3 @@ def test_near_obstacles_slow_the_robot_down() -> None:
 def test_arrival_within_the_goal_tolerance() -> None:
     command = control.follow(Pose2(2.96, 0.0, 0.0), STRAIGHT, CONFIG)
     assert command.arrived and command.v == 0.0
-
-
-def test_noise_free_odometry_follows_the_true_motion_exactly() -> None:
-    odometry = control.Odometry(Pose2(1.0, 2.0, 0.3), (0.0, 0.0), np.random.default_rng(0))
-    truth = [Pose2(1.0, 2.0, 0.3), Pose2(1.2, 2.1, 0.5), Pose2(1.1, 2.4, 1.4)]
-    for prev, now in itertools.pairwise(truth):
-        odometry.update(prev, now)
-    assert odometry.pose.x == pytest.approx(1.1) and odometry.pose.y == pytest.approx(2.4)
-    assert odometry.pose.theta == pytest.approx(1.4)
-
-
-def test_noisy_odometry_drifts_and_is_repeatable_for_a_seed() -> None:
-    def final(seed: int) -> Pose2:
-        odometry = control.Odometry(Pose2(0.0, 0.0, 0.0), (0.05, 0.05), np.random.default_rng(seed))
-        prev = Pose2(0.0, 0.0, 0.0)
-        for k in range(1, 101):
-            now = Pose2(0.05 * k, 0.0, 0.0)
-            odometry.update(prev, now)
-            prev = now
-        return odometry.pose
-
-    assert final(1) == final(1)
-    assert final(1) != final(2)
-    assert final(1).x != pytest.approx(5.0, abs=1e-9)

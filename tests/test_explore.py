@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from spinoza import explore, planning
+from spinoza.navigation import explore, planning
 
 CONFIG = planning.PlannerConfig(resolution=1.0, robot_radius=0.0, safe_distance=1.0, alpha_max=1.0)
 

@@ -1,4 +1,5 @@
-"""The occupancy grid (spinoza.grid): exact values of ray updates on tiny hand-made grids, classes, files.
+"""The occupancy grid (spinoza.mapping.grid): exact values of ray updates on tiny hand-made grids,
+classes, files.
 
 Most grids here are 10 x 10 cells of 1 m (Nav2's costmap tests do the same), so the cells a ray crosses
 can be worked out by hand: cell (row, col) covers x in [col, col + 1), y in [row, row + 1).
@@ -14,8 +15,9 @@ import numpy as np
 import pytest
 import yaml
 
-from spinoza import grid, mapfiles
 from spinoza.geometry import Pose2
+from spinoza.mapping import grid
+from spinoza.sim import mapfiles
 
 # 1 m cells, footprint clearing off, a long mapping range: only what the rays do
 CFG = grid.GridConfig(resolution=1.0, max_range=20.0, footprint_radius=0.0)
@@ -247,7 +249,7 @@ def test_ros_trinary_round_trip_keeps_the_classes_and_flips_rows(tmp_path: Path)
     meta = yaml.safe_load(yml.read_text())
     assert meta["image"] == "map.pgm" and meta["mode"] == "trinary" and meta["negate"] == 0
     assert meta["resolution"] == 0.25 and meta["origin"] == [-1.5, 2.0, 0.0]
-    back = grid.from_ros(yml)
+    back = mapfiles.grid_from_ros(yml)
     assert np.array_equal(grid.classify(back.values), grid.classify(g.values))
     assert (back.resolution, back.origin) == (0.25, (-1.5, 2.0))
     omap = mapfiles.read_ros_map(yml)  # the thresholds agree with map_server's reading of the pixels
@@ -263,7 +265,7 @@ def test_ros_scale_round_trip_keeps_values_within_1(tmp_path: Path) -> None:
     image = read_pgm(pgm)
     assert image[6, 0] == 0 and image[0, 4] == 255  # 255 - value, rows flipped
     assert yaml.safe_load(yml.read_text())["mode"] == "scale"
-    back = grid.from_ros(yml)
+    back = mapfiles.grid_from_ros(yml)
     assert np.max(np.abs(back.values.astype(int) - values.astype(int))) <= 1
     classes = grid.classify(values)
     assert np.array_equal(grid.classify(back.values), classes)
@@ -283,9 +285,9 @@ def test_to_ros_rejects_an_unknown_mode(tmp_path: Path) -> None:
         grid.to_ros(asymmetric(), tmp_path / "m", mode="raw")  # type: ignore[arg-type]
 
 
-def test_from_ros_of_a_missing_file_names_it(tmp_path: Path) -> None:
+def test_grid_from_ros_of_a_missing_file_names_it(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"nope\.yaml"):
-        grid.from_ros(tmp_path / "nope.yaml")
+        mapfiles.grid_from_ros(tmp_path / "nope.yaml")
 
 
 # -- bad input -------------------------------------------------------------------------------------

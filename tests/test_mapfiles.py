@@ -1,4 +1,4 @@
-"""Map files as worlds (spinoza.mapfiles): readers, the rectangle cover, walls, start pose, errors."""
+"""Map files as worlds (spinoza.sim.mapfiles): readers, the rectangle cover, walls, start pose, errors."""
 
 from __future__ import annotations
 
@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from spinoza import geometry, mapfiles
-from spinoza.scenario import Scenario, ScenarioError, WallSpec, load_scenario
-from spinoza.world import World
+from spinoza import geometry
+from spinoza.sim import mapfiles
+from spinoza.sim.scenario import Scenario, ScenarioError, WallSpec, load_scenario
+from spinoza.sim.world import World
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 TURTLEBOT = DATA / "ros-map-turtlebot3" / "map.yaml"

@@ -1,4 +1,5 @@
-"""Planning (spinoza.planning): chamfer distance, alpha, wavefront, descent, plan, exploration, errors.
+"""Planning (spinoza.navigation.planning): chamfer distance, alpha, wavefront, descent, plan,
+exploration, errors.
 
 Hand-made 10x10 grids with exact values (Nav2's costmap tests are the model); ``[row, col]`` cells.
 """
@@ -11,9 +12,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from spinoza import planning
-from spinoza.bench_plan import random_rectangles, scipy_graph, scipy_wave
-from spinoza.planning import SQRT2, DescentRule, PlannerConfig
+from spinoza.bench.plan import random_rectangles, scipy_graph, scipy_wave
+from spinoza.navigation import planning
+from spinoza.navigation.planning import SQRT2, DescentRule, PlannerConfig
 
 S = SQRT2
 OCTILE = PlannerConfig(resolution=1.0, robot_radius=0.0, safe_distance=1.0, alpha_max=1.0)

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from spinoza import planning
-from spinoza.mapfiles import read_movingai_map
-from spinoza.planning import PlannerConfig
+from spinoza.navigation import planning
+from spinoza.navigation.planning import PlannerConfig
+from spinoza.sim.mapfiles import read_movingai_map
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 OCTILE = PlannerConfig(resolution=1.0, robot_radius=0.0, safe_distance=1.0, alpha_max=1.0)

@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
-from spinoza.render import Renderer, RigConfig, RigFrame, make_rig
-from spinoza.scenario import parse_scenario
-from spinoza.world import World
+from spinoza.sim.render import Renderer, RigConfig, RigFrame, make_rig
+from spinoza.sim.scenario import parse_scenario
+from spinoza.sim.world import World
 
 RIG = make_rig(RigConfig())
 

@@ -1,4 +1,4 @@
-"""The scenario format (spinoza.scenario, DESIGN 4): defaults, and one refusal per kind of bad input.
+"""The scenario format (spinoza.sim.scenario, DESIGN 4): defaults, and one refusal per kind of bad input.
 
 Every refusal is a :class:`ScenarioError` whose message names the source, the field path (as
 ``walls[0].points``) and the reason.
@@ -14,8 +14,9 @@ from typing import Any, get_args
 
 import pytest
 
-from spinoza import geometry, textures
-from spinoza.scenario import (
+from spinoza import geometry
+from spinoza.sim import textures
+from spinoza.sim.scenario import (
     MAX_GRID_CELLS,
     MAX_OBSTACLES,
     SCENARIO_DIR,

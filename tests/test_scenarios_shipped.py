@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from spinoza import geometry
-from spinoza.scenario import (
+from spinoza.sim.scenario import (
     SCENARIO_DIR,
     BoxSpec,
     CircleSpec,

@@ -12,7 +12,7 @@ from fastapi.testclient import TestClient
 from server.app import create_app
 from server.runner import IMAGE_NAMES, Runner
 from server.schemas import StateResponse
-from spinoza.scenario import shipped_scenarios
+from spinoza.sim.scenario import shipped_scenarios
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 BOX = {"type": "box", "center": [6.0, 6.0], "size": [0.5, 0.5]}
@@ -152,8 +152,9 @@ def test_params_read_and_change_the_loop_s_parameters(client: TestClient) -> Non
     changed = client.patch("/api/params", json={"alpha_max": 3.5, "max_range": 3.0})
     assert changed.status_code == 200
     assert changed.json() == {**params, "alpha_max": 3.5, "max_range": 3.0}
-    robot = runner_of(client).robot
-    assert robot.planner_config.alpha_max == 3.5 and robot.grid_config.max_range == 3.0
+    agent = runner_of(client).agent
+    assert agent is not None
+    assert agent.stages.planner.alpha_max == 3.5 and agent.stages.grid.max_range == 3.0
     assert client.patch("/api/params", json={}).json() == changed.json()  # nothing asked, nothing changed
     assert_still_running(client)
 
@@ -262,8 +263,8 @@ def test_unknown_image_is_404(client: TestClient) -> None:
 
 # -- failures inside a step --------------------------------------------------------------------------
 def test_a_failing_step_pauses_with_the_error_and_the_server_answers(client: TestClient) -> None:
-    robot = runner_of(client).robot
-    original = robot.step
+    sim = runner_of(client).sim
+    original = sim.step
     calls = {"n": 0}
 
     def failing_once() -> Any:
@@ -272,7 +273,7 @@ def test_a_failing_step_pauses_with_the_error_and_the_server_answers(client: Tes
             raise RuntimeError("boom in the physics")
         return original()
 
-    robot.step = failing_once  # type: ignore[method-assign]
+    sim.step = failing_once  # type: ignore[method-assign]
     deadline = time.monotonic() + 3.0
     while client.get("/api/state").json()["error"] is None:
         assert time.monotonic() < deadline, "the error never reached the state"

@@ -30,11 +30,11 @@ from server.viz import (
     stereo_points,
     yaw_wxyz,
 )
-from spinoza import grid
 from spinoza.geometry import Pose2, box_corners
-from spinoza.render import RigConfig, make_rig
-from spinoza.scenario import TextureSpec
-from spinoza.world import Solid
+from spinoza.mapping import grid
+from spinoza.sim.render import RigConfig, make_rig
+from spinoza.sim.scenario import TextureSpec
+from spinoza.sim.world import Solid
 
 TEXTURE = TextureSpec(name="noise")
 
@@ -235,7 +235,7 @@ def test_a_parameter_slider_changes_the_runner_and_its_echo_sends_nothing(viz: V
     for callback in slider._impl.update_cb:  # what viser calls when a client moves it
         callback(FakeEvent(client=FakeClient()))
     assert viz.runner.params()["alpha_max"] == 12.0
-    assert viz.runner.robot.planner_config.alpha_max == 12.0
+    assert viz.runner.agent is not None and viz.runner.agent.stages.planner.alpha_max == 12.0
     viz._send(commands.SetParams({"alpha_max": 8.0}))
 
 

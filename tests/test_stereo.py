@@ -1,4 +1,4 @@
-"""Facts about the stereo stage (spinoza.stereo): Tsukuba accuracy, synthetic depth, each rule, the
+"""Facts about the stereo stage (spinoza.perception.stereo): Tsukuba accuracy, synthetic depth, each rule, the
 planar map, the fused kernel against a direct computation, and the input errors."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import cv2
 import numpy as np
 import pytest
 
-from spinoza import stereo
-from spinoza.stereo import (
+from spinoza.perception import stereo
+from spinoza.perception.stereo import (
     PlanarMap,
     Reason,
     RigGeometry,

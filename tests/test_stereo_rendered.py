@@ -9,12 +9,16 @@ import cv2
 import numpy as np
 import pytest
 
-from spinoza import metrics, stereo
+from spinoza import metrics
+from spinoza.agent import AgentConfig
+from spinoza.conventions import VIEW_OFFSETS
 from spinoza.geometry import Pose2
-from spinoza.render import Renderer, RigConfig, RigFrame, make_rig
-from spinoza.robot import RobotConfig, rig_geometry, stereo_views
-from spinoza.scenario import load_scenario
-from spinoza.world import World
+from spinoza.perception import stereo
+from spinoza.perception.frames import stereo_views
+from spinoza.sim.render import Renderer, RigConfig, RigFrame, make_rig
+from spinoza.sim.scenario import load_scenario
+from spinoza.sim.world import World
+from spinoza.simulation import rig_geometry
 
 RIG = make_rig(RigConfig())
 GEOMETRY = rig_geometry(RIG)
@@ -39,11 +43,11 @@ def true_points(frame: RigFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return pose.x + c * forward - s * left, pose.y + s * forward + c * left, CAM.position[2] - yn * depth
 
 
-LOOP_STEREO = RobotConfig().stereo  # the stereo configuration the robot's loop runs with
+LOOP_STEREO = AgentConfig().stereo  # the stereo configuration the robot's loop runs with
 
 
 def match(frame: RigFrame, views: str = "trinocular", **changes: object) -> stereo.StereoResult:
-    ref, others = stereo_views(frame, views)  # type: ignore[arg-type]
+    ref, others = stereo_views(frame.images, views, VIEW_OFFSETS)  # type: ignore[arg-type]
     config = dataclasses.replace(LOOP_STEREO, **changes)  # type: ignore[arg-type]
     return stereo.match(ref, others, config, GEOMETRY)
 

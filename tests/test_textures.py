@@ -1,4 +1,5 @@
-"""Tests of spinoza.textures: periodic, deterministic procedural tiles, their mip pyramids and the sampler."""
+"""Tests of spinoza.sim.textures: periodic, deterministic procedural tiles, their mip pyramids and the
+sampler."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import numba
 import numpy as np
 import pytest
 
-from spinoza import textures as tx
+from spinoza.sim import textures as tx
 
 NAMES = tx.TEXTURE_NAMES
 TEXTURED = tuple(n for n in NAMES if n != "blank")

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from spinoza.scenario import BoxSpec, CircleSpec, PolygonSpec, parse_scenario
-from spinoza.world import DT_DEFAULT, EditError, UnknownObstacleError, World
+from spinoza.sim.scenario import BoxSpec, CircleSpec, PolygonSpec, parse_scenario
+from spinoza.sim.world import DT_DEFAULT, EditError, UnknownObstacleError, World
 
 ROOM = [[0, 0], [6, 0], [6, 4], [0, 4], [0, 0]]
 

@@ -3,7 +3,7 @@
 Tests never time things; this module does, for ``spinoza bench``. Each target returns plain JSON data.
 
 * ``plan``: the planner's stages at 1024x1024 beside scipy's Dijkstra and scikit-image's
-  ``MCP_Geometric`` (see :mod:`spinoza.bench_plan`), and the grid's 128-column update.
+  ``MCP_Geometric`` (see :mod:`spinoza.bench.plan`), and the grid's 128-column update.
 * ``loop``: exploring ``lab`` headless: frames per wall-second and the wall time.
 * ``serve``: a bounded load check of ``spinoza serve`` on loopback (50 clients polling the state at
   10 Hz for 20 s): p99 latency and the simulation's real-time factor.
@@ -34,11 +34,14 @@ import cv2
 import numba
 import numpy as np
 
-from spinoza import calibration, metrics, stereo
-from spinoza.render import Renderer, RigConfig, RigFrame, make_rig
-from spinoza.robot import rig_geometry, stereo_views
-from spinoza.scenario import load_scenario, shipped_scenarios
-from spinoza.world import World
+from spinoza import calibrate, metrics
+from spinoza.conventions import VIEW_OFFSETS
+from spinoza.perception import calibration, stereo
+from spinoza.perception.frames import stereo_views
+from spinoza.sim.render import Renderer, RigConfig, RigFrame, make_rig
+from spinoza.sim.scenario import load_scenario, shipped_scenarios
+from spinoza.sim.world import World
+from spinoza.simulation import rig_geometry
 
 FRAME_PERIOD_MS = 500.0  # the paper's 2 Hz stereo rate
 
@@ -76,14 +79,14 @@ def bench_render(frames: int = 30) -> dict[str, Any]:
     ours = median_ms(frame(adaptive), frames)
     peer = median_ms(frame(reference), max(frames // 3, 3))
     # the raw rig as the loop runs it with the shipped calibration: raw images, then the warp tables
-    calib = calibration.load_rig(calibration.DEFAULT_RIG_FILE, scenario.rig)
+    calib = calibrate.load_rig(calibration.DEFAULT_RIG_FILE, scenario.rig)
     tables = calibration.warp_tables(calib)
-    raw_renderer = calibration.raw_renderer(rig.config, tables)
+    raw_renderer = calibrate.raw_renderer(rig.config, tables)
 
     def raw_frame() -> object:
         state["i"] += 1
         raw = raw_renderer.render(snapshots[state["i"] % len(snapshots)], rng)
-        return calibration.rectify_frame(raw, tables, calib)
+        return calibrate.rectify_frame(raw, tables, calib)
 
     raw_ms = median_ms(raw_frame, frames)
     w, h = rig.config.image_size
@@ -102,7 +105,7 @@ def bench_render(frames: int = 30) -> dict[str, Any]:
     }
 
 
-TSUKUBA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "tsukuba"
+TSUKUBA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "tsukuba"
 ACCURACY_POSES = 4  # rendered frames per world for the accuracy report
 
 
@@ -110,8 +113,8 @@ def _stereo_speed(
     frame: RigFrame, geometry: stereo.RigGeometry, disparities: int, repeats: int
 ) -> dict[str, Any]:
     config = stereo.StereoConfig(disparities=disparities)
-    ref, tri = stereo_views(frame, "trinocular")
-    _, bino = stereo_views(frame, "binocular")
+    ref, tri = stereo_views(frame.images, "trinocular", VIEW_OFFSETS)
+    _, bino = stereo_views(frame.images, "binocular", VIEW_OFFSETS)
     ours_tri = median_ms(lambda: stereo.match(ref, tri, config, geometry), repeats)
     ours_bino = median_ms(lambda: stereo.match(ref, bino, config, geometry), repeats)
     bm = cv2.StereoBM_create(  # type: ignore[attr-defined]
@@ -169,7 +172,7 @@ def world_accuracy(name: str, poses: int = ACCURACY_POSES, seed: int = 0) -> dic
         frame = renderer.render(snapshot, rng)
         mask = metrics.obstacle_pixels(frame.depth["ref"], geometry)
         for variant, (views, config) in ACCURACY_VARIANTS.items():
-            ref, others = stereo_views(frame, views)  # type: ignore[arg-type]
+            ref, others = stereo_views(frame.images, views, VIEW_OFFSETS)  # type: ignore[arg-type]
             result = stereo.match(ref, others, config, geometry)
             accuracy = metrics.stereo_accuracy(result.disparity, frame.disparity, mask)
             totals[variant] = totals[variant] + accuracy if variant in totals else accuracy
@@ -211,10 +214,11 @@ def bench_stereo(frames: int = 30) -> dict[str, Any]:
 
 
 def bench_plan(frames: int = 30) -> dict[str, Any]:
-    """The planner at 1024x1024 against scipy and scikit-image (see spinoza.bench_plan), and the
+    """The planner at 1024x1024 against scipy and scikit-image (see spinoza.bench.plan), and the
     occupancy grid's 128-column ray update on the lab's grid."""
-    from spinoza import bench_plan, grid
+    from spinoza.bench import plan as bench_plan
     from spinoza.geometry import Pose2
+    from spinoza.mapping import grid
 
     results: dict[str, Any] = {
         k: (round(v, 4) if isinstance(v, float) else v) for k, v in bench_plan.benchmark().items()
@@ -236,22 +240,24 @@ def bench_plan(frames: int = 30) -> dict[str, Any]:
 
 def bench_loop(frames: int = 30) -> dict[str, Any]:
     """The closed loop on ``lab``: exploring it headless, frames per wall-second and wall time."""
-    from spinoza.robot import Robot
+    from spinoza.agent import Mode
+    from spinoza.simulation import Simulation
 
-    robot = Robot()
-    robot.reset(load_scenario("lab"))
-    robot.start_exploring()
-    assert robot.world is not None
-    while robot.mode == "explore" and robot.world.time < 1200.0:
-        robot.step()
+    sim = Simulation.with_agent()
+    sim.reset(load_scenario("lab"))
+    agent = sim.agent
+    assert agent is not None and sim.world is not None
+    agent.start_exploring()
+    while agent.mode == Mode.EXPLORE and sim.world.time < 1200.0:
+        sim.step()
     return {
         "scenario": "lab",
-        "status": robot.status,
-        "sim_time_s": round(robot.world.time, 1),
-        "wall_time_s": round(robot.wall_time, 2),
-        "frames": robot.frames,
-        "frames_per_wall_second": round(robot.frames / robot.wall_time, 1),
-        "real_time_factor": round(robot.world.time / robot.wall_time, 1),
+        "status": str(agent.status),
+        "sim_time_s": round(sim.world.time, 1),
+        "wall_time_s": round(sim.wall_time, 2),
+        "frames": agent.frames,
+        "frames_per_wall_second": round(agent.frames / sim.wall_time, 1),
+        "real_time_factor": round(sim.world.time / sim.wall_time, 1),
     }
 
 

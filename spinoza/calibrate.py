@@ -1,7 +1,7 @@
 """Camera calibration and rectification (paper section 3.1; DESIGN 3, "Calibration").
 
 Spinoza's cameras are raw: 320x240, an 80-degree class lens with strong barrel distortion, each
-camera slightly misaligned (:func:`spinoza.render.make_raw_rig`). This module recovers what the robot
+camera slightly misaligned (:func:`spinoza.sim.render.make_raw_rig`). This module recovers what the robot
 needs from images of a checkerboard alone, and builds the warp tables that turn the raw images into
 the 128x120 rectified images the stereo stage matches:
 
@@ -38,46 +38,39 @@ the shipped calibration of the default rig (``rig_seed`` 1), produced by ``spino
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any
 
 import cv2
 import numpy as np
-from numpy.typing import ArrayLike
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from spinoza import geometry
+from spinoza.conventions import CAMERA_NAMES
 from spinoza.geometry import Pose2
-from spinoza.render import (
-    CAMERA_NAMES,
-    Renderer,
-    Rig,
-    RigConfig,
-    RigFrame,
-    make_raw_rig,
-    make_rig,
+from spinoza.perception.calibration import (
+    CameraCalibration,
+    RigCalibration,
+    WarpTables,
+    check_fits,
+    optical_yaw,
+    rectify,
+    rectify_points,
+    rectifying_rotation,
+    stereo_geometry,
 )
-from spinoza.scenario import BoxSpec, RigSpec, Scenario, format_validation_error
-from spinoza.stereo import RigGeometry
-from spinoza.world import World
+from spinoza.perception.calibration import load_rig as load_rig_file
+from spinoza.sim.render import Renderer, Rig, RigConfig, RigFrame, make_raw_rig, make_rig
+from spinoza.sim.scenario import BoxSpec, RigSpec, Scenario
+from spinoza.sim.world import World
 
-DEFAULT_RIG_FILE = Path(__file__).resolve().parent.parent / "scenarios" / "rigs" / "default.json"
-RIG_FORMAT: Literal["spinoza-rig/1"] = "spinoza-rig/1"
-WARP_FACTOR = 3  # rectified sub-samples per pixel side before area averaging (odd: one sits on the centre)
 SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
-ROTATION_TOLERANCE = 1e-6  # |R^T R - I| allowed in a rig file's rotations
 
 
 class CalibrationError(ValueError):
     """Calibration could not be done (no target, target out of view, a degenerate fit)."""
-
-
-class RigFileError(ValueError):
-    """A rig file is missing, unreadable, malformed or does not fit the scenario's rig."""
 
 
 # -- the target -----------------------------------------------------------------------------------
@@ -230,59 +223,6 @@ def detect_corners(image: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | 
     return np.asarray(refined, dtype=np.float32).reshape(-1, 2)
 
 
-# -- the result -----------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class CameraCalibration:
-    """One raw camera as calibrated: ``K`` float64[3, 3] (px), ``dist`` (k1, k2, p1, p2, k3),
-    ``R_robot_camera`` float64[3, 3] (camera axes in the robot frame), ``position`` (m, robot frame),
-    ``rms`` (px) its reprojection error."""
-
-    name: str
-    K: np.ndarray
-    dist: tuple[float, float, float, float, float]
-    R_robot_camera: np.ndarray
-    position: tuple[float, float, float]
-    rms: float
-
-
-@dataclass(frozen=True)
-class RigCalibration:
-    """What the robot knows of its rig, all recovered from images.
-
-    ``raw_size`` and ``rectified_size`` (width, height) px; ``rig_seed`` names the physical rig that
-    was calibrated (its serial number; never used as geometry); ``cameras`` in the order of
-    :data:`~spinoza.render.CAMERA_NAMES`; ``R_robot_rect`` float64[3, 3] the shared rectified axes in
-    the robot frame; ``K_rect`` float64[3, 3] the rectified intrinsics; ``top_offset`` (ox, oy) the
-    top view's pixel offset per unit disparity (the left view's is (1, 0) by construction);
-    ``centre_of_rotation`` (x, y) (m) where the fit put it in the calibration world; ``rms`` (px) the
-    reprojection error over every camera and view.
-    """
-
-    raw_size: tuple[int, int]
-    rectified_size: tuple[int, int]
-    rig_seed: int
-    cameras: tuple[CameraCalibration, CameraCalibration, CameraCalibration]
-    R_robot_rect: np.ndarray
-    K_rect: np.ndarray
-    top_offset: tuple[float, float]
-    centre_of_rotation: tuple[float, float]
-    rms: float
-
-    def camera(self, name: str) -> CameraCalibration:
-        return self.cameras[CAMERA_NAMES.index(name)]
-
-    @property
-    def baseline(self) -> float:
-        """The left baseline (m): the ``b`` of ``d = f b / Z`` in the rectified images."""
-        return float(np.linalg.norm(np.subtract(self.camera("ref").position, self.camera("left").position)))
-
-    @property
-    def view_offsets(self) -> dict[str, tuple[float, float]]:
-        return {"left": (1.0, 0.0), "top": self.top_offset}
-
-
 # -- fitting --------------------------------------------------------------------------------------
 
 
@@ -426,15 +366,6 @@ def _tuple3(v: np.ndarray) -> tuple[float, float, float]:
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
-def rectifying_rotation(ref: ArrayLike, left: ArrayLike, top: ArrayLike) -> np.ndarray:
-    """R_robot_rect float64[3, 3] from the optical centres (m, robot frame): x along ref - left,
-    y along ref - top made orthogonal to x, z = x cross y (forward, for Spinoza's layout)."""
-    x = _unit(np.subtract(ref, left))
-    v = np.subtract(ref, top)
-    y = _unit(v - (v @ x) * x)
-    return np.column_stack([x, y, np.cross(x, y)])
-
-
 @dataclass(frozen=True)
 class CalibrationRun:
     """A calibration and how it was made: the ``frames`` rendered, the ``corners`` found (per
@@ -480,110 +411,19 @@ def calibrate(
     return CalibrationRun(calibration, frames, corners, target, tuple(poses))
 
 
-# -- rectification --------------------------------------------------------------------------------
-
-
-def rectification(calib: RigCalibration, name: str) -> np.ndarray:
-    """R1 float64[3, 3] of camera ``name``: camera-frame directions to the rectified frame."""
-    cam = calib.camera(name)
-    return np.asarray(calib.R_robot_rect.T @ cam.R_robot_camera)
-
-
-def rectify_points(calib: RigCalibration, name: str, pixels: np.ndarray) -> np.ndarray:
-    """Raw pixel coordinates float[N, 2] of camera ``name`` to rectified pixels float64[N, 2]."""
-    cam = calib.camera(name)
-    out = cv2.undistortPoints(
-        np.ascontiguousarray(pixels, dtype=np.float64).reshape(-1, 1, 2), cam.K, np.asarray(cam.dist),
-        R=rectification(calib, name), P=calib.K_rect,
-        criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-10),
-    )  # fmt: skip
-    return np.asarray(out, dtype=np.float64).reshape(-1, 2)
-
-
-@dataclass(frozen=True)
-class WarpTables:
-    """Per camera: ``maps[name]`` the fixed-point remap tables (``cv2.convertMaps``) from the raw
-    image to the ``factor`` x supersampled rectified image; ``centre[name]`` float32[H, W, 2] the
-    raw coordinates (px) of each rectified pixel's centre; ``z_factor[name]`` float32[H, W] the
-    rectified depth over the raw camera's depth along each rectified pixel's ray;
-    ``needed[name]`` bool[raw H, raw W] the raw pixels the tables read: all a renderer needs to draw
-    (:class:`spinoza.render.Renderer`). ``size`` is the rectified
-    (width, height)."""
-
-    size: tuple[int, int]
-    factor: int
-    maps: dict[str, tuple[np.ndarray, np.ndarray]]
-    centre: dict[str, np.ndarray]
-    z_factor: dict[str, np.ndarray]
-    needed: dict[str, np.ndarray]
-
-
-def _scaled_intrinsics(K: np.ndarray, factor: int) -> np.ndarray:
-    """K of the same camera sampled ``factor`` x denser (pixel centres at integers in both)."""
-    S = np.array([[factor, 0, (factor - 1) / 2], [0, factor, (factor - 1) / 2], [0, 0, 1.0]])
-    return S @ K
-
-
-def _read_pixels(mx: np.ndarray, my: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """bool[H, W]: the raw pixels a bilinear remap at (mx, my) (px) reads, and their neighbours (the
-    nearest-pixel depth lookup, and rounding in the fixed-point tables)."""
-    width, height = size
-    out = np.zeros((height, width), dtype=bool)
-    x = np.clip(np.floor(mx).astype(np.int64), 0, width - 1)
-    y = np.clip(np.floor(my).astype(np.int64), 0, height - 1)
-    out[y, x] = True
-    # dilate by one pixel each way: floor(m) + 1, and a margin
-    padded = np.pad(out, 1)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            out |= padded[1 + dy : 1 + dy + height, 1 + dx : 1 + dx + width]
-    return out
-
-
-def warp_tables(calib: RigCalibration, factor: int = WARP_FACTOR) -> WarpTables:
-    """The warp tables of the three cameras (``cv2.initUndistortRectifyMap``)."""
-    if factor < 1 or factor % 2 == 0:
-        raise ValueError(f"the warp factor must be odd and positive, got {factor}")
-    width, height = calib.rectified_size
-    big = _scaled_intrinsics(calib.K_rect, factor)
-    maps, centre, z_factor, needed = {}, {}, {}, {}
-    raw_w, raw_h = calib.raw_size
-    X, Y = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
-    rays = np.stack([X, Y, np.ones_like(X)], axis=-1) @ np.linalg.inv(calib.K_rect).T
-    for cam in calib.cameras:
-        R1 = rectification(calib, cam.name)
-        mx, my = cv2.initUndistortRectifyMap(
-            cam.K, np.asarray(cam.dist), R1, big, (width * factor, height * factor), cv2.CV_32FC1
-        )
-        maps[cam.name] = cv2.convertMaps(mx, my, cv2.CV_16SC2)
-        mid = factor // 2
-        centre[cam.name] = np.stack([mx[mid::factor, mid::factor], my[mid::factor, mid::factor]], axis=-1)
-        z_factor[cam.name] = (1.0 / (rays @ R1)[..., 2]).astype(np.float32)  # (R1^T r).z per ray r
-        needed[cam.name] = _read_pixels(mx, my, (raw_w, raw_h))
-    return WarpTables((width, height), factor, maps, centre, z_factor, needed)
-
-
 def raw_renderer(rig_config: RigConfig, tables: WarpTables) -> Renderer:
     """The renderer of the physical (raw) cameras of ``rig_config`` that draws only the raw pixels
     ``tables`` read: the loop's renderer when it sees through a calibration."""
     return Renderer(make_raw_rig(dataclasses.replace(rig_config, model="raw")), needed=tables.needed)
 
 
-def rectify(images: dict[str, np.ndarray], tables: WarpTables) -> dict[str, np.ndarray]:
-    """The raw uint8 images, warped and area-averaged to the rectified size."""
-    out = {}
-    for name, image in images.items():
-        m1, m2 = tables.maps[name]
-        big = cv2.remap(image, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        out[name] = cv2.resize(big, tables.size, interpolation=cv2.INTER_AREA)
-    return out
-
-
-def rectify_frame(raw: RigFrame, tables: WarpTables, calib: RigCalibration) -> RigFrame:
-    """A raw frame as the stereo stage sees it: rectified images, and for the metrics the true depth
-    warped through the same tables (the raw depth at each rectified pixel's centre, nearest raw
-    pixel, times the ray's depth ratio) with the reference's true disparity ``f b / Z`` (b: the
-    calibrated left baseline)."""
+def rectified_truth(
+    raw: RigFrame, tables: WarpTables, calib: RigCalibration
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The true depth of a raw frame as the stereo stage sees it, for the metrics: the raw depth at
+    each rectified pixel's centre (nearest raw pixel) times the ray's depth ratio, per camera
+    (float32[H, W], m), and the reference's true disparity ``f b / Z`` (float32[H, W], px, NaN where
+    no surface; b: the calibrated left baseline)."""
     depth = {}
     for name, raw_depth in raw.depth.items():
         c = tables.centre[name]
@@ -594,31 +434,13 @@ def rectify_frame(raw: RigFrame, tables: WarpTables, calib: RigCalibration) -> R
     with np.errstate(divide="ignore"):
         disparity = (calib.K_rect[0, 0] * calib.baseline / depth["ref"]).astype(np.float32)
     disparity[~np.isfinite(disparity) | ~np.isfinite(depth["ref"])] = np.nan
+    return depth, disparity
+
+
+def rectify_frame(raw: RigFrame, tables: WarpTables, calib: RigCalibration) -> RigFrame:
+    """A raw frame as the stereo stage sees it: rectified images and :func:`rectified_truth`."""
+    depth, disparity = rectified_truth(raw, tables, calib)
     return RigFrame(rectify(raw.images, tables), depth, disparity, raw.T_world_robot)
-
-
-def stereo_geometry(calib: RigCalibration) -> RigGeometry:
-    """The rectified reference camera as the stereo stage needs it: its pitch is the geometry's
-    tilt; its yaw (:func:`optical_yaw`) the loop adds to the planar map's bearings."""
-    K = calib.K_rect
-    ref = calib.camera("ref")
-    z = calib.R_robot_rect[:, 2]
-    return RigGeometry(
-        fx=float(K[0, 0]),
-        fy=float(K[1, 1]),
-        cx=float(K[0, 2]),
-        cy=float(K[1, 2]),
-        baseline=calib.baseline,
-        camera_height=ref.position[2],
-        tilt=float(math.asin(-z[2])),
-        camera_position=(ref.position[0], ref.position[1]),
-    )
-
-
-def optical_yaw(calib: RigCalibration) -> float:
-    """The rectified optical axis's heading in the robot frame (rad, counter-clockwise)."""
-    z = calib.R_robot_rect[:, 2]
-    return float(math.atan2(z[1], z[0]))
 
 
 # -- measurements on the target -------------------------------------------------------------------
@@ -674,171 +496,10 @@ def truth_report(run: CalibrationRun, scenario: Scenario) -> dict[str, Any]:
     }
 
 
-# -- the rig file ---------------------------------------------------------------------------------
-
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Vector3 = tuple[Finite, Finite, Finite]
-Matrix3 = tuple[Vector3, Vector3, Vector3]
-Size = tuple[Annotated[int, Field(ge=16, le=4096)], Annotated[int, Field(ge=16, le=4096)]]
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-def _check_rotation(R: Matrix3, what: str) -> None:
-    m = np.asarray(R, dtype=float)
-    if np.abs(m.T @ m - np.eye(3)).max() > ROTATION_TOLERANCE or np.linalg.det(m) < 0:
-        raise ValueError(f"{what} is not a rotation matrix")
-
-
-def _check_intrinsics(K: Matrix3, size: tuple[int, int], what: str) -> None:
-    m = np.asarray(K, dtype=float)
-    if not (m[0, 0] > 0 and m[1, 1] > 0 and m[1, 0] == 0 and m[2, 0] == 0 and m[2, 1] == 0 and m[2, 2] == 1):
-        raise ValueError(
-            f"{what} is not an intrinsic matrix [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0"
-        )
-    if not (0 <= m[0, 2] < size[0] and 0 <= m[1, 2] < size[1]):
-        raise ValueError(
-            f"{what}: the principal point ({m[0, 2]:g}, {m[1, 2]:g}) is outside the {size[0]}x{size[1]} image"
-        )
-
-
-class CameraFile(_Model):
-    K: Matrix3
-    dist: tuple[Finite, Finite, Finite, Finite, Finite]
-    R_robot_camera: Matrix3
-    position: Vector3
-    rms: Annotated[float, Field(ge=0, allow_inf_nan=False)]
-
-
-class RigFile(_Model):
-    """The JSON rig file (``format`` ``spinoza-rig/1``); see :class:`RigCalibration` for the fields."""
-
-    format: Literal["spinoza-rig/1"]
-    raw_size: Size
-    rectified_size: Size
-    rig_seed: Annotated[int, Field(ge=0, le=2**63 - 1)]
-    cameras: dict[Literal["ref", "left", "top"], CameraFile]
-    R_robot_rect: Matrix3
-    K_rect: Matrix3
-    top_offset: tuple[Finite, Finite]
-    centre_of_rotation: tuple[Finite, Finite]
-    rms: Annotated[float, Field(ge=0, allow_inf_nan=False)]
-
-    @model_validator(mode="after")
-    def _consistent(self) -> RigFile:
-        missing = [n for n in CAMERA_NAMES if n not in self.cameras]
-        if missing:
-            raise ValueError(f"cameras: missing {', '.join(missing)}")
-        for name, cam in self.cameras.items():
-            _check_intrinsics(cam.K, self.raw_size, f"cameras.{name}.K")
-            _check_rotation(cam.R_robot_camera, f"cameras.{name}.R_robot_camera")
-        _check_rotation(self.R_robot_rect, "R_robot_rect")
-        _check_intrinsics(self.K_rect, self.rectified_size, "K_rect")
-        ref = np.asarray(self.cameras["ref"].position)
-        for name in ("left", "top"):
-            b = float(np.linalg.norm(np.asarray(self.cameras[name].position) - ref))
-            if not 0.01 <= b <= 2.0:
-                raise ValueError(f"cameras.{name}.position: {b:.4f} m from ref, not a baseline of 0.01..2 m")
-        expected = rectifying_rotation(ref, self.cameras["left"].position, self.cameras["top"].position)
-        if np.abs(expected - np.asarray(self.R_robot_rect)).max() > 1e-6:
-            raise ValueError("R_robot_rect does not align x and y with the cameras' baselines")
-        if abs(self.top_offset[1]) < 0.5:
-            raise ValueError(f"top_offset: {self.top_offset} does not shift the top view along y")
-        return self
-
-
-def _matrix(m: np.ndarray) -> Matrix3:
-    return tuple(tuple(float(v) for v in row) for row in np.asarray(m))  # type: ignore[return-value]
-
-
-def to_json(calib: RigCalibration) -> dict[str, Any]:
-    model = RigFile(
-        format=RIG_FORMAT,
-        raw_size=calib.raw_size,
-        rectified_size=calib.rectified_size,
-        rig_seed=calib.rig_seed,
-        cameras={
-            cam.name: CameraFile(  # type: ignore[misc]
-                K=_matrix(cam.K),
-                dist=cam.dist,
-                R_robot_camera=_matrix(cam.R_robot_camera),
-                position=cam.position,
-                rms=cam.rms,
-            )
-            for cam in calib.cameras
-        },
-        R_robot_rect=_matrix(calib.R_robot_rect),
-        K_rect=_matrix(calib.K_rect),
-        top_offset=calib.top_offset,
-        centre_of_rotation=calib.centre_of_rotation,
-        rms=calib.rms,
-    )
-    return model.model_dump(mode="json")
-
-
-def from_json(data: Any, source: str = "rig file") -> RigCalibration:
-    """Validate a decoded rig file; RigFileError naming the field on any problem."""
-    try:
-        model = RigFile.model_validate(data)
-    except ValidationError as error:
-        raise RigFileError(format_validation_error(source, error)) from None
-    cams = tuple(
-        CameraCalibration(name, np.array(c.K), c.dist, np.array(c.R_robot_camera), c.position, c.rms)
-        for name in CAMERA_NAMES
-        for c in [model.cameras[name]]  # type: ignore[index]
-    )
-    return RigCalibration(
-        raw_size=model.raw_size,
-        rectified_size=model.rectified_size,
-        rig_seed=model.rig_seed,
-        cameras=(cams[0], cams[1], cams[2]),
-        R_robot_rect=np.array(model.R_robot_rect),
-        K_rect=np.array(model.K_rect),
-        top_offset=model.top_offset,
-        centre_of_rotation=model.centre_of_rotation,
-        rms=model.rms,
-    )
-
-
-def save_rig(path: str | Path, calib: RigCalibration) -> None:
-    Path(path).write_text(json.dumps(to_json(calib), indent=2) + "\n", encoding="utf-8")
-
-
 def load_rig(path: str | Path, spec: RigSpec | None = None) -> RigCalibration:
     """Load a rig file; with ``spec``, also check that it calibrates that rig (sizes and rig seed)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as error:
-        raise RigFileError(f"{p}: cannot read the rig file: {error.strerror}") from None
-    except UnicodeDecodeError:
-        raise RigFileError(f"{p}: the rig file is not UTF-8 text") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise RigFileError(f"{p}: not valid JSON: {error.msg} at line {error.lineno}") from None
-    calib = from_json(data, str(p))
+    calib = load_rig_file(path)
     if spec is not None:
-        check_fits(calib, spec, str(p))
+        raw, rectified = spec.raw_size, spec.image_size
+        check_fits(calib, (raw[0], raw[1]), (rectified[0], rectified[1]), spec.rig_seed, str(path))
     return calib
-
-
-def check_fits(calib: RigCalibration, spec: RigSpec, source: str) -> None:
-    """RigFileError when the calibration is of another rig than ``spec`` describes."""
-    if calib.raw_size != tuple(spec.raw_size):
-        raise RigFileError(
-            f"{source}: raw_size {list(calib.raw_size)} differs from the scenario's "
-            f"rig.raw_size {list(spec.raw_size)}"
-        )
-    if calib.rectified_size != tuple(spec.image_size):
-        raise RigFileError(
-            f"{source}: rectified_size {list(calib.rectified_size)} differs from the scenario's "
-            f"rig.image_size {list(spec.image_size)}"
-        )
-    if calib.rig_seed != spec.rig_seed:
-        raise RigFileError(
-            f"{source}: calibrates the rig of rig_seed {calib.rig_seed}, the scenario's rig has "
-            f"rig_seed {spec.rig_seed}: run spinoza calibrate"
-        )

@@ -35,7 +35,7 @@ import pymunk
 
 from spinoza import geometry
 from spinoza.geometry import Pose2
-from spinoza.scenario import (
+from spinoza.sim.scenario import (
     MAX_OBSTACLES,
     BoxSpec,
     CeilingSpec,

@@ -26,7 +26,7 @@ camera, at the lens's central pixel density and adaptively supersampled, is resa
 along each raw pixel's undistorted ray (measured: the target's corners found in these images sit
 within 0.1 px RMS of the true lens's projection). For a raw rig ``RigFrame.disparity`` is
 ``f b / Z`` of the raw reference camera, indicative only; the truth in the rectified camera comes
-from :func:`spinoza.calibration.rectify_frame`.
+from :func:`spinoza.perception.calibration.rectify_frame`.
 """
 
 from __future__ import annotations
@@ -40,13 +40,12 @@ import cv2
 import numba
 import numpy as np
 
-from spinoza import textures
+from spinoza.conventions import CAMERA_NAMES
 from spinoza.geometry import Pose2
-from spinoza.scenario import RigSpec, TextureSpec
-from spinoza.world import Solid, WorldSnapshot
+from spinoza.sim import textures
+from spinoza.sim.scenario import RigSpec, TextureSpec
+from spinoza.sim.world import Solid, WorldSnapshot
 
-CAMERA_NAMES = ("ref", "left", "top")
-VIEW_OFFSETS = {"left": (1.0, 0.0), "top": (0.0, 1.0)}
 """Pixel offset per unit disparity of each non-reference view: ``ref(x, y) ~ view(x + ox d, y + oy d)``."""
 
 LIGHT_DIRECTION = (0.6, 0.8)  # horizontal direction towards the key light (unit vector)
@@ -828,7 +827,8 @@ class Renderer:
     ``supersample_all`` shades every pixel as ss x ss sub-samples (the reference for the adaptive
     default, which supersamples only where the surface changes). ``needed`` (raw cameras only)
     draws just those raw pixels of each named camera (bool[H, W]), as the robot's warp tables read
-    them (:attr:`spinoza.calibration.WarpTables.needed`): elsewhere the image is 0 and the depth inf.
+    them (:attr:`spinoza.perception.calibration.WarpTables.needed`): elsewhere the image is 0 and the
+    depth inf.
     """
 
     def __init__(
@@ -871,16 +871,15 @@ class Renderer:
         atlas_args = (atlas.texels, atlas.level_offset, atlas.level_size, atlas.n_levels)
         pose = snapshot.T_world_robot
         ss = self.rig.config.supersample
-        c, s = math.cos(pose.theta), math.sin(pose.theta)
         images: dict[str, np.ndarray] = {}
         depths: dict[str, np.ndarray] = {}
         for cam in self.rig.cameras:
             plan = self._plans[cam.name]
-            px, py, pz = cam.position
+            (ox, oy), pz = pose.apply(np.array(cam.position[:2])), cam.position[2]
             value: np.ndarray = np.empty((len(plan.yn), len(plan.xn)), dtype=np.float32)
             depth: np.ndarray = np.empty((len(plan.yn), len(plan.xn)), dtype=np.float32)
             _render_level(
-                pose.x + c * px - s * py, pose.y + s * px + c * py, pz, pose.theta, plan.xn, plan.yn,
+                float(ox), float(oy), pz, pose.theta, plan.xn, plan.yn,
                 plan.px_x, plan.px_y, plan.ss, self.supersample_all, scene, planes, atlas_args,
                 LIGHT_DIRECTION, value, depth,
             )  # fmt: skip

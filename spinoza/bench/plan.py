@@ -3,14 +3,14 @@
 Tests never time things; :func:`benchmark` does, for ``spinoza bench plan``. Every figure is a median
 in milliseconds, each beside a peer run in the same process on the same input:
 
-* ``chamfer``: :func:`spinoza.planning.obstacle_distance` vs ``cv2.distanceTransform`` (``DIST_L2``
+* ``chamfer``: :func:`spinoza.navigation.planning.obstacle_distance` vs ``cv2.distanceTransform`` (``DIST_L2``
   with the 3x3 mask: the same two sweeps, with OpenCV's approximate weights 0.955 / 1.3693).
-* ``wave``: :func:`spinoza.planning.wavefront` from one goal over the whole map vs
+* ``wave``: :func:`spinoza.navigation.planning.wavefront` from one goal over the whole map vs
   ``scipy.sparse.csgraph.dijkstra`` on the same cost model (a CSR graph of every allowed step
   ``j -> i`` weighted ``multiplier[i] * step``, no corner cutting), graph build included; both
   fields must agree (``wave_max_abs_diff``).
-* ``explore``: :func:`spinoza.planning.wavefront` from every unknown cell the robot could stand on vs
-  ``skimage.graph.MCP_Geometric`` from the same sources on the same multipliers (its cost model
+* ``explore``: :func:`spinoza.navigation.planning.wavefront` from every unknown cell the robot could
+  stand on vs ``skimage.graph.MCP_Geometric`` from the same sources on the same multipliers (its cost model
   averages the two cells' costs, so only the time is compared); None when scikit-image is absent.
 
 The map is "believable": random axis-aligned rectangles (furniture and wall pieces of 2 to 40 cells)
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from spinoza import planning
+from spinoza.navigation import planning
 
 BLOCKED_FRACTION = 0.20
 RECT_SIDES = (2, 40)  # cells, inclusive lower, exclusive upper

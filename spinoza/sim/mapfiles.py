@@ -1,9 +1,9 @@
 """Worlds from map files (DESIGN 4): ROS map_server maps and Moving AI ``.map`` grids.
 
-A map file becomes a :class:`~spinoza.scenario.Scenario` whose occupied cells are walls. Two readers
+A map file becomes a :class:`~spinoza.sim.scenario.Scenario` whose occupied cells are walls. Two readers
 give the same plain value, :class:`OccupancyMap` (boolean grids in the DESIGN 2 layout: ``[row, col]``,
 row 0 at the world's minimum y, so image rows are flipped), and :func:`load_map_scenario` turns it
-into a scenario. :func:`spinoza.scenario.load_scenario` dispatches every suffix in
+into a scenario. :func:`spinoza.sim.scenario.load_scenario` dispatches every suffix in
 :data:`MAP_SUFFIXES` here.
 
 Formats:
@@ -49,7 +49,7 @@ Decisions written down here:
 * ``grid_resolution`` is ``min(0.05, resolution)``, raised to the scenario minimum of 0.01 m, or the
   map's own resolution if that finer grid would exceed ``MAX_GRID_CELLS``.
 
-Every problem raises :class:`~spinoza.scenario.ScenarioError` with one line naming the file.
+Every problem raises :class:`~spinoza.sim.scenario.ScenarioError` with one line naming the file.
 """
 
 from __future__ import annotations
@@ -63,8 +63,9 @@ import cv2
 import numpy as np
 import yaml
 
-from spinoza import scenario as sc
-from spinoza.scenario import Scenario, ScenarioError
+from spinoza.mapping import grid
+from spinoza.sim import scenario as sc
+from spinoza.sim.scenario import Scenario, ScenarioError
 
 MAP_SUFFIXES: tuple[str, ...] = (".yaml", ".yml", ".pgm", ".map")
 
@@ -531,3 +532,36 @@ def load_map_scenario(path: Path, resolution: float | None = None) -> Scenario:
         "is the world origin"
     )
     return scenario_from_map(omap, path.stem, description)
+
+
+def grid_from_ros(yaml_path: str | Path, config: grid.GridConfig | None = None) -> grid.OccupancyGrid:
+    """Read a ROS map_server map (yaml + image) back into a grid, rows flipped to DESIGN 2's layout.
+
+    The yaml is read and checked by :func:`read_ros_map` (origin, yaw 0, thresholds,
+    map_server's trinary classes). ``trinary`` maps become :data:`grid.VALUE_MAX` where occupied,
+    :data:`grid.VALUE_MIN` where free and ``config.initial`` where unknown, so
+    :func:`spinoza.mapping.grid.classify` gives back the
+    file's classes exactly. ``scale`` maps keep their grey levels: value ``round(255 p)`` with
+    ``p = (255 - pixel) / 255`` (``pixel / 255`` with ``negate: 1``), so a map written by
+    :func:`spinoza.mapping.grid.to_ros` comes back value for value.
+
+    Raises:
+        ValueError (:class:`spinoza.sim.scenario.ScenarioError`): a missing or bad file, naming it.
+    """
+    cfg = grid.GridConfig() if config is None else config
+    path = Path(yaml_path)
+    omap = read_ros_map(path)
+    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    if data.get("mode", "trinary") == "scale":
+        image = cv2.imread(str(path.parent / data["image"]), cv2.IMREAD_GRAYSCALE)
+        if image is None or image.shape != omap.occupied.shape:
+            raise ScenarioError(f"{path}: cannot read the map image {data['image']} as grey")
+        grey = image[::-1].astype(np.float64)
+        p = grey / 255.0 if data.get("negate", 0) else (255.0 - grey) / 255.0
+        values = np.clip(np.rint(p * 255.0), grid.VALUE_MIN, grid.VALUE_MAX).astype(np.uint8)
+    else:
+        values = np.full(omap.occupied.shape, cfg.initial, dtype=np.uint8)
+        values[omap.free] = grid.VALUE_MIN
+        values[omap.occupied] = grid.VALUE_MAX
+    values.setflags(write=False)
+    return grid.OccupancyGrid(values=values, resolution=omap.resolution, origin=omap.origin)

@@ -57,8 +57,8 @@ fraction / simulated seconds: 4 m 0.83 / 0.91 / 175 s (before the planar map's n
 3 m 0.94 / 0.95 / 291 s, 2.5 m 0.93-0.94 / 0.95-0.97 / 190-380 s, 2 m 0.96 / 0.96 / 256 s,
 1.5 m 0.98 / 0.97 / 593 s. 2 m meets both 0.95 bars at a reasonable exploration time.
 
-Files: :func:`to_ros` writes a ROS map_server PGM + YAML (``trinary`` or ``scale``), :func:`from_ros`
-reads one back (through :func:`spinoza.mapfiles.read_ros_map`), :func:`to_png` gives the picture.
+Files: :func:`to_ros` writes a ROS map_server PGM + YAML (``trinary`` or ``scale``),
+:func:`spinoza.sim.mapfiles.grid_from_ros` reads one back, :func:`to_png` gives the picture.
 """
 
 from __future__ import annotations
@@ -73,7 +73,6 @@ import numba
 import numpy as np
 import yaml
 
-from spinoza import mapfiles
 from spinoza.geometry import Pose2
 
 # -- named values (as Nav2's costmap constants) ----------------------------------------------------
@@ -602,38 +601,6 @@ def to_ros(
     }
     yaml_path.write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
     return pgm_path, yaml_path
-
-
-def from_ros(yaml_path: str | Path, config: GridConfig | None = None) -> OccupancyGrid:
-    """Read a ROS map_server map (yaml + image) back into a grid, rows flipped to DESIGN 2's layout.
-
-    The yaml is read and checked by :func:`spinoza.mapfiles.read_ros_map` (origin, yaw 0, thresholds,
-    map_server's trinary classes). ``trinary`` maps become :data:`VALUE_MAX` where occupied,
-    :data:`VALUE_MIN` where free and ``config.initial`` where unknown, so :func:`classify` gives back the
-    file's classes exactly. ``scale`` maps keep their grey levels: value ``round(255 p)`` with
-    ``p = (255 - pixel) / 255`` (``pixel / 255`` with ``negate: 1``), so a map written by
-    :func:`to_ros` comes back value for value.
-
-    Raises:
-        ValueError (:class:`spinoza.scenario.ScenarioError`): a missing or bad file, naming it.
-    """
-    cfg = GridConfig() if config is None else config
-    path = Path(yaml_path)
-    omap = mapfiles.read_ros_map(path)
-    data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    if data.get("mode", "trinary") == "scale":
-        image = cv2.imread(str(path.parent / data["image"]), cv2.IMREAD_GRAYSCALE)
-        if image is None or image.shape != omap.occupied.shape:
-            raise mapfiles.ScenarioError(f"{path}: cannot read the map image {data['image']} as grey")
-        grey = image[::-1].astype(np.float64)
-        p = grey / 255.0 if data.get("negate", 0) else (255.0 - grey) / 255.0
-        values = np.clip(np.rint(p * 255.0), VALUE_MIN, VALUE_MAX).astype(np.uint8)
-    else:
-        values = np.full(omap.occupied.shape, cfg.initial, dtype=np.uint8)
-        values[omap.free] = VALUE_MIN
-        values[omap.occupied] = VALUE_MAX
-    values.setflags(write=False)
-    return OccupancyGrid(values=values, resolution=omap.resolution, origin=omap.origin)
 
 
 def to_png(grid: OccupancyGrid) -> np.ndarray:

@@ -18,20 +18,27 @@ target. If the target is still
 unknown after a look, the caller excludes it (and the unknown cells around it) from the sources: that
 is how a blank wall, which no stereo can see, is explored without driving into it.
 
-Functional core over the grid's classes (bool arrays): no world, no stereo.
+Functional cores over the grid's classes or the costmap's arrays (:func:`explore`,
+:func:`explore_on`, :func:`unknown_report`), and the state machine that strings the re-plans and
+looks together (:class:`Explorer`): no world, no stereo.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import cv2
 import numpy as np
 
-from spinoza import planning
+from spinoza.geometry import wrap_angle
+from spinoza.navigation import planning
 
 Cell = tuple[int, int]
+
+LOOK_HEADING_TOLERANCE = 0.2  # rad: facing an exploration target closely enough to look at it
+LOOK_EXCLUDE_CELLS = 8  # cells (0.4 m at 0.05 m): what one fruitless look rules out around its target
 
 
 @dataclass(frozen=True)
@@ -90,9 +97,23 @@ def unknown_report(
     """Count the unknown cells and sort them by why the robot at ``start`` cannot reach them
     (``excluded``: the cells it looked at and could not tell)."""
     multiplier = planning.alpha(planning.obstacle_distance(blocked, config.resolution), config)
+    return unknown_report_on(multiplier, unknown, start, config.resolution, excluded)
+
+
+def unknown_report_on(
+    multiplier: np.ndarray,
+    unknown: np.ndarray,
+    start: Cell,
+    resolution: float,
+    excluded: np.ndarray | None = None,
+    travel_multiplier: np.ndarray | None = None,
+) -> UnknownReport:
+    """:func:`unknown_report` over a cost multiplier already computed (float64[R, C]);
+    ``travel_multiplier`` as in :func:`explore_on`."""
     standable = np.isfinite(multiplier)
+    travel = multiplier if travel_multiplier is None else travel_multiplier
     # the cells the robot can get to from where it stands, unknown cells being passable
-    reach = planning.wavefront(multiplier, [start], config.resolution) if standable[start] else None
+    reach = planning.wavefront(travel, [start], resolution) if np.isfinite(travel[start]) else None
     reachable = np.isfinite(reach) if reach is not None else np.zeros_like(standable)
     looked = np.zeros_like(unknown) if excluded is None else excluded & unknown
     too_close = unknown & ~standable & ~looked
@@ -117,24 +138,95 @@ def explore(
     multiplier = planning.alpha(
         planning.obstacle_distance(np.asarray(blocked, dtype=bool), cfg.resolution), cfg
     )
-    sources = np.asarray(unknown, dtype=bool) & np.isfinite(multiplier)
+    return explore_on(multiplier, np.asarray(unknown, dtype=bool), start, cfg, excluded)
+
+
+def explore_on(
+    multiplier: np.ndarray,
+    unknown: np.ndarray,
+    start: Cell,
+    config: planning.PlannerConfig,
+    excluded: np.ndarray | None = None,
+    travel_multiplier: np.ndarray | None = None,
+) -> ExplorationStep:
+    """:func:`explore` over a cost multiplier already computed (float64[R, C], ``inf`` where the
+    robot cannot stand): the sources are the unknown cells where it is finite. ``travel_multiplier``
+    (default ``multiplier``) is the one the wave travels over: the robot's way out of an inflated
+    zone (:func:`spinoza.navigation.escape.escape_multiplier`) is passable there, not a source."""
+    cfg = config
+    travel = multiplier if travel_multiplier is None else travel_multiplier
+    sources = unknown & np.isfinite(multiplier)
     if excluded is not None:
         sources &= ~np.asarray(excluded, dtype=bool)
-    wave = planning.wavefront(multiplier, sources, cfg.resolution)
+    wave = planning.wavefront(travel, sources, cfg.resolution)
     row, col = start
     if not (0 <= row < wave.shape[0] and 0 <= col < wave.shape[1]):
         raise ValueError(f"start {start} is outside the grid of shape {wave.shape}")
-    path = planning.descend(wave, start, multiplier, cfg.resolution) if np.isfinite(wave[start]) else None
+    path = planning.descend(wave, start, travel, cfg.resolution) if np.isfinite(wave[start]) else None
     if path is None:
-        report = unknown_report(blocked, unknown, start, cfg, excluded)
-        return ExplorationStep(True, None, [], float("inf"), report, wave, multiplier)
+        report = unknown_report_on(multiplier, unknown, start, cfg.resolution, excluded, travel)
+        return ExplorationStep(True, None, [], float("inf"), report, wave, travel)
     # the frontier: the last cell of the way from which the robot's whole footprint is known space
     footprint = math.ceil(cfg.robot_radius / cfg.resolution)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * footprint + 1, 2 * footprint + 1))
     # (the unknown cells the robot's own body covers now do not count: it is already standing there)
     own = disc_mask(wave.shape, (row, col), footprint + 1)
-    beyond = np.asarray(unknown, dtype=bool) & ~own
+    beyond = unknown & ~own
     near_unknown = cv2.dilate(beyond.astype(np.uint8), kernel).astype(bool)
     first = next((i for i, cell in enumerate(path) if near_unknown[cell]), len(path) - 1)
     frontier = path[: max(first, 1)]
-    return ExplorationStep(False, path[-1], frontier, float(wave[start]), None, wave, multiplier)
+    return ExplorationStep(False, path[-1], frontier, float(wave[start]), None, wave, travel)
+
+
+class ExplorerState(StrEnum):
+    """Where the explorer is (the strings are the wire format)."""
+
+    TRAVELLING = "travelling"  # following the path to the frontier before the target
+    LOOKING = "looking"  # at the frontier, facing the target for a frame
+    DONE = "done"  # no reachable unknown cell the robot could stand on is left
+
+
+class Explorer:
+    """Exploration's state machine (paper 5.2 with the look at the frontier; the module docstring).
+
+    Each frame :meth:`replan` first judges the last look: a target still unknown after the robot faced
+    it for a whole frame is excluded with the unknown cells within :data:`LOOK_EXCLUDE_CELLS` of it
+    (stereo cannot tell what is there: a textureless surface). Then it plans from the robot's cell to
+    the nearest reachable unknown cell, leaving an inflated zone first
+    (:func:`spinoza.navigation.escape.escape_multiplier`): an exploration never ends because the
+    robot's own cell is inflated. :meth:`arrived` is told when the robot reached the frontier; it then
+    turns to face the target (:meth:`look_command`).
+    """
+
+    def __init__(self, shape: tuple[int, int], config: planning.PlannerConfig) -> None:
+        self.config = config
+        self.excluded = np.zeros(shape, dtype=bool)  # looked at, still unknown
+        self.state = ExplorerState.TRAVELLING
+        self.step: ExplorationStep | None = None
+        self._faced = False
+
+    def replan(
+        self, multiplier: np.ndarray, travel: np.ndarray, unknown: np.ndarray, start: Cell
+    ) -> ExplorationStep:
+        """One re-plan on the frame's costmap: ``multiplier`` (sources where finite), ``travel`` the
+        multiplier the wave crosses, ``unknown`` bool[R, C], ``start`` the robot's cell."""
+        if self._faced and self.step is not None and self.step.target is not None:
+            target = self.step.target
+            if unknown[target]:
+                self.excluded |= unknown & disc_mask(unknown.shape, target, LOOK_EXCLUDE_CELLS)
+        self._faced = False
+        own = unknown.copy()
+        own[start] = False  # the robot stands there: not a target
+        step = explore_on(multiplier, own, start, self.config, self.excluded, travel)
+        self.step = step
+        self.state = ExplorerState.DONE if step.done else ExplorerState.TRAVELLING
+        return step
+
+    def look_heading_error(self, heading_to_target: float, theta: float) -> float:
+        """The heading error (rad) to the target from the robot's heading ``theta``; within
+        :data:`LOOK_HEADING_TOLERANCE` the robot is facing it and the next frame is a look."""
+        error = wrap_angle(heading_to_target - theta)
+        self.state = ExplorerState.LOOKING
+        if abs(error) <= LOOK_HEADING_TOLERANCE:
+            self._faced = True
+        return error

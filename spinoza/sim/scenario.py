@@ -3,7 +3,7 @@
 A scenario is a JSON file ``scenarios/NAME.json``. Everything is metres, radians and seconds in the
 world frame: the world spans ``[0, size[0]] x [0, size[1]]``. Loading goes through
 :func:`load_scenario`, which takes a shipped name, a ``.json`` path, or a map file (ROS map_server
-``.yaml``/``.pgm``, Moving AI ``.map``; see :mod:`spinoza.mapfiles`). Any problem raises
+``.yaml``/``.pgm``, Moving AI ``.map``; see :mod:`spinoza.sim.mapfiles`). Any problem raises
 :class:`ScenarioError` whose message names the source, the field and the reason.
 
 Decisions beyond DESIGN 4, written down here:
@@ -29,6 +29,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from spinoza import geometry
+from spinoza.validation import format_validation_error
 
 MAX_WORLD_SIDE = 250.0
 MAX_GRID_CELLS = 4096 * 4096
@@ -38,10 +39,10 @@ MAX_WALL_SEGMENTS = 50_000
 MAX_OBSTACLE_SIDE = 50.0
 MAX_HEIGHT = 10.0
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 
-# pydantic needs a Literal; spinoza.textures.TEXTURE_NAMES owns the list (atlas order). They are not
-# tied here because importing spinoza.textures pulls in numba; tests/test_scenario.py checks they agree.
+# pydantic needs a Literal; spinoza.sim.textures.TEXTURE_NAMES owns the list (atlas order). They are not
+# tied here because importing spinoza.sim.textures pulls in numba; tests/test_scenario.py checks they agree.
 TextureName = Literal[
     "plaster",
     "brick",
@@ -114,11 +115,12 @@ class CeilingSpec(_Textured):
 
 
 class RigSpec(_Model):
-    """The trinocular rig (DESIGN 3); see :class:`spinoza.render.RigConfig` for the meaning.
+    """The trinocular rig (DESIGN 3); see :class:`spinoza.sim.render.RigConfig` for the meaning.
 
     ``model``: ``"ideal"`` (the default) renders the ideal rectified rig directly; ``"raw"`` renders
     raw, distorted, slightly misaligned cameras that the robot sees through a calibration
-    (:mod:`spinoza.calibration`); a rig file given to the robot (``--rig``) implies ``"raw"``. Raw is
+    (:mod:`spinoza.perception.calibration`); a rig file given to the robot (``--rig``) implies
+    ``"raw"``. Raw is
     not the default yet: in ``people`` the loop causes collisions with walkers on most seeds with
     either rig (README, Calibration), and the raw rig's different frames turn the one seed the
     tests use from lucky to unlucky. ``rig_seed`` draws the misalignment: one physical rig,
@@ -305,40 +307,6 @@ class Scenario(_Model):
         return self
 
 
-_UNION_TAGS = frozenset({"box", "circle", "polygon"})  # pydantic puts a tagged union's tag in the path
-
-
-def _field_path(loc: tuple[int | str, ...]) -> str:
-    """``("obstacles", 0, "circle", "center", 1)`` -> ``obstacles[0].center[1]``."""
-    path = ""
-    for i, part in enumerate(loc):
-        if isinstance(part, int):
-            path += f"[{part}]"
-        elif not (part in _UNION_TAGS and i > 0 and (isinstance(loc[i - 1], int) or loc[i - 1] == "shape")):
-            path += f".{part}" if path else part
-    return path
-
-
-def format_validation_error(source: str, error: ValidationError) -> str:
-    """One line per problem: ``source: field.path: reason``, paths as ``walls[0].points``.
-
-    A wrong scalar value is quoted after the reason (``(got 'marble')``).
-    """
-    lines = []
-    for item in error.errors()[:5]:
-        loc = _field_path(item["loc"])
-        msg = item["msg"].removeprefix("Value error, ")
-        value = item.get("input")
-        shown = item["type"] not in ("missing", "extra_forbidden")  # the value of a typo'd key is noise
-        if shown and isinstance(value, str | int | float) and len(repr(value)) <= 40:
-            msg += f" (got {value!r})"
-        lines.append(f"{source}: {loc}: {msg}" if loc else f"{source}: {msg}")
-    more = len(error.errors()) - 5
-    if more > 0:
-        lines.append(f"{source}: ... and {more} more problems")
-    return "\n".join(lines)
-
-
 def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
     """Validate a decoded JSON object as a scenario; :class:`ScenarioError` on any problem."""
     try:
@@ -358,7 +326,7 @@ def load_scenario(name_or_path: str | Path, resolution: float | None = None) -> 
     ``resolution`` (m per map pixel or cell) overrides or supplies the scale of a map file: it is
     required for a ``.pgm`` without its ``.yaml`` and defaults to 0.5 m for Moving AI ``.map`` files.
     """
-    from spinoza import mapfiles  # map files build scenarios; imported lazily to keep the cycle one-way
+    from spinoza.sim import mapfiles  # map files build scenarios; imported lazily to keep the cycle one-way
 
     text = str(name_or_path)
     path = Path(text)

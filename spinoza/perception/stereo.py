@@ -14,7 +14,7 @@ A functional core over plain arrays: it knows nothing of the world, the renderer
 * :func:`planar_map` keeps the nearest valid point of every image column (the largest disparity) with
   its bearing, horizontal range and range interval in the robot frame.
 
-Conventions (as ``spinoza.render``): images ``[H, W]``, row 0 at the top, pixel centres at integer
+Conventions (as ``spinoza.sim.render``): images ``[H, W]``, row 0 at the top, pixel centres at integer
 coordinates; camera frame x right, y down, z forward; robot frame x forward, y left, z up, origin on the
 floor under the centre of rotation. A view is given by its pixel offset per unit disparity ``(ox, oy)``:
 ``ref(x, y) ~ view(x + ox d, y + oy d)``; Spinoza's left camera is ``(1, 0)`` and its top camera

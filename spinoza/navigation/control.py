@@ -1,12 +1,9 @@
-"""Path following, the safety stop and odometry (DESIGN 3, "Control and odometry").
+"""Path following and the safety stop (DESIGN 3, "Control and odometry").
 
 * :func:`follow`: pure pursuit on the planned path (a lookahead point on the path, the curvature
   that reaches it), turning in place when the heading error is large, slowing near obstacles seen
   in the newest planar map, and stopping (turning still allowed) when the planar map shows an
   obstacle inside the stopping distance in the robot's swept corridor ahead.
-* :class:`Odometry`: the robot maps with the pose it integrates from its wheels; each step's true
-  motion is corrupted by zero-mean noise proportional to the distance and angle moved (the
-  scenario's ``odometry_noise``; zero by default, the paper's assumption).
 
 Units: metres, seconds, radians; poses in the world frame, planar-map bearings in the robot frame.
 """
@@ -18,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spinoza.geometry import Pose2
+from spinoza.geometry import Pose2, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -53,10 +50,6 @@ class Command:
     w: float
     blocked: bool = False
     arrived: bool = False
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def lookahead_point(pose: Pose2, path: np.ndarray, lookahead: float) -> tuple[float, float]:
@@ -100,7 +93,7 @@ def follow(
     if math.hypot(goal[0] - pose.x, goal[1] - pose.y) <= config.goal_tolerance:
         return Command(0.0, 0.0, arrived=True)
     tx, ty = lookahead_point(pose, path, config.lookahead)
-    heading_error = _wrap(math.atan2(ty - pose.y, tx - pose.x) - pose.theta)
+    heading_error = wrap_angle(math.atan2(ty - pose.y, tx - pose.x) - pose.theta)
     if abs(heading_error) > config.turn_in_place:
         w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
         return Command(0.0, w)
@@ -116,29 +109,3 @@ def follow(
     curvature = 2.0 * math.sin(heading_error) / max(distance, 1e-6)
     w = max(-config.max_turn, min(config.max_turn, v * curvature))
     return Command(v, w)
-
-
-class Odometry:
-    """Dead reckoning from true motion increments with proportional noise (deterministic per rng).
-
-    ``noise`` = (sigma_translation per metre, sigma_rotation per radian), from the scenario.
-    """
-
-    def __init__(self, start: Pose2, noise: tuple[float, float], rng: np.random.Generator) -> None:
-        self.pose = start
-        self.noise = noise
-        self._rng = rng
-
-    def update(self, T_prev: Pose2, T_now: Pose2) -> Pose2:
-        """Integrate the motion between two true poses; returns the new odometry pose."""
-        c, s = math.cos(T_prev.theta), math.sin(T_prev.theta)
-        dx, dy = T_now.x - T_prev.x, T_now.y - T_prev.y
-        forward, left = c * dx + s * dy, -s * dx + c * dy
-        dtheta = _wrap(T_now.theta - T_prev.theta)
-        sigma_t, sigma_r = self.noise
-        if sigma_t > 0 or sigma_r > 0:
-            dist = math.hypot(forward, left)
-            forward += self._rng.normal(0.0, sigma_t * dist) if sigma_t > 0 else 0.0
-            dtheta += self._rng.normal(0.0, sigma_r * abs(dtheta) + 1e-12) if sigma_r > 0 else 0.0
-        self.pose = self.pose.compose(Pose2(forward, left, dtheta))
-        return self.pose

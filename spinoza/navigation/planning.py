@@ -57,8 +57,33 @@ from typing import Any, Literal
 import numba
 import numpy as np
 
+from spinoza.mapping.inflation import (
+    IMPASSABLE,
+    PlannerConfig,
+    _check_grid,
+    _check_resolution,
+    _show,
+    alpha,
+    obstacle_distance,
+)
+
+__all__ = [
+    "IMPASSABLE",
+    "NEIGHBOURS",
+    "Plan",
+    "PlannerConfig",
+    "alpha",
+    "descend",
+    "explore_field",
+    "obstacle_distance",
+    "path_cost",
+    "path_length",
+    "plan",
+    "plan_on",
+    "wavefront",
+]
+
 SQRT2 = math.sqrt(2.0)
-IMPASSABLE = math.inf  # the multiplier and the distance of a cell the robot cannot enter
 
 # The eight neighbours (d_row, d_col) in the fixed order that breaks ties in descend: the four
 # orthogonal ones first (counter-clockwise from +col), then the diagonals.
@@ -76,35 +101,6 @@ NEIGHBOURS: tuple[tuple[int, int], ...] = (
 Cell = tuple[int, int]
 DescentRule = Literal["paper", "exact"]
 DESCENT_RULES: tuple[str, ...] = ("paper", "exact")
-
-
-@dataclass(frozen=True)
-class PlannerConfig:
-    """Parameters of the cost model (DESIGN 3 defaults, the paper's where it gives one).
-
-    Attributes:
-        resolution: cell side, m per cell (> 0).
-        robot_radius: m (>= 0); cells with obstacle distance under it are impassable.
-        safe_distance: m (> robot_radius); from here on the multiplier is 1.
-        alpha_max: the multiplier at the robot radius (finite, >= 1).
-    """
-
-    resolution: float = 0.05
-    robot_radius: float = 0.20
-    safe_distance: float = 0.60
-    alpha_max: float = 8.0
-
-    def __post_init__(self) -> None:
-        _check_resolution(self.resolution)
-        r, s, a = self.robot_radius, self.safe_distance, self.alpha_max
-        if not _is_real(r) or not math.isfinite(r) or r < 0:
-            raise ValueError(f"robot_radius must be a finite number of metres >= 0, not {_show(r)}")
-        if not _is_real(s) or not math.isfinite(s):
-            raise ValueError(f"safe_distance must be a finite number of metres, not {_show(s)}")
-        if s <= r:
-            raise ValueError(f"safe_distance {s:g} m must be greater than robot_radius {r:g} m")
-        if not _is_real(a) or not math.isfinite(a) or a < 1:
-            raise ValueError(f"alpha_max must be a finite number >= 1, not {_show(a)}")
 
 
 @dataclass(frozen=True)
@@ -134,30 +130,6 @@ class Plan:
 # -- validation ------------------------------------------------------------------------------------
 
 
-def _is_real(value: Any) -> bool:
-    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
-
-
-def _show(value: Any) -> str:
-    """A number as Python writes it (``0.05``, not ``np.float64(0.05)``); anything else by repr."""
-    return repr(float(value)) if _is_real(value) else repr(value)
-
-
-def _check_resolution(resolution: Any) -> float:
-    if not _is_real(resolution) or not math.isfinite(resolution) or resolution <= 0:
-        raise ValueError(f"resolution must be a positive number of metres per cell, not {_show(resolution)}")
-    return float(resolution)
-
-
-def _check_grid(array: Any, name: str) -> np.ndarray:
-    grid = np.asarray(array)
-    if grid.ndim != 2 or grid.size == 0:
-        raise ValueError(f"{name} must be a non-empty 2-D grid [rows, cols], got shape {grid.shape}")
-    if grid.dtype != np.bool_:
-        raise ValueError(f"{name} must be a bool array, got dtype {grid.dtype}")
-    return np.ascontiguousarray(grid)
-
-
 def _check_same_shape(shape: tuple[int, ...], other: np.ndarray, name: str, reference: str) -> None:
     if other.shape != shape:
         raise ValueError(f"{name} has shape {other.shape} but {reference} has shape {shape}")
@@ -174,94 +146,6 @@ def _check_cell(cell: Any, shape: tuple[int, ...], name: str) -> Cell:
     if not (0 <= row < shape[0] and 0 <= col < shape[1]):
         raise ValueError(f"{name} {(row, col)} is outside the grid of {shape[0]} rows x {shape[1]} cols")
     return row, col
-
-
-# -- obstacle distance -----------------------------------------------------------------------------
-
-
-@numba.njit(cache=True, nogil=True)
-def _chamfer(blocked: np.ndarray, resolution: float) -> np.ndarray:  # pragma: no cover - compiled
-    """float64[R, C] (1, sqrt 2) chamfer distance: two raster sweeps in cells, then times resolution.
-
-    The sweeps run on a buffer with an ``inf`` border, so no neighbour needs a bounds test.
-    """
-    rows, cols = blocked.shape
-    s = np.sqrt(2.0)
-    d = np.full((rows + 2, cols + 2), np.inf)
-    for r in range(1, rows + 1):  # forward: left, up-left, up, up-right
-        up = d[r - 1]
-        cur = d[r]
-        line = blocked[r - 1]
-        left = np.inf
-        for c in range(1, cols + 1):
-            if line[c - 1]:
-                left = 0.0
-            else:
-                v = min(left + 1.0, up[c] + 1.0)
-                left = min(v, min(up[c - 1], up[c + 1]) + s)
-            cur[c] = left
-    out = np.empty((rows, cols))
-    for r in range(rows, 0, -1):  # backward: right, down-right, down, down-left
-        down = d[r + 1]
-        cur = d[r]
-        right = np.inf
-        for c in range(cols, 0, -1):
-            v = cur[c]
-            if v != 0.0:
-                v = min(v, right + 1.0, down[c] + 1.0)
-                v = min(v, min(down[c - 1], down[c + 1]) + s)
-                cur[c] = v
-            right = v
-            out[r - 1, c - 1] = v * resolution
-    return out
-
-
-def obstacle_distance(blocked: np.ndarray, resolution: float) -> np.ndarray:
-    """``o(i)``: the exact (1, sqrt 2) chamfer distance from each cell to the nearest blocked cell.
-
-    The distance is the length of the shortest 8-connected chain of cells from the cell to a blocked
-    cell, steps of 1 (orthogonal) and sqrt 2 (diagonal) cells; nothing obstructs it and the grid's
-    border is not an obstacle. Two raster sweeps (Borgefors' 3x3 mask) compute it exactly: every
-    shortest chain can be reordered into straight runs handled by the first sweep and the second.
-
-    Args:
-        blocked: bool[R, C], True where the cell is an obstacle.
-        resolution: m per cell (> 0).
-
-    Returns:
-        float64[R, C] metres: 0 on blocked cells, ``+inf`` everywhere if nothing is blocked.
-    """
-    res = _check_resolution(resolution)
-    grid = _check_grid(blocked, "blocked")
-    return _chamfer(grid, res)
-
-
-# -- cost multiplier -------------------------------------------------------------------------------
-
-
-def alpha(o: np.ndarray, config: PlannerConfig) -> np.ndarray:
-    """The cost multiplier ``alpha(o)`` of the paper's 5.1 (any shape).
-
-    ``inf`` where ``o < robot_radius`` or ``o == 0`` (a blocked cell, also with radius 0);
-    ``alpha_max`` at ``o = robot_radius``, falling linearly to 1 at ``o = safe_distance``; 1 beyond
-    (and where ``o = inf``, nothing blocked).
-
-    Args:
-        o: float64[...] obstacle distance in metres (from :func:`obstacle_distance`), no NaN, >= 0.
-        config: the radius, safe distance and ``alpha_max``.
-
-    Returns:
-        float64[...] of the same shape, values in ``[1, alpha_max]`` or ``inf``.
-    """
-    dist = np.asarray(o, dtype=np.float64)
-    if np.isnan(dist).any() or (dist < 0).any():
-        raise ValueError("o must hold obstacle distances >= 0 in metres (no NaN, no negative value)")
-    r, s, a_max = config.robot_radius, config.safe_distance, config.alpha_max
-    with np.errstate(invalid="ignore"):
-        ramp = a_max - (a_max - 1.0) * (dist - r) / (s - r)
-    out = np.where(dist >= s, 1.0, ramp)
-    out[(dist < r) | (dist == 0.0)] = IMPASSABLE
-    return out
 
 
 # -- wavefront -------------------------------------------------------------------------------------
@@ -662,20 +546,35 @@ def plan(
         if grid[cell]:
             raise ValueError(f"{name} {cell} is inside a blocked cell")
     o = obstacle_distance(grid, cfg.resolution)
-    mult = alpha(o, cfg)
-    d = wavefront(mult, [g], cfg.resolution, stop_at=None if full_field else s)
+    return plan_on(o, alpha(o, cfg), s, g, cfg.resolution, full_field, descent)
+
+
+def plan_on(
+    clearance: np.ndarray,
+    multiplier: np.ndarray,
+    start: Cell,
+    goal: Cell,
+    resolution: float,
+    full_field: bool = False,
+    descent: DescentRule = "exact",
+) -> Plan | None:
+    """:func:`plan` over a cost model already computed (the costmap's ``o`` and ``alpha(o)``,
+    float64[R, C]): the wave from ``goal``, the descent from ``start``; None when no path exists."""
+    s = _check_cell(start, multiplier.shape, "start")
+    g = _check_cell(goal, multiplier.shape, "goal")
     if descent not in DESCENT_RULES:
         raise ValueError(f"descent must be one of {', '.join(DESCENT_RULES)}, not {descent!r}")
-    path = descend(d, s, mult, cfg.resolution) if descent == "exact" else descend(d, s)
+    d = wavefront(multiplier, [g], resolution, stop_at=None if full_field else s)
+    path = descend(d, s, multiplier, resolution) if descent == "exact" else descend(d, s)
     if path is None:
         return None
     return Plan(
         cost=float(d[s]),
-        length=path_length(path, cfg.resolution),
+        length=path_length(path, resolution),
         path=path,
         wave=d,
-        clearance=o,
-        multiplier=mult,
+        clearance=clearance,
+        multiplier=multiplier,
     )
 
 

@@ -1,0 +1,408 @@
+"""The robot's mind (DESIGN 1): an observation in, a command out.
+
+An :class:`Agent` knows only what the robot could know: what it was told of itself at
+:meth:`Agent.reset` (:class:`RobotSpec`: its size and speed, its cameras' calibration, the map's
+extent, where it starts) and, every control period, an :class:`Observation` (the time, the odometry
+increment, and every ``frame_every`` periods the rig's images or a range scan). It owns the
+perception, the occupancy grid, the costmap, the goal navigator, the explorer, the path follower
+and its pose estimate ``T_odom_robot``. Its modules import nothing of the simulation; an
+import-linter contract in ``pyproject.toml`` says so, and ``make test`` checks it.
+
+Per frame, in data-flow order (DESIGN 3): perception (stereo and the planar map, or a scan), the
+grid update at the odometry pose, one costmap (:func:`spinoza.mapping.costmap.build`), then the
+re-plan of the goto or the exploration. Every control period the follower turns the path into a
+command, the safety stop reading the costmap's short-term layer.
+
+Modes (:class:`Mode`): ``idle``, ``goto``, ``explore``, ``done`` (exploration finished). Status
+(:class:`Status`): ``moving``, ``reached``, ``unreachable``, ``explored``, ``stopped``. A goto keeps
+trying until :attr:`~spinoza.navigation.goto.GotoConfig.patience_frames` frames in a row had no plan
+(:mod:`spinoza.navigation.goto`); then it is unreachable, with its reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+from spinoza.geometry import Pose2, wrap_angle
+from spinoza.mapping import costmap as costmaps
+from spinoza.mapping import grid
+from spinoza.mapping.costmap import CostmapConfig, ShortTermLayer
+from spinoza.mapping.grid import GridConfig, OccupancyGrid
+from spinoza.navigation import control, planning
+from spinoza.navigation.control import Command, ControlConfig
+from spinoza.navigation.explore import LOOK_HEADING_TOLERANCE, ExplorationStep, Explorer
+from spinoza.navigation.goto import GoalNavigator, GotoConfig, Unreachable, travel_multiplier
+from spinoza.perception.frames import CameraRig, Perceiver, Perception, RangeScan, Views, planar_from_scan
+from spinoza.perception.stereo import StereoConfig
+
+__all__ = [
+    "Agent",
+    "AgentConfig",
+    "AgentState",
+    "Command",
+    "Mode",
+    "Observation",
+    "RobotSpec",
+    "Status",
+]
+
+
+class Mode(StrEnum):
+    IDLE = "idle"
+    GOTO = "goto"
+    EXPLORE = "explore"
+    DONE = "done"
+
+
+class Status(StrEnum):
+    MOVING = "moving"
+    REACHED = "reached"
+    UNREACHABLE = "unreachable"
+    EXPLORED = "explored"
+    STOPPED = "stopped"
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the robot senses in one control period; it holds no truth.
+
+    ``time`` (s) the robot's clock; ``odometry`` the wheel odometry's motion increment since the last
+    observation, in the robot's frame then (``T_prev_now``); ``images`` the rig's uint8 images by
+    camera name (raw when the rig has a calibration, else rectified), present once per stereo frame;
+    ``scan`` a range sensor's reading instead of images (the ideal reference sensor).
+    """
+
+    time: float
+    odometry: Pose2
+    images: Mapping[str, np.ndarray] | None = None
+    scan: RangeScan | None = None
+
+    @property
+    def is_frame(self) -> bool:
+        return self.images is not None or self.scan is not None
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """What the robot is told of itself and its map at the start.
+
+    ``map_size`` (width, height) m and ``resolution`` (m per cell) of the map it builds, its corner
+    at the odometry frame's origin; ``T_odom_start`` where the robot starts in that frame;
+    ``radius`` (m) and ``max_speed`` (m/s) of its body; ``rig`` its cameras.
+    """
+
+    map_size: tuple[float, float]
+    resolution: float
+    T_odom_start: Pose2
+    radius: float
+    max_speed: float
+    rig: CameraRig
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """The agent's parameters; the stages' own configs are nested (defaults: DESIGN 3)."""
+
+    views: Views = "trinocular"
+    # sub-pixel disparities: the planar map's range needs them (see spinoza.perception.stereo.planar_map);
+    # edge columns: readings in the four columns the 5x5 window cannot otherwise reach (0.957 of the
+    # columns that see an obstacle within 4 m are bracketed with them, 0.932 without)
+    stereo: StereoConfig = field(default_factory=lambda: StereoConfig(subpixel=True, edge_columns=True))
+    grid: GridConfig = field(default_factory=GridConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    goto: GotoConfig = field(default_factory=GotoConfig)
+    alpha_max: float = 8.0
+    safe_distance: float = 0.60
+    # m the planner keeps beyond the robot's radius from blocked cells (Nav2's inflation): chamfer
+    # distances run between cell centres, up to half a cell's diagonal from the obstacle's edge, and
+    # the safety stop's corridor is control.corridor_margin wider than the robot (a path that passes
+    # readings inside it stops the robot for good)
+    clearance_margin: float = 0.05
+    short_term_keep: float = 0.0  # s the short-term layer keeps a reading after the newest frame
+
+
+@dataclass(frozen=True)
+class AgentState:
+    """What the agent reports (everything plain)."""
+
+    mode: Mode
+    status: Status
+    goal: tuple[float, float] | None
+    unreachable: Unreachable | None
+    T_odom_robot: Pose2
+    path: list[tuple[float, float]]
+    distance_remaining: float
+    frames: int
+
+
+@dataclass(frozen=True)
+class StageConfigs:
+    """The stages' configs derived from the agent's and the robot's (size, speed, cell size)."""
+
+    planner: planning.PlannerConfig
+    grid: GridConfig
+    control: ControlConfig
+    costmap: CostmapConfig
+    goto: GotoConfig
+
+    @classmethod
+    def derive(cls, config: AgentConfig, spec: RobotSpec) -> StageConfigs:
+        """ValueError naming the parameter when the combination is invalid."""
+        clearance = spec.radius + config.clearance_margin
+        planner = planning.PlannerConfig(
+            resolution=spec.resolution,
+            robot_radius=clearance,
+            safe_distance=max(config.safe_distance, clearance + spec.resolution),
+            alpha_max=config.alpha_max,
+        )
+        return cls(
+            planner=planner,
+            grid=dataclasses.replace(config.grid, resolution=spec.resolution, footprint_radius=spec.radius),
+            control=dataclasses.replace(config.control, robot_radius=spec.radius, max_speed=spec.max_speed),
+            costmap=CostmapConfig(planner=planner, short_term_keep=config.short_term_keep),
+            goto=dataclasses.replace(config.goto, body_radius=spec.radius),
+        )
+
+
+class Agent:
+    """The robot's mind over one run (module docstring). Deterministic: it draws no random numbers."""
+
+    def __init__(self, config: AgentConfig | None = None) -> None:
+        self.config = AgentConfig() if config is None else config
+        self.spec: RobotSpec | None = None
+
+    # -- life cycle ----------------------------------------------------------------------------------
+    def reset(self, spec: RobotSpec) -> None:
+        """Start afresh: an unknown map, the robot at ``spec.T_odom_start``, idle."""
+        self.spec = spec
+        self.stages = StageConfigs.derive(self.config, spec)
+        self.perceiver = Perceiver(spec.rig, self.config.views, self.config.stereo)
+        self.grid = OccupancyGrid.empty(spec.map_size, self.stages.grid)
+        self.short_term = ShortTermLayer()
+        self.costmap = costmaps.build(self.grid, self.stages.grid, self.short_term, self.stages.costmap)
+        self.T_odom_robot = spec.T_odom_start
+        self.time = 0.0
+        self.mode = Mode.IDLE
+        self.status = Status.STOPPED
+        self.goal: tuple[float, float] | None = None
+        self.unreachable: Unreachable | None = None
+        self.navigator: GoalNavigator | None = None
+        self.explorer = Explorer(self.grid.shape, self.stages.planner)
+        self.plan: planning.Plan | None = None
+        self.path_world = np.zeros((0, 2))
+        self.last: Perception | None = None
+        self.frames = 0
+
+    def act(self, observation: Observation) -> Command:
+        """One control period: :meth:`observe`, then :meth:`command`."""
+        self.observe(observation)
+        return self.command()
+
+    def observe(self, observation: Observation) -> None:
+        """Integrate the odometry; on a frame, perceive, map, build the costmap and re-plan."""
+        self._require_spec()
+        self.time = observation.time
+        self.T_odom_robot = self.T_odom_robot.compose(observation.odometry)
+        if observation.is_frame:
+            self._perceive(observation)
+            if self.mode in (Mode.GOTO, Mode.EXPLORE):
+                self._replan()
+
+    def command(self) -> Command:
+        """The follower's command for the path planned at the last frame."""
+        self._require_spec()
+        return self._command()
+
+    # -- commands ------------------------------------------------------------------------------------
+    def set_goal(self, x: float, y: float) -> None:
+        """Go to (x, y) (m, map frame). ValueError when the point is not inside the map."""
+        spec = self._require_spec()
+        width, height = spec.map_size
+        if not (math.isfinite(x) and math.isfinite(y) and 0 <= x <= width and 0 <= y <= height):
+            raise ValueError(f"goal ({x}, {y}) is outside the world [0, {width:g}] x [0, {height:g}]")
+        self.goal = (float(x), float(y))
+        self.navigator = GoalNavigator(self.costmap.world_to_cell(x, y), self.stages.goto)
+        self.mode, self.status, self.unreachable = Mode.GOTO, Status.MOVING, None
+        self._replan(new_frame=False)
+
+    def start_exploring(self) -> None:
+        """Explore until no reachable unknown cell is left."""
+        self._require_spec()
+        self.goal = None
+        self.navigator = None
+        self.mode, self.status, self.unreachable = Mode.EXPLORE, Status.MOVING, None
+        self._replan()
+
+    def stop(self) -> None:
+        """Stand still; forget the goal."""
+        self.goal = None
+        self.navigator = None
+        self.mode, self.status = Mode.IDLE, Status.STOPPED
+        self._clear_path()
+
+    def configure(self, config: AgentConfig) -> None:
+        """Adopt new parameters mid-run: the map keeps its cells and the next frame re-plans with
+        them. ValueError, and nothing changes, when they are invalid."""
+        stages = None if self.spec is None else StageConfigs.derive(config, self.spec)
+        perceiver = None if self.spec is None else Perceiver(self.spec.rig, config.views, config.stereo)
+        self.config = config
+        if stages is not None and perceiver is not None:
+            self.stages = stages
+            self.perceiver = perceiver
+            self.explorer.config = stages.planner
+            if self.navigator is not None:
+                self.navigator.config = stages.goto
+
+    # -- views ---------------------------------------------------------------------------------------
+    def state(self) -> AgentState:
+        return AgentState(
+            mode=self.mode,
+            status=self.status,
+            goal=self.goal,
+            unreachable=self.unreachable,
+            T_odom_robot=self.T_odom_robot,
+            path=[(float(x), float(y)) for x, y in self.path_world],
+            distance_remaining=self._distance_remaining(),
+            frames=self.frames,
+        )
+
+    def classes(self) -> np.ndarray:
+        """The grid's classes (int8[R, C]: grid.BLOCKED, CLEAR, UNKNOWN)."""
+        return grid.classify(self.grid.values, self.stages.grid)
+
+    def cost_field(self) -> np.ndarray | None:
+        """The last wave d (weighted m; float64[R, C]) of the planner or the explorer, if any."""
+        step = self.explorer.step
+        if self.mode in (Mode.EXPLORE, Mode.DONE) and step is not None:
+            return step.wave
+        return None if self.plan is None else self.plan.wave
+
+    @property
+    def exploration(self) -> ExplorationStep | None:
+        return self.explorer.step
+
+    # -- internals -----------------------------------------------------------------------------------
+    def _require_spec(self) -> RobotSpec:
+        if self.spec is None:
+            raise RuntimeError("call reset(spec) first")
+        return self.spec
+
+    def _perceive(self, observation: Observation) -> None:
+        pose = self.T_odom_robot
+        if observation.scan is not None:
+            planar = planar_from_scan(observation.scan, self.perceiver.rig.geometry)
+            self.last = Perception({}, None, planar, pose)
+        else:
+            assert observation.images is not None
+            self.last = self.perceiver.perceive(observation.images, pose)
+        planar = self.last.planar
+        self.grid = grid.update(
+            self.grid,
+            pose,
+            planar.bearing,
+            planar.range_near,
+            planar.range_far,
+            planar.valid,
+            self.stages.grid,
+        )
+        ok = planar.valid & np.isfinite(planar.range)
+        heading = pose.theta + planar.bearing[ok]
+        readings = np.column_stack(
+            [pose.x + planar.range[ok] * np.cos(heading), pose.y + planar.range[ok] * np.sin(heading)]
+        )
+        self.short_term = self.short_term.add(readings, observation.time, self.stages.costmap.short_term_keep)
+        self.costmap = costmaps.build(self.grid, self.stages.grid, self.short_term, self.stages.costmap)
+        self.frames += 1
+
+    def _start_cell(self) -> tuple[int, int]:
+        return self.costmap.world_to_cell(self.T_odom_robot.x, self.T_odom_robot.y)
+
+    def _clear_path(self) -> None:
+        self.path_world = np.zeros((0, 2))
+
+    def _set_path(self, cells: list[tuple[int, int]]) -> None:
+        self.path_world = np.array([self.costmap.cell_to_world(r, c) for r, c in cells]).reshape(-1, 2)
+        if self.mode == Mode.GOTO and self.goal is not None and len(self.path_world):
+            self.path_world[-1] = self.goal  # end exactly at the goal, not at its cell's centre
+
+    def _replan(self, new_frame: bool = True) -> None:
+        start = self._start_cell()
+        if self.mode == Mode.GOTO and self.navigator is not None:
+            step = self.navigator.replan(self.costmap, start, new_frame)
+            self.plan = step.plan
+            if step.unreachable is not None:
+                self.mode, self.status, self.unreachable = Mode.IDLE, Status.UNREACHABLE, step.unreachable
+                self._clear_path()
+            elif step.plan is None:
+                self._clear_path()  # no plan this frame: stand, look at the goal, try again next frame
+            else:
+                self._set_path(step.plan.path)
+        elif self.mode == Mode.EXPLORE:
+            cm = self.costmap
+            travel = travel_multiplier(cm, start, None, self.stages.goto.body_radius)
+            step_e = self.explorer.replan(cm.multiplier, travel, cm.unknown, start)
+            if step_e.done:
+                self.mode, self.status = Mode.DONE, Status.EXPLORED
+                self._clear_path()
+                return
+            self._set_path(step_e.path)
+
+    def _command(self) -> Command:
+        if self.mode == Mode.GOTO and len(self.path_world) == 0 and self.goal is not None:
+            return self._turn_towards(self.goal)  # no plan yet: look where the goal is
+        if self.mode not in (Mode.GOTO, Mode.EXPLORE) or len(self.path_world) == 0:
+            return Command(0.0, 0.0)
+        pose = self.T_odom_robot
+        free = control.obstacle_ahead(*self._readings_now(pose), self.stages.control)
+        command = control.follow(pose, self.path_world, self.stages.control, free)
+        if command.arrived:
+            if self.mode == Mode.GOTO:
+                self.mode, self.status = Mode.IDLE, Status.REACHED
+                self._clear_path()
+            elif self.explorer.step is not None and self.explorer.step.target is not None:
+                return self._look_at(self.explorer.step.target)
+            return Command(0.0, 0.0)
+        return command
+
+    def _turn_command(self, error: float, tolerance: float) -> Command:
+        if abs(error) <= tolerance:
+            return Command(0.0, 0.0)
+        cfg = self.stages.control
+        return Command(0.0, max(-cfg.max_turn, min(cfg.max_turn, cfg.turn_gain * error)))
+
+    def _turn_towards(self, point: tuple[float, float]) -> Command:
+        pose = self.T_odom_robot
+        error = wrap_angle(math.atan2(point[1] - pose.y, point[0] - pose.x) - pose.theta)
+        return self._turn_command(error, self.stages.control.turn_in_place / 2)
+
+    def _look_at(self, cell: tuple[int, int]) -> Command:
+        """At the frontier: turn to face the unknown target; once facing it, the next frame is a look."""
+        x, y = self.costmap.cell_to_world(*cell)
+        pose = self.T_odom_robot
+        error = self.explorer.look_heading_error(math.atan2(y - pose.y, x - pose.x), pose.theta)
+        return self._turn_command(error, LOOK_HEADING_TOLERANCE)
+
+    def _readings_now(self, pose: Pose2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The short-term layer's readings seen from the robot's current (odometry) pose: bearing
+        (rad), range (m), valid."""
+        points = pose.inverse().apply(self.short_term.points)
+        return (
+            np.arctan2(points[:, 1], points[:, 0]),
+            np.hypot(points[:, 0], points[:, 1]),
+            np.ones(len(points), dtype=bool),
+        )
+
+    def _distance_remaining(self) -> float:
+        if len(self.path_world) == 0:
+            return 0.0
+        pose = self.T_odom_robot
+        p = np.array([pose.x, pose.y])
+        nearest = int(np.argmin(np.hypot(*(self.path_world - p).T)))
+        rest = self.path_world[nearest:]
+        return float(np.hypot(*(rest[0] - p)) + np.hypot(*np.diff(rest, axis=0).T).sum())

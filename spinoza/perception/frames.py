@@ -1,0 +1,129 @@
+"""From one sensor frame to a planar map (DESIGN 3, "Stereo" and "Planar map"): the agent's perception.
+
+:class:`CameraRig` is what the robot knows of its cameras: the rectified reference camera's geometry,
+each view's pixel offset per unit disparity, and, for raw cameras, their calibration (the raw images
+are rectified through its warp tables first). :class:`Perceiver` turns the rig's images into the
+stereo result and the planar map; :func:`planar_from_scan` turns a range sensor's scan into the same
+planar map, so the grid takes either.
+
+Part of the agent: nothing here knows the world or the renderer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from spinoza.geometry import Pose2
+from spinoza.perception import calibration, stereo
+from spinoza.perception.calibration import RigCalibration
+from spinoza.perception.stereo import PlanarMap, RigGeometry, StereoConfig, StereoResult, View
+
+Views = Literal["trinocular", "binocular"]
+VIEW_SETS: dict[str, tuple[str, ...]] = {"trinocular": ("left", "top"), "binocular": ("left",)}
+
+
+@dataclass(frozen=True)
+class CameraRig:
+    """What the robot knows of its cameras.
+
+    ``geometry``: the (rectified) reference camera for the stereo stage; ``view_offsets``: each view's
+    ``(ox, oy)`` px per unit disparity; ``optical_yaw`` (rad): the rectified optical axis's heading
+    in the robot frame, added to the planar map's bearings; ``calibration``: for raw cameras, the
+    rig file the images are rectified through (None: the images come rectified).
+    """
+
+    geometry: RigGeometry
+    view_offsets: Mapping[str, tuple[float, float]]
+    optical_yaw: float = 0.0
+    calibration: RigCalibration | None = field(default=None, repr=False)
+
+    @classmethod
+    def from_calibration(cls, calib: RigCalibration) -> CameraRig:
+        """The rig as a calibration describes it (raw images, rectified by the agent)."""
+        return cls(
+            calibration.stereo_geometry(calib), calib.view_offsets, calibration.optical_yaw(calib), calib
+        )
+
+
+@dataclass(frozen=True)
+class RangeScan:
+    """A 2-D range sensor's reading in the robot frame, all float64[N]: ``bearing`` (rad,
+    counter-clockwise from forward), ``range`` (m from the robot's centre, NaN where nothing was
+    seen); ``resolution`` (m) the range's quantum (the far end of a reading's interval is
+    ``range + resolution / 2``)."""
+
+    bearing: np.ndarray
+    range: np.ndarray
+    resolution: float
+
+
+@dataclass(frozen=True)
+class Perception:
+    """One frame as the agent perceived it: the ``images`` the stereo stage saw (rectified; empty
+    for a scan), the stereo ``result`` (None for a scan), the ``planar`` map, and the odometry pose
+    ``T_odom_robot`` it was mapped at."""
+
+    images: Mapping[str, np.ndarray]
+    stereo: StereoResult | None
+    planar: PlanarMap
+    T_odom_robot: Pose2
+
+
+def stereo_views(
+    images: Mapping[str, np.ndarray], views: Views, offsets: Mapping[str, tuple[float, float]]
+) -> tuple[np.ndarray, list[View]]:
+    """The reference image and the views the stereo stage matches it against (``views`` names the
+    set: the left view alone, or left and top)."""
+    if views not in VIEW_SETS:
+        raise ValueError(f"views must be one of {sorted(VIEW_SETS)}, got {views!r}")
+    return images["ref"], [View(images[name], offsets[name]) for name in VIEW_SETS[views]]
+
+
+class Perceiver:
+    """Images to planar maps for one rig (it holds the rig's warp tables, built once)."""
+
+    def __init__(self, rig: CameraRig, views: Views, config: StereoConfig) -> None:
+        if views not in VIEW_SETS:
+            raise ValueError(f"views must be one of {sorted(VIEW_SETS)}, got {views!r}")
+        self.rig = rig
+        self.views = views
+        self.config = config
+        self._tables = None if rig.calibration is None else calibration.warp_tables(rig.calibration)
+
+    def rectified(self, images: Mapping[str, np.ndarray]) -> Mapping[str, np.ndarray]:
+        """The images as the stereo stage needs them (raw ones warped through the rig's tables)."""
+        return images if self._tables is None else calibration.rectify(dict(images), self._tables)
+
+    def perceive(self, images: Mapping[str, np.ndarray], T_odom_robot: Pose2) -> Perception:
+        """Stereo and the planar map of one frame of the rig's images (uint8[H, W] per camera)."""
+        rectified = self.rectified(images)
+        reference, views = stereo_views(rectified, self.views, self.rig.view_offsets)
+        result = stereo.match(reference, views, self.config, self.rig.geometry)
+        planar = stereo.planar_map(result, self.rig.geometry)
+        if self.rig.optical_yaw != 0.0:
+            # the planar map's bearings are about the optical axis; it points optical_yaw off forward
+            planar = dataclasses.replace(planar, bearing=planar.bearing + self.rig.optical_yaw)
+        return Perception(rectified, result, planar, T_odom_robot)
+
+
+def planar_from_scan(scan: RangeScan, geometry: RigGeometry) -> PlanarMap:
+    """A range scan as a planar map: each reading's interval is ``[range, range + resolution / 2]``;
+    ``disparity`` is what the rig would have measured at that range (for display)."""
+    valid = np.isfinite(scan.range)
+    rng = np.where(valid, scan.range, np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disparity = np.where(valid, geometry.fx * geometry.baseline / np.maximum(rng, 1e-6), np.nan)
+    return PlanarMap(
+        disparity=disparity.astype(np.float32),
+        row=np.full(len(valid), -1, dtype=np.int64),  # no image pixel behind a range reading
+        bearing=np.where(valid, scan.bearing, np.nan),
+        range=rng,
+        range_near=rng,
+        range_far=rng + scan.resolution / 2,
+        valid=valid,
+    )

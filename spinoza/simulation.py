@@ -1,0 +1,247 @@
+"""One episode (DESIGN 1): the world, the renderer, the physics and the truth, stepping an agent.
+
+:class:`Simulation` owns everything that knows the truth: the pymunk world, the renderer of the rig
+(the ideal rectified rig, or raw distorted cameras seen through a rig file), the wheel odometry
+sensor, the reference range sensor, and the run's truth counters (distance travelled, least
+clearance, wall time). Each control period (:meth:`Simulation.step`) it asks its agent for a
+command, applies it to the physics for ``dt``, and hands the agent the :class:`~spinoza.agent.Observation`
+of the new state: the odometry increment and, every ``frame_every`` periods (2 Hz), the rig's
+images rendered at the true pose (or the reference sensor's scan). The order is the paper's loop:
+the map update and re-plan follow each frame at once, and the next command follows the new plan.
+
+:meth:`Simulation.advance` is the same step with the command given from outside: the Gymnasium
+environment (:mod:`spinoza.env`) drives it so, with no agent inside.
+
+The agent never sees the truth: it is given a :class:`~spinoza.agent.RobotSpec` at the start and an
+observation per step, nothing else. What the simulation knows of the agent's last frame
+(:attr:`Simulation.truth`) is for the metrics and the displays only.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from spinoza import calibrate
+from spinoza.agent import Agent, AgentConfig, AgentState, Command, Observation, RobotSpec
+from spinoza.conventions import VIEW_OFFSETS
+from spinoza.geometry import Pose2
+from spinoza.perception import calibration
+from spinoza.perception.frames import CameraRig, RangeScan
+from spinoza.perception.stereo import RigGeometry
+from spinoza.sim.odometry import WheelOdometry
+from spinoza.sim.render import Renderer, Rig, RigConfig, RigFrame, make_rig
+from spinoza.sim.scenario import Scenario
+from spinoza.sim.world import DT_DEFAULT, World
+
+SCAN_MAX_RANGE = 20.0  # m: the reference range sensor's reach
+IDENTITY = Pose2(0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """``dt`` (s) the physics and control period (20 Hz); ``frame_every`` control periods per stereo
+    frame (2 Hz); ``truth_sensor``: the agent gets the reference range sensor's scan along the
+    reference camera's columns instead of images (a reference for comparison only); ``rig_file``: the
+    calibration of a raw rig (implies raw cameras; None: the shipped calibration when the scenario's
+    rig is raw)."""
+
+    dt: float = DT_DEFAULT
+    frame_every: int = 10
+    truth_sensor: bool = False
+    rig_file: str | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, not {self.dt!r}")
+        if not (isinstance(self.frame_every, int) and self.frame_every >= 1):
+            raise ValueError(f"frame_every must be an integer >= 1, not {self.frame_every!r}")
+
+
+@dataclass(frozen=True)
+class FrameTruth:
+    """The truth of the frame the agent saw last, as the stereo stage saw it (rectified): the true
+    depth per camera (float32[H, W], m), the reference's true disparity (float32[H, W], px, NaN
+    where no surface), the true pose it was rendered from; and the rendered ``frame`` itself (raw
+    images for a raw rig)."""
+
+    depth: dict[str, np.ndarray]
+    disparity: np.ndarray
+    T_world_robot: Pose2
+    frame: RigFrame
+
+
+def rig_geometry(rig: Rig) -> RigGeometry:
+    """The reference camera of the ideal ``rig`` as the stereo stage needs it."""
+    ref = rig.camera("ref")
+    return RigGeometry(
+        fx=ref.fx,
+        fy=ref.fy,
+        cx=ref.cx,
+        cy=ref.cy,
+        baseline=rig.config.baseline,
+        camera_height=ref.position[2],
+        tilt=rig.config.tilt,
+        camera_position=(ref.position[0], ref.position[1]),
+    )
+
+
+def ideal_scan(world: World, rig: Rig, T_world_robot: Pose2, resolution: float) -> RangeScan:
+    """The reference range sensor: the true nearest surface along each of the reference camera's
+    columns, as bearing and range from the robot's centre (robot frame)."""
+    cam = rig.camera("ref")
+    pose = T_world_robot
+    xn = (np.arange(cam.width) - cam.cx) / cam.fx
+    ox, oy = pose.apply(np.array(cam.position[:2]))
+    azimuth = pose.theta - np.arctan(xn)
+    distance = world.ray_distances((float(ox), float(oy)), azimuth, SCAN_MAX_RANGE)
+    valid = np.isfinite(distance)
+    hits = np.column_stack([ox + distance * np.cos(azimuth), oy + distance * np.sin(azimuth)])
+    local = pose.inverse().apply(np.where(valid[:, None], hits, 0.0))
+    rng = np.where(valid, np.hypot(local[:, 0], local[:, 1]), np.nan)
+    bearing = np.where(valid, np.arctan2(local[:, 1], local[:, 0]), np.nan)
+    return RangeScan(bearing=bearing, range=rng, resolution=resolution)
+
+
+class Simulation:
+    """One episode over a scenario (module docstring). Deterministic: the same scenario and seed, the
+    same run. ``agent`` None: the commands come from outside through :meth:`advance`."""
+
+    def __init__(
+        self,
+        config: SimulationConfig | None = None,
+        agent: Agent | None = None,
+    ) -> None:
+        self.config = SimulationConfig() if config is None else config
+        self.agent = agent
+        self.world: World | None = None
+        self.scenario: Scenario | None = None
+
+    @classmethod
+    def with_agent(
+        cls, config: SimulationConfig | None = None, agent_config: AgentConfig | None = None
+    ) -> Simulation:
+        """A simulation stepping its own :class:`~spinoza.agent.Agent`."""
+        return cls(config, Agent(agent_config))
+
+    # -- Gymnasium-style API -------------------------------------------------------------------------
+    def reset(self, scenario: Scenario, seed: int | None = None) -> Observation:
+        """Start the scenario afresh; ``seed`` (default the scenario's) drives every random draw. The
+        agent, if any, is reset and sees the first frame."""
+        self.scenario = scenario
+        self.seed = scenario.seed if seed is None else seed
+        self.rng = np.random.default_rng(self.seed)
+        self.world = World(scenario)
+        rig_config = RigConfig.from_spec(scenario.rig)
+        self.rig = make_rig(rig_config)  # the ideal rig: the reference sensor's columns
+        self.tables: calibration.WarpTables | None = None
+        self.calibration: calibration.RigCalibration | None = None
+        if scenario.rig.model == "raw" or self.config.rig_file is not None:  # a rig file implies raw cameras
+            # the renderer draws the physical rig; the robot knows only its calibration (a rig file)
+            rig_file = calibration.DEFAULT_RIG_FILE if self.config.rig_file is None else self.config.rig_file
+            self.calibration = calibrate.load_rig(rig_file, scenario.rig)
+            self.tables = calibration.warp_tables(self.calibration)
+            self.renderer = calibrate.raw_renderer(rig_config, self.tables)
+            camera_rig = CameraRig.from_calibration(self.calibration)
+        else:
+            self.renderer = Renderer(self.rig)
+            camera_rig = CameraRig(rig_geometry(self.rig), dict(VIEW_OFFSETS))
+        start = self.world.robot_pose()
+        self.spec = RobotSpec(
+            map_size=scenario.size,
+            resolution=scenario.grid_resolution,
+            T_odom_start=start,
+            radius=scenario.robot.radius,
+            max_speed=scenario.robot.max_speed,
+            rig=camera_rig,
+        )
+        self.odometry = WheelOdometry(scenario.robot.odometry_noise, self.rng)
+        self._T_prev = start
+        self.steps = 0
+        self.distance_travelled = 0.0
+        self.min_clearance = math.inf
+        self.wall_time = 0.0
+        self.truth: FrameTruth | None = None
+        self._pending_truth: FrameTruth | None = None
+        observation = self._observe(IDENTITY, frame=True)
+        if self.agent is not None:
+            self.agent.reset(self.spec)
+            self._hand_over(observation)
+        return observation
+
+    def step(self) -> Observation:
+        """One control period of the agent's loop: its command, the physics, its observation."""
+        agent = self._require_agent()
+        t0 = time.perf_counter()
+        observation = self.advance(agent.command(), timed=False)
+        self._hand_over(observation)
+        self.wall_time += time.perf_counter() - t0
+        return observation
+
+    def advance(self, command: Command, timed: bool = True) -> Observation:
+        """Apply ``command`` for one control period; the observation of the new state."""
+        world = self._require_world()
+        t0 = time.perf_counter()
+        world.step(command.v, command.w, self.config.dt)
+        true_pose = world.robot_pose()
+        self.distance_travelled += math.hypot(true_pose.x - self._T_prev.x, true_pose.y - self._T_prev.y)
+        increment = self.odometry.increment(self._T_prev, true_pose)
+        self._T_prev = true_pose
+        self.min_clearance = min(
+            self.min_clearance, world.clearance((true_pose.x, true_pose.y)) - world.robot_radius
+        )
+        self.steps += 1
+        observation = self._observe(increment, frame=self.steps % self.config.frame_every == 0)
+        if timed:
+            self.wall_time += time.perf_counter() - t0
+        return observation
+
+    # -- views ---------------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self._require_world().time
+
+    @property
+    def T_world_robot(self) -> Pose2:  # noqa: N802 (the frame names are the point)
+        return self._require_world().robot_pose()
+
+    def agent_state(self) -> AgentState:
+        return self._require_agent().state()
+
+    def frames(self) -> int:
+        return 0 if self.agent is None else self.agent.frames
+
+    # -- internals -----------------------------------------------------------------------------------
+    def _require_world(self) -> World:
+        if self.world is None:
+            raise RuntimeError("call reset(scenario) first")
+        return self.world
+
+    def _require_agent(self) -> Agent:
+        if self.agent is None:
+            raise RuntimeError("this simulation has no agent: drive it with advance(command)")
+        return self.agent
+
+    def _hand_over(self, observation: Observation) -> None:
+        assert self.agent is not None
+        if observation.is_frame:
+            self.truth = self._pending_truth
+        self.agent.observe(observation)
+
+    def _observe(self, increment: Pose2, frame: bool) -> Observation:
+        world = self._require_world()
+        if not frame:
+            return Observation(world.time, increment)
+        rendered = self.renderer.render(world.snapshot(), self.rng)
+        if self.tables is not None and self.calibration is not None:
+            depth, disparity = calibrate.rectified_truth(rendered, self.tables, self.calibration)
+        else:
+            depth, disparity = rendered.depth, rendered.disparity
+        self._pending_truth = FrameTruth(depth, disparity, rendered.T_world_robot, rendered)
+        if self.config.truth_sensor:
+            scan = ideal_scan(world, self.rig, rendered.T_world_robot, self.spec.resolution)
+            return Observation(world.time, increment, scan=scan)
+        return Observation(world.time, increment, images=dict(rendered.images))

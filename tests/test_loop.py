@@ -1,0 +1,234 @@
+"""Facts about the closed loop (spinoza.simulation over spinoza.agent): goals, exploration, safety,
+determinism."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from spinoza import metrics
+from spinoza.agent import Agent, AgentConfig, Mode
+from spinoza.mapping import grid
+from spinoza.navigation import planning
+from spinoza.sim.scenario import load_scenario, shipped_scenarios
+from spinoza.simulation import Simulation, SimulationConfig
+
+STATIC_WORLDS = [name for name in shipped_scenarios() if not load_scenario(name).movers]
+
+
+def new_sim(sim_config: SimulationConfig | None = None, **config: object) -> tuple[Simulation, Agent]:
+    sim = Simulation.with_agent(sim_config, AgentConfig(**config))  # type: ignore[arg-type]
+    assert sim.agent is not None
+    return sim, sim.agent
+
+
+def run(sim: Simulation, limit: float) -> metrics.Monitor:
+    monitor = metrics.Monitor()
+    monitor.observe(sim)
+    assert sim.world is not None and sim.agent is not None
+    while sim.agent.mode in (Mode.GOTO, Mode.EXPLORE) and sim.world.time < limit:
+        sim.step()
+        monitor.observe(sim)
+    return monitor
+
+
+def explore(
+    name: str, limit: float = 900.0, sim_config: SimulationConfig | None = None, **config: object
+) -> tuple[Simulation, dict[str, object]]:
+    sim, agent = new_sim(sim_config, **config)
+    sim.reset(load_scenario(name))
+    agent.start_exploring()
+    monitor = run(sim, limit)
+    return sim, monitor.summary(sim)
+
+
+@pytest.fixture(scope="module")
+def lab_exploration() -> tuple[Simulation, dict[str, object]]:
+    return explore("lab")
+
+
+def test_lab_is_explored_accurately_without_collision(
+    lab_exploration: tuple[Simulation, dict[str, object]],
+) -> None:
+    _, summary = lab_exploration
+    assert summary["status"] == "explored"
+    assert summary["explored_fraction"] >= 0.95  # type: ignore[operator]
+    assert summary["map_accuracy"] >= 0.95  # type: ignore[operator]
+    assert summary["collisions"] == 0
+
+
+def test_exploration_ends_with_a_report_of_what_is_left(
+    lab_exploration: tuple[Simulation, dict[str, object]],
+) -> None:
+    sim, summary = lab_exploration
+    report = summary["unknown_left"]
+    assert isinstance(report, dict)
+    assert sim.agent is not None
+    unknown = int(np.sum(sim.agent.classes() == grid.UNKNOWN))
+    assert report["unknown_cells"] == unknown
+    parts = report["too_close_to_obstacles"] + report["enclosed"] + report["unobservable"]
+    assert parts == unknown
+
+
+# stripes has blank walls by design: what stereo cannot see stays unknown (and is reported)
+MIN_EXPLORED = {"stripes": 0.75}
+
+
+@pytest.mark.parametrize("name", [n for n in STATIC_WORLDS if n != "lab"])
+def test_every_static_world_explores_without_collision(name: str) -> None:
+    _, summary = explore(name)
+    assert summary["status"] == "explored"
+    assert summary["explored_fraction"] >= MIN_EXPLORED.get(name, 0.95)  # type: ignore[operator]
+    assert summary["collisions"] == 0
+
+
+def test_office_with_another_seed_is_explored_without_collision() -> None:
+    # seed 1 once stood still for ever: its path passed readings inside the safety stop's corridor,
+    # which is wider than the radius the planner kept (AgentConfig.clearance_margin)
+    sim, agent = new_sim()
+    sim.reset(load_scenario("office"), 1)
+    agent.start_exploring()
+    summary = run(sim, 900.0).summary(sim)
+    assert summary["status"] == "explored"
+    assert summary["explored_fraction"] >= 0.95  # type: ignore[operator]
+    assert summary["collisions"] == 0
+
+
+def test_the_planner_keeps_the_clearance_margin_beyond_the_robot_radius() -> None:
+    sim, agent = new_sim(clearance_margin=0.07)
+    sim.reset(load_scenario("lab"))
+    planner = agent.stages.planner
+    assert planner.robot_radius == pytest.approx(0.2 + 0.07)
+    # a wall with a gap of 9 cells: o = 0.25 m at its middle, enough for the radius, not the margin
+    blocked = np.zeros((30, 30), dtype=bool)
+    blocked[:, 15] = True
+    blocked[10:19, 15] = False
+    bare = dataclasses.replace(planner, robot_radius=0.2)
+    assert planning.plan(blocked, (14, 2), (14, 27), bare) is not None
+    assert planning.plan(blocked, (14, 2), (14, 27), planner) is None
+
+
+@pytest.fixture(scope="module")
+def people_exploration() -> tuple[Simulation, dict[str, object]]:
+    return explore("people", limit=600.0)
+
+
+def test_people_is_explored_without_driving_into_anything_static(
+    people_exploration: tuple[Simulation, dict[str, object]],
+) -> None:
+    sim, summary = people_exploration
+    assert sim.world is not None
+    assert sim.world.collisions_static == 0
+    assert summary["status"] == "explored"
+    assert summary["explored_fraction"] >= 0.95  # type: ignore[operator]
+
+
+@pytest.mark.xfail(
+    reason="known weakness (README, 'Known limits'): walkers that walk into the robot stay beside it, "
+    "outside the 80 deg view or nearer than the largest disparity's range, and the robot then drives "
+    "on into them; 0-7 robot-caused contacts per run over seeds 6, 1, 2, 3",
+    strict=False,
+)
+def test_in_people_the_robot_causes_no_collision(
+    people_exploration: tuple[Simulation, dict[str, object]],
+) -> None:
+    _, summary = people_exploration
+    # people walk their loops blindly and may walk into the robot; the robot itself drives into nothing
+    assert summary["collisions_caused_by_robot"] == 0
+
+
+def goto(goal: tuple[float, float], limit: float = 300.0) -> Simulation:
+    sim, agent = new_sim()
+    sim.reset(load_scenario("lab"))
+    agent.set_goal(*goal)
+    run(sim, limit)
+    return sim
+
+
+def test_a_goal_in_known_free_space_is_reached() -> None:
+    sim, agent = new_sim()
+    sim.reset(load_scenario("lab"))
+    # a cell the first frame already calls clear, 1.5 m ahead of the start
+    classes = agent.classes()
+    start = sim.T_world_robot
+    x, y = start.x + 1.5 * np.cos(start.theta), start.y + 1.5 * np.sin(start.theta)
+    assert classes[agent.grid.world_to_cell(x, y)] == grid.CLEAR
+    agent.set_goal(x, y)
+    run(sim, 120.0)
+    assert agent.status == "reached"
+    final = sim.T_world_robot
+    assert np.hypot(final.x - x, final.y - y) <= 0.15
+
+
+def test_a_goal_in_unknown_space_is_reached() -> None:
+    sim = goto((9.5, 8.0))  # inside the partitioned office, unseen from the start
+    assert sim.agent is not None and sim.agent.status == "reached"
+    assert sim.world is not None and sim.world.collisions == 0
+
+
+def test_a_goal_inside_an_obstacle_is_unreachable_without_moving_with_its_reason() -> None:
+    sim, agent = new_sim()
+    sim.reset(load_scenario("lab"))
+    world = sim.world
+    assert world is not None
+    truth = world.raster(agent.grid.resolution)
+    seen_blocked = (agent.classes() == grid.BLOCKED) & truth
+    rows, cols = np.nonzero(seen_blocked)
+    assert rows.size > 0  # the first frame sees obstacles
+    x, y = agent.grid.cell_to_world(int(rows[0]), int(cols[0]))
+    before = sim.T_world_robot
+    agent.set_goal(x, y)
+    for _ in range(10 * agent.stages.goto.patience_frames - 1):
+        sim.step()
+        assert agent.status == "moving"  # patience: not given up before its frames have passed
+    for _ in range(20):
+        sim.step()
+    assert agent.status == "unreachable"
+    assert agent.unreachable == "goal_blocked"
+    after = sim.T_world_robot
+    assert (after.x, after.y) == pytest.approx((before.x, before.y), abs=1e-9)
+
+
+def test_a_goal_outside_the_world_is_refused() -> None:
+    sim, agent = new_sim()
+    sim.reset(load_scenario("lab"))
+    with pytest.raises(ValueError, match="outside the world"):
+        agent.set_goal(50.0, 2.0)
+    assert agent.mode == "idle"
+
+
+def test_two_runs_with_one_seed_give_identical_trajectories_and_maps() -> None:
+    def trajectory() -> tuple[list[tuple[float, float, float]], np.ndarray]:
+        sim, agent = new_sim()
+        sim.reset(load_scenario("lab"), seed=5)
+        agent.start_exploring()
+        poses = []
+        for _ in range(300):
+            sim.step()
+            p = sim.T_world_robot
+            poses.append((p.x, p.y, p.theta))
+        return poses, agent.grid.values.copy()
+
+    (a, map_a), (b, map_b) = trajectory(), trajectory()
+    assert a == b
+    np.testing.assert_array_equal(map_a, map_b)
+
+
+def test_the_truth_sensor_is_a_reference_that_maps_almost_perfectly() -> None:
+    _, summary = explore("lab", sim_config=SimulationConfig(truth_sensor=True))
+    assert summary["views"] == "truth-sensor"
+    assert summary["map_accuracy"] >= 0.99  # type: ignore[operator]
+
+
+def test_binocular_views_run_the_left_pair_alone() -> None:
+    sim, agent = new_sim(views="binocular")
+    sim.reset(load_scenario("lab"))
+    assert agent.last is not None and agent.last.stereo is not None
+    sim3, trinocular = new_sim()
+    sim3.reset(load_scenario("lab"))
+    assert trinocular.last is not None and trinocular.last.stereo is not None
+    assert not np.array_equal(
+        np.nan_to_num(agent.last.stereo.disparity), np.nan_to_num(trinocular.last.stereo.disparity)
+    )
