@@ -195,6 +195,7 @@ class Agent:
         self.navigator: GoalNavigator | None = None
         self.explorer = Explorer(self.grid.shape, self.stages.planner)
         self.plan: planning.Plan | None = None
+        self.approaching = False  # the path leads to the reachable cell nearest the goal, not to it
         self.path_world = np.zeros((0, 2))
         self.last: Perception | None = None
         self.frames = 0
@@ -328,7 +329,7 @@ class Agent:
 
     def _set_path(self, cells: list[tuple[int, int]]) -> None:
         self.path_world = np.array([self.costmap.cell_to_world(r, c) for r, c in cells]).reshape(-1, 2)
-        if self.mode == Mode.GOTO and self.goal is not None and len(self.path_world):
+        if self.mode == Mode.GOTO and self.goal is not None and len(self.path_world) and not self.approaching:
             self.path_world[-1] = self.goal  # end exactly at the goal, not at its cell's centre
 
     def _replan(self, new_frame: bool = True) -> None:
@@ -336,6 +337,7 @@ class Agent:
         if self.mode == Mode.GOTO and self.navigator is not None:
             step = self.navigator.replan(self.costmap, start, new_frame)
             self.plan = step.plan
+            self.approaching = step.approaching
             if step.unreachable is not None:
                 self.mode, self.status, self.unreachable = Mode.IDLE, Status.UNREACHABLE, step.unreachable
                 self._clear_path()
@@ -362,6 +364,8 @@ class Agent:
         free = control.obstacle_ahead(*self._readings_now(pose), self.stages.control)
         command = control.follow(pose, self.path_world, self.stages.control, free)
         if command.arrived:
+            if self.mode == Mode.GOTO and self.approaching and self.goal is not None:
+                return self._turn_towards(self.goal)  # as near as the map lets it: look at the goal
             if self.mode == Mode.GOTO:
                 self.mode, self.status = Mode.IDLE, Status.REACHED
                 self._clear_path()

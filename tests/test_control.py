@@ -1,4 +1,4 @@
-"""Facts about the path follower, the safety stop and odometry."""
+"""Facts about the path follower and the safety stop (spinoza.navigation.control)."""
 
 from __future__ import annotations
 
@@ -55,3 +55,15 @@ def test_near_obstacles_slow_the_robot_down() -> None:
 def test_arrival_within_the_goal_tolerance() -> None:
     command = control.follow(Pose2(2.96, 0.0, 0.0), STRAIGHT, CONFIG)
     assert command.arrived and command.v == 0.0
+
+
+def test_near_the_path_s_end_the_stop_needs_only_the_way_left_and_the_margin() -> None:
+    # the end 0.15 m ahead, an obstacle 0.23 m ahead of the front: 0.15 + 0.05 < 0.23, go on slowly
+    short = np.array([[0.0, 0.0], [0.075, 0.0], [0.15, 0.0]])
+    command = control.follow(Pose2(0.0, 0.0, 0.0), short, CONFIG, 0.23)
+    assert not command.blocked and 0 < command.v <= 0.2 * CONFIG.max_speed + 1e-12
+    # the same obstacle with the end 0.2 m ahead: 0.2 + 0.05 > 0.23, stop
+    longer = np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]])
+    assert control.follow(Pose2(0.0, 0.0, 0.0), longer, CONFIG, 0.23).blocked
+    # far from the end, the full stopping distance holds
+    assert control.follow(Pose2(0.0, 0.0, 0.0), STRAIGHT, CONFIG, 0.23).blocked

@@ -168,7 +168,7 @@ def test_a_goal_in_unknown_space_is_reached() -> None:
     assert sim.world is not None and sim.world.collisions == 0
 
 
-def test_a_goal_inside_an_obstacle_is_unreachable_without_moving_with_its_reason() -> None:
+def test_a_goal_inside_an_obstacle_is_unreachable_with_its_reason_after_the_robot_saw_it() -> None:
     sim, agent = new_sim()
     sim.reset(load_scenario("lab"))
     world = sim.world
@@ -178,17 +178,16 @@ def test_a_goal_inside_an_obstacle_is_unreachable_without_moving_with_its_reason
     rows, cols = np.nonzero(seen_blocked)
     assert rows.size > 0  # the first frame sees obstacles
     x, y = agent.grid.cell_to_world(int(rows[0]), int(cols[0]))
-    before = sim.T_world_robot
     agent.set_goal(x, y)
     for _ in range(10 * agent.stages.goto.patience_frames - 1):
         sim.step()
         assert agent.status == "moving"  # patience: not given up before its frames have passed
-    for _ in range(20):
+    while agent.mode == Mode.GOTO and world.time < 120.0:
         sim.step()
     assert agent.status == "unreachable"
     assert agent.unreachable == "goal_blocked"
-    after = sim.T_world_robot
-    assert (after.x, after.y) == pytest.approx((before.x, before.y), abs=1e-9)
+    assert agent.classes()[agent.grid.world_to_cell(x, y)] == grid.BLOCKED  # it has seen the obstacle
+    assert world.collisions == 0
 
 
 def test_a_goal_outside_the_world_is_refused() -> None:

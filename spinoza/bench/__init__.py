@@ -373,11 +373,19 @@ def bench_serve(frames: int = 30) -> dict[str, Any]:
     }
 
 
+def bench_goals(frames: int = 0) -> dict[str, Any]:
+    """The fixed goal sets of every static world (:mod:`spinoza.bench.goals`)."""
+    from spinoza.bench import goals
+
+    return goals.bench_goals(frames)
+
+
 TARGETS: dict[str, Callable[..., dict[str, Any]]] = {
     "render": bench_render,
     "stereo": bench_stereo,
     "plan": bench_plan,
     "loop": bench_loop,
+    "goals": bench_goals,
     "serve": bench_serve,
 }
 

@@ -3,7 +3,8 @@
 * :func:`follow`: pure pursuit on the planned path (a lookahead point on the path, the curvature
   that reaches it), turning in place when the heading error is large, slowing near obstacles seen
   in the newest planar map, and stopping (turning still allowed) when the planar map shows an
-  obstacle inside the stopping distance in the robot's swept corridor ahead.
+  obstacle inside the stopping distance in the robot's swept corridor ahead; within the stopping
+  distance of the path's end it needs only the way left plus ``corridor_margin``.
 
 Units: metres, seconds, radians; poses in the world frame, planar-map bearings in the robot frame.
 """
@@ -97,8 +98,10 @@ def follow(
     if abs(heading_error) > config.turn_in_place:
         w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
         return Command(0.0, w)
-    # slow down near obstacles, stop inside the stopping distance
-    if free_ahead <= config.stop_distance:
+    # slow down near obstacles, stop inside the stopping distance; near the path's end the robot needs
+    # only the way that is left plus the corridor margin (else a goal near a wall is never reached)
+    to_end = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
+    if free_ahead <= min(config.stop_distance, to_end + config.corridor_margin):
         w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
         return Command(0.0, w, blocked=True)
     scale = min(

@@ -2,9 +2,12 @@
 
 The paper's robot re-plans on every map update; so does :class:`GoalNavigator`, on every frame's
 costmap. One frame without a plan proves little (a spurious reading beside the robot, a goal the
-stereo has not yet seen clear), so the goal is reported unreachable only after
-:attr:`GotoConfig.patience_frames` frames in a row have had no plan, and with the reason
-(:class:`Unreachable`):
+stereo has not yet seen clear: far readings have wide range intervals, and their blocked cells reach
+towards the robot), so when no path reaches the goal the robot *approaches* it: it goes to the
+reachable cell nearest the goal (:func:`approach`), looking at it on the way, and the map near the
+goal sharpens as the intervals narrow. The goal is reported unreachable only when the robot stands
+at that nearest cell and :attr:`GotoConfig.patience_frames` frames in a row have had no path to the
+goal, and with the reason (:class:`Unreachable`):
 
 * ``goal_blocked``: the goal's cell is blocked, or closer to a blocked cell than the robot's body;
 * ``goal_enclosed``: the goal is free, but walled off from the robot;
@@ -41,11 +44,14 @@ class Unreachable(StrEnum):
 
 @dataclass(frozen=True)
 class GotoConfig:
-    """``patience_frames``: frames in a row without a plan before the goal is unreachable (>= 1);
-    ``body_radius`` (m): the robot's own radius, how close to a blocked cell a goal may lie."""
+    """``patience_frames``: frames in a row without a plan, standing as near the goal as the map lets
+    it, before the goal is unreachable (>= 1); ``body_radius`` (m): the robot's own radius, how close
+    to a blocked cell a goal may lie; ``approach_tolerance`` (m): how near the robot must stand to the
+    reachable cell nearest the goal for a frame to count against the patience."""
 
     patience_frames: int = 6
     body_radius: float = 0.20
+    approach_tolerance: float = 0.15
 
     def __post_init__(self) -> None:
         if not (isinstance(self.patience_frames, int) and self.patience_frames >= 1):
@@ -56,12 +62,14 @@ class GotoConfig:
 
 @dataclass(frozen=True)
 class GotoStep:
-    """One re-plan: the ``plan`` (None: no path this frame), ``failures`` the frames in a row without
-    one, and ``unreachable`` the reason once patience has run out (else None)."""
+    """One re-plan: the ``plan`` (to the goal, or with ``approaching`` to the reachable cell nearest
+    it; None: neither this frame), ``failures`` the frames in a row without a path to the goal while
+    standing at the nearest cell, and ``unreachable`` the reason once patience has run out."""
 
     plan: planning.Plan | None
     failures: int
     unreachable: Unreachable | None
+    approaching: bool = False
 
 
 def travel_multiplier(costmap: Costmap, start: Cell, goal: Cell | None, body_radius: float) -> np.ndarray:
@@ -92,6 +100,34 @@ def why_unreachable(
     return Unreachable.ROBOT_ENCLOSED if around_robot < around_goal else Unreachable.GOAL_ENCLOSED
 
 
+def approach(multiplier: np.ndarray, start: Cell, goal: Cell, resolution: float) -> planning.Plan | None:
+    """The path from ``start`` to the cell the robot can reach nearest ``goal`` (Euclidean; ties to the
+    cheaper), on ``multiplier``; None when that is ``start`` itself or nothing is reachable."""
+    wave = planning.wavefront(multiplier, [start], resolution)
+    reachable = np.isfinite(wave)
+    if not reachable.any():
+        return None
+    rows, cols = np.nonzero(reachable)
+    gap = np.hypot(rows - goal[0], cols - goal[1])
+    best = np.flatnonzero(gap == gap.min())
+    pick = int(best[np.argmin(wave[rows[best], cols[best]])])
+    target = (int(rows[pick]), int(cols[pick]))
+    if target == start:
+        return None
+    back = planning.descend(wave, target, multiplier, resolution)
+    if back is None:
+        return None
+    path = back[::-1]
+    return planning.Plan(
+        cost=float(wave[target]),
+        length=planning.path_length(path, resolution),
+        path=path,
+        wave=wave,
+        clearance=np.zeros(0),
+        multiplier=multiplier,
+    )
+
+
 class GoalNavigator:
     """Re-plans to one goal every frame and gives up only after its patience (module docstring)."""
 
@@ -110,8 +146,12 @@ class GoalNavigator:
         if plan is not None:
             self.failures = 0
             return GotoStep(plan, 0, None)
+        nearer = approach(mult, start, self.goal, costmap.resolution)
+        if nearer is not None and nearer.length > self.config.approach_tolerance:
+            self.failures = 0  # the robot can still get nearer: the map near the goal may yet clear
+            return GotoStep(nearer, 0, None, approaching=True)
         self.failures += int(new_frame)
         reason = None
         if self.failures >= self.config.patience_frames:
             reason = why_unreachable(costmap, mult, start, self.goal, self.config.body_radius)
-        return GotoStep(None, self.failures, reason)
+        return GotoStep(nearer, self.failures, reason, approaching=nearer is not None)

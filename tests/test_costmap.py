@@ -1,0 +1,131 @@
+"""The layered costmap (spinoza.mapping.costmap): exact values on tiny grids, as Nav2's costmap tests,
+the short-term layer's expiry, and one costmap per frame in the loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from spinoza.agent import Agent
+from spinoza.mapping import costmap as costmaps
+from spinoza.mapping import inflation
+from spinoza.mapping.costmap import (
+    FREE_SPACE,
+    INSCRIBED_INFLATED_OBSTACLE,
+    LETHAL_OBSTACLE,
+    NO_INFORMATION,
+    CostmapConfig,
+    ShortTermLayer,
+)
+from spinoza.mapping.grid import GridConfig, OccupancyGrid
+from spinoza.navigation.planning import PlannerConfig
+from spinoza.sim.scenario import load_scenario
+from spinoza.simulation import Simulation
+
+# 1 m cells: radius 1 m, safe distance 3 m, alpha_max 5 (alpha falls by 2 per metre)
+PLANNER = PlannerConfig(resolution=1.0, robot_radius=1.0, safe_distance=3.0, alpha_max=5.0)
+CONFIG = CostmapConfig(planner=PLANNER)
+GRID = GridConfig(resolution=1.0, footprint_radius=0.0)
+
+
+def occupancy(rows: list[str]) -> OccupancyGrid:
+    """'#' blocked, '.' clear, '?' unknown; the first string is the top row (largest y)."""
+    value = {"#": 255, ".": 0, "?": 128}
+    values = np.array([[value[c] for c in row] for row in reversed(rows)], dtype=np.uint8)
+    return OccupancyGrid(values=values, resolution=1.0)
+
+
+def test_the_layers_give_nav2_costs_cell_by_cell() -> None:
+    cm = costmaps.build(occupancy([".....", "#....", ".....", "....?"]), GRID, ShortTermLayer(), CONFIG)
+    cost = cm.cost()[::-1]  # top row first, as drawn above
+    # the blocked cell is lethal; o < 1 m nowhere else, so no cell is merely inscribed; at o = 1 the
+    # multiplier is alpha_max (252), at o = 2 it is 3 (126), at o >= 3 free; the unknown cell (o > 3)
+    # carries no information
+    s2 = math.sqrt(2.0)
+    expected_o = np.array(
+        [[1, s2, 1 + s2, 2 + s2, 3 + s2], [0, 1, 2, 3, 4], [1, s2, 1 + s2, 2 + s2, 3 + s2],
+         [2, 1 + s2, 2 * s2, 1 + 2 * s2, 2 + 2 * s2]]
+    )  # fmt: skip
+    np.testing.assert_allclose(cm.clearance[::-1], expected_o)
+    assert cost[1, 0] == LETHAL_OBSTACLE
+    assert cost[1, 1] == 252 and cost[0, 0] == 252  # o = 1: alpha_max
+    assert cost[1, 2] == 126  # o = 2: alpha 3, half way
+    assert cost[1, 3] == FREE_SPACE and cost[1, 4] == FREE_SPACE
+    assert cost[3, 4] == NO_INFORMATION
+    assert INSCRIBED_INFLATED_OBSTACLE not in cost
+
+
+def test_a_cell_nearer_than_the_radius_is_inscribed() -> None:
+    config = CostmapConfig(planner=PlannerConfig(resolution=1.0, robot_radius=1.5, safe_distance=3.0))
+    cm = costmaps.build(occupancy(["...", ".#.", "..."]), GRID, ShortTermLayer(), config)
+    cost = cm.cost()
+    assert cost[1, 1] == LETHAL_OBSTACLE
+    assert (cost[[0, 1, 1, 2], [1, 0, 2, 1]] == INSCRIBED_INFLATED_OBSTACLE).all()  # o = 1 < 1.5
+    assert cost[0, 0] == INSCRIBED_INFLATED_OBSTACLE  # o = sqrt 2 < 1.5: inscribed too
+    assert not cm.standable[1, 0] and not cm.standable[0, 0]
+    big = costmaps.build(occupancy(["....", ".#..", "....", "...."]), GRID, ShortTermLayer(), config)
+    assert big.cost()[3, 3] != INSCRIBED_INFLATED_OBSTACLE  # o = 1 + sqrt 2 >= 1.5
+
+
+def test_the_multiplier_is_the_inflation_layer_of_the_obstacle_layer() -> None:
+    cm = costmaps.build(occupancy(["#...", "....", "..?."]), GRID, ShortTermLayer(), CONFIG)
+    np.testing.assert_array_equal(cm.multiplier, inflation.alpha(cm.clearance, PLANNER))
+    assert cm.blocked.sum() == 1 and cm.unknown.sum() == 1 and not (cm.blocked & cm.unknown).any()
+
+
+def test_short_term_readings_expire_after_their_keep_time() -> None:
+    layer = ShortTermLayer().add(np.array([[1.5, 1.5]]), 0.0, keep=1.0)
+    layer = layer.add(np.array([[2.5, 0.5]]), 0.5, keep=1.0)
+    assert len(layer.points) == 2
+    layer = layer.add(np.zeros((0, 2)), 1.2, keep=1.0)  # the first reading is now 1.2 s old
+    np.testing.assert_array_equal(layer.points, [[2.5, 0.5]])
+    newest_only = ShortTermLayer().add(np.array([[1.0, 1.0]]), 0.0, 0.0).add(np.zeros((0, 2)), 0.5, 0.0)
+    assert newest_only.points.size == 0
+
+
+def test_marked_short_term_readings_block_their_cells() -> None:
+    layer = ShortTermLayer().add(np.array([[3.5, 1.5]]), 0.0, keep=0.0)
+    grid = occupancy(["....?", ".....", "....."])
+    plain = costmaps.build(grid, GRID, layer, CONFIG)
+    marked = costmaps.build(grid, GRID, layer, CostmapConfig(planner=PLANNER, mark_short_term=True))
+    assert not plain.blocked[1, 3] and marked.blocked[1, 3]
+    assert marked.clearance[1, 2] == 1.0 and math.isinf(plain.clearance[1, 2])
+
+
+def test_bad_keep_time_is_refused() -> None:
+    with pytest.raises(ValueError, match="short_term_keep"):
+        CostmapConfig(short_term_keep=-1.0)
+
+
+def test_the_loop_builds_one_costmap_per_frame(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls = {"build": 0, "chamfer": 0}
+    build, chamfer = costmaps.build, costmaps.obstacle_distance
+
+    def counted_build(*args: object, **kwargs: object) -> costmaps.Costmap:
+        calls["build"] += 1
+        return build(*args, **kwargs)  # type: ignore[arg-type]
+
+    def counted_chamfer(*args: object, **kwargs: object) -> np.ndarray:
+        calls["chamfer"] += 1
+        return chamfer(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(costmaps, "build", counted_build)
+    monkeypatch.setattr(costmaps, "obstacle_distance", counted_chamfer)
+    import spinoza.navigation.planning as planning
+
+    planned = {"n": 0}
+    monkeypatch.setattr(planning, "obstacle_distance", lambda *a, **k: planned.__setitem__("n", 1))
+    sim = Simulation(agent=Agent())
+    sim.reset(load_scenario("lab"))
+    agent = sim.agent
+    assert agent is not None
+    agent.start_exploring()
+    for _ in range(100):
+        sim.step()
+    # one at reset (the empty map) and one per frame (the first frame's at reset too), no more
+    assert agent.frames == 11
+    assert calls["build"] == agent.frames + 1
+    assert calls["chamfer"] == calls["build"]
+    assert planned["n"] == 0  # the planner and the explorer never recompute the distance field
