@@ -107,7 +107,9 @@ class StateResponse(BaseModel):
     speed: float
     mode: str  # idle | goto | explore | done
     status: str  # moving | reached | unreachable | explored | stopped
-    pose: Pose  # true pose (display)
+    # why a goal was given up: goal_blocked | goal_enclosed | robot_enclosed (None otherwise)
+    unreachable: str | None = None
+    pose: Pose  # true pose (display), heading wrapped to (-pi, pi]
     velocity: Velocity
     goal: tuple[float, float] | None
     distance_remaining: float

@@ -362,7 +362,8 @@ class Agent:
             return Command(0.0, 0.0)
         pose = self.T_odom_robot
         free = control.obstacle_ahead(*self._readings_now(pose), self.stages.control)
-        command = control.follow(pose, self.path_world, self.stages.control, free)
+        to_goal = self.mode == Mode.GOTO and not self.approaching
+        command = control.follow(pose, self.path_world, self.stages.control, free, to_goal)
         if command.arrived:
             if self.mode == Mode.GOTO and self.approaching and self.goal is not None:
                 return self._turn_towards(self.goal)  # as near as the map lets it: look at the goal

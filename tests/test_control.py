@@ -57,13 +57,15 @@ def test_arrival_within_the_goal_tolerance() -> None:
     assert command.arrived and command.v == 0.0
 
 
-def test_near_the_path_s_end_the_stop_needs_only_the_way_left_and_the_margin() -> None:
-    # the end 0.15 m ahead, an obstacle 0.23 m ahead of the front: 0.15 + 0.05 < 0.23, go on slowly
+def test_near_a_goal_the_stop_needs_only_the_way_left_and_the_margin() -> None:
+    # the goal 0.15 m ahead, an obstacle 0.23 m ahead of the front: 0.15 + 0.05 < 0.23, go on slowly
     short = np.array([[0.0, 0.0], [0.075, 0.0], [0.15, 0.0]])
-    command = control.follow(Pose2(0.0, 0.0, 0.0), short, CONFIG, 0.23)
+    command = control.follow(Pose2(0.0, 0.0, 0.0), short, CONFIG, 0.23, to_goal=True)
     assert not command.blocked and 0 < command.v <= 0.2 * CONFIG.max_speed + 1e-12
-    # the same obstacle with the end 0.2 m ahead: 0.2 + 0.05 > 0.23, stop
+    # an exploration frontier there is looked at from where the full stopping distance holds
+    assert control.follow(Pose2(0.0, 0.0, 0.0), short, CONFIG, 0.23).blocked
+    # the same obstacle with the goal 0.2 m ahead: 0.2 + 0.05 > 0.23, stop
     longer = np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]])
-    assert control.follow(Pose2(0.0, 0.0, 0.0), longer, CONFIG, 0.23).blocked
-    # far from the end, the full stopping distance holds
-    assert control.follow(Pose2(0.0, 0.0, 0.0), STRAIGHT, CONFIG, 0.23).blocked
+    assert control.follow(Pose2(0.0, 0.0, 0.0), longer, CONFIG, 0.23, to_goal=True).blocked
+    # far from the goal, the full stopping distance holds
+    assert control.follow(Pose2(0.0, 0.0, 0.0), STRAIGHT, CONFIG, 0.23, to_goal=True).blocked

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Iterator
 from typing import Any
 
+import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
 from server.app import create_app
-from server.runner import IMAGE_NAMES, Runner
+from server.runner import IMAGE_NAMES, Runner, SetSim
 from server.schemas import StateResponse
 from spinoza.sim.scenario import shipped_scenarios
 
@@ -285,3 +287,38 @@ def test_a_failing_step_pauses_with_the_error_and_the_server_answers(client: Tes
     resumed = client.post("/api/sim", json={"running": True}).json()
     assert resumed["running"] is True and resumed["error"] is None
     assert_still_running(client)
+
+
+def test_the_reported_heading_is_wrapped_after_many_turns(client: TestClient) -> None:
+    runner = runner_of(client)
+    world = runner.sim.world
+    assert world is not None
+    runner.submit(SetSim(running=False)).result(5)
+    # the world integrates headings without wrapping: after turning in place they leave (-pi, pi]
+    world._robot.angle = -20.45
+    runner.submit(SetSim(running=True)).result(5)
+    deadline = time.monotonic() + 5.0
+    while True:
+        theta = client.get("/api/state").json()["pose"]["theta"]
+        if abs(theta - (-20.45 + 6 * math.pi)) < 0.2 or time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
+    assert -math.pi < theta <= math.pi
+    assert theta == pytest.approx(-20.45 + 6 * math.pi, abs=0.2)
+
+
+def test_an_unreachable_goal_reports_its_reason(client: TestClient) -> None:
+    runner = runner_of(client)
+    agent = runner.agent
+    assert agent is not None
+    # a goal in a cell the map calls blocked from the first frame on
+    rows, cols = np.nonzero(agent.classes() == 1)
+    x, y = agent.grid.cell_to_world(int(rows[0]), int(cols[0]))
+    assert client.post("/api/goal", json={"x": x, "y": y}).status_code == 200
+    deadline = time.monotonic() + 60.0
+    state = client.get("/api/state").json()
+    while state["status"] != "unreachable" and time.monotonic() < deadline:
+        time.sleep(0.1)
+        state = client.get("/api/state").json()
+    assert state["status"] == "unreachable" and state["mode"] == "idle"
+    assert state["unreachable"] == "goal_blocked"

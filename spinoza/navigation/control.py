@@ -4,7 +4,7 @@
   that reaches it), turning in place when the heading error is large, slowing near obstacles seen
   in the newest planar map, and stopping (turning still allowed) when the planar map shows an
   obstacle inside the stopping distance in the robot's swept corridor ahead; within the stopping
-  distance of the path's end it needs only the way left plus ``corridor_margin``.
+  distance of a goal it must reach it needs only the way left plus ``corridor_margin``.
 
 Units: metres, seconds, radians; poses in the world frame, planar-map bearings in the robot frame.
 """
@@ -83,10 +83,13 @@ def follow(
     path: np.ndarray,
     config: ControlConfig,
     free_ahead: float = math.inf,
+    to_goal: bool = False,
 ) -> Command:
     """The command that follows ``path`` (float[N, 2] world points from near the robot to the goal).
 
-    ``free_ahead`` (m) is :func:`obstacle_ahead` of the newest planar map.
+    ``free_ahead`` (m) is :func:`obstacle_ahead` of the newest planar map. ``to_goal``: the path ends
+    at a goal that must be reached (not at an exploration frontier, which the robot may look at from
+    where it stops); near it the stop needs only the way left plus the corridor margin.
     """
     if len(path) == 0:
         return Command(0.0, 0.0, arrived=True)
@@ -100,8 +103,10 @@ def follow(
         return Command(0.0, w)
     # slow down near obstacles, stop inside the stopping distance; near the path's end the robot needs
     # only the way that is left plus the corridor margin (else a goal near a wall is never reached)
-    to_end = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
-    if free_ahead <= min(config.stop_distance, to_end + config.corridor_margin):
+    needed = config.stop_distance
+    if to_goal:
+        needed = min(needed, math.hypot(goal[0] - pose.x, goal[1] - pose.y) + config.corridor_margin)
+    if free_ahead <= needed:
         w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
         return Command(0.0, w, blocked=True)
     scale = min(

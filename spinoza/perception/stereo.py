@@ -146,9 +146,9 @@ class StereoConfig:
       (30 ``office`` poses: bad pixels 0.1-1.0 % in columns 0, 1, 126, 127, the planar map brackets the
       truth there in 0.93-0.96 of columns; in ``people``'s loop 1.0-2.1 % against 2.1 % elsewhere).
       Off here (the paper's matcher has no such columns); the robot's loop turns it on
-      (``RobotConfig.stereo``). It was off in the loop while the planner kept only the robot's radius
+      (``AgentConfig.stereo``). It was off in the loop while the planner kept only the robot's radius
       from obstacles: paths then passed readings inside the safety stop's wider corridor, and
-      ``office`` stood still for ever; ``RobotConfig.clearance_margin`` closed that gap.
+      ``office`` stood still for ever; ``AgentConfig.clearance_margin`` closed that gap.
     """
 
     disparities: int = 20
@@ -1133,7 +1133,7 @@ def planar_map(
     With integer disparities (``subpixel`` off) the share is 0.80 by the paper's rule and 0.86 with
     support 3; with sub-pixel disparities 0.89 by the paper's rule, 0.92 with support 3 and 0.95 with
     support 3 and the median within 0.5 px, the defaults. The robot's loop therefore runs stereo with
-    ``subpixel`` on (see ``spinoza.robot.RobotConfig``).
+    ``subpixel`` on (see ``spinoza.agent.AgentConfig``).
     """
     disparity = np.ascontiguousarray(result.disparity, dtype=np.float32)
     if disparity.ndim != 2:
