@@ -15,13 +15,20 @@ Decisions beyond DESIGN 4, written down here:
 * ``movers[].loop``: true walks the waypoints as a closed loop, false walks back and forth.
 * ``robot.odometry_noise`` is ``[sigma_translation per metre, sigma_rotation per radian]``.
 * Limits: :data:`MAX_WORLD_SIDE` metres per side, :data:`MAX_GRID_CELLS` grid cells,
-  :data:`MAX_OBSTACLES` obstacles, :data:`MAX_MOVERS` movers, :data:`MAX_WALL_SEGMENTS` wall segments.
+  :data:`MAX_OBSTACLES` obstacles, :data:`MAX_MOVERS` movers, :data:`MAX_WALL_SEGMENTS` wall segments;
+  a scenario file is a regular file of at most :data:`MAX_SCENARIO_BYTES` bytes, nested at most
+  :data:`MAX_SCENARIO_DEPTH` deep (a device, a FIFO or a deeper file is refused with a message).
+* Names and files: a *bare name* (no path separator, no suffix, such as ``lab``) always means the
+  shipped scenario of that name, whatever the working directory holds; anything else is a file. A
+  file without a suffix is named by a path (``./myworld``).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import stat
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -37,6 +44,8 @@ MAX_MOVERS = 100
 MAX_WALL_SEGMENTS = 50_000
 MAX_OBSTACLE_SIDE = 50.0
 MAX_HEIGHT = 10.0
+MAX_SCENARIO_BYTES = 64 << 20  # a scenario at every count limit is a few MB
+MAX_SCENARIO_DEPTH = 16  # the format nests 5 deep (movers[].shape.texture)
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -352,33 +361,82 @@ def shipped_scenarios() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.json"))
 
 
+def is_bare_name(text: str) -> bool:
+    """Whether ``text`` names a shipped scenario rather than a file: no path separator, no suffix."""
+    has_separator = "/" in text or os.sep in text
+    return bool(text) and not has_separator and not Path(text).suffix and text not in (".", "..")
+
+
+def _read_file(path: Path) -> bytes:
+    """The bytes of a regular file of at most :data:`MAX_SCENARIO_BYTES`; ScenarioError otherwise.
+
+    Opened non-blocking, so that a FIFO answers at once (refused) instead of waiting for a writer, and
+    read with a bound, so that ``/dev/zero`` cannot fill the memory."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as error:
+        raise ScenarioError(f"{path}: cannot read: {error.strerror}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise ScenarioError(f"{path}: cannot read: Is a directory")
+        if not stat.S_ISREG(mode):
+            raise ScenarioError(f"{path}: not a regular file")
+        with os.fdopen(os.dup(fd), "rb") as file:
+            data = file.read(MAX_SCENARIO_BYTES + 1)
+    finally:
+        os.close(fd)
+    if len(data) > MAX_SCENARIO_BYTES:
+        raise ScenarioError(f"{path}: larger than the limit of {MAX_SCENARIO_BYTES} bytes")
+    return data
+
+
+def _depth(value: Any) -> int:
+    """The nesting depth of decoded JSON, counted without recursion."""
+    deepest = 0
+    stack: list[tuple[Any, int]] = [(value, 0)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, dict | list):
+            deepest = max(deepest, depth + 1)
+            stack.extend((child, depth + 1) for child in (item.values() if isinstance(item, dict) else item))
+    return deepest
+
+
 def load_scenario(name_or_path: str | Path, resolution: float | None = None) -> Scenario:
     """Load a shipped scenario by name, a ``.json`` file, or a map file.
 
-    ``resolution`` (m per map pixel or cell) overrides or supplies the scale of a map file: it is
-    required for a ``.pgm`` without its ``.yaml`` and defaults to 0.5 m for Moving AI ``.map`` files.
+    A bare name (:func:`is_bare_name`: ``lab``) is always the shipped scenario, never a file or folder
+    of the working directory that happens to share its name; a path (``./lab``, ``worlds/lab.json``)
+    is a file. ``resolution`` (m per map pixel or cell) overrides or supplies the scale of a map file:
+    it is required for a ``.pgm`` without its ``.yaml`` and defaults to 0.5 m for Moving AI ``.map``
+    files.
     """
     from spinoza import mapfiles  # map files build scenarios; imported lazily to keep the cycle one-way
 
     text = str(name_or_path)
     path = Path(text)
     suffix = path.suffix.lower()
-    if suffix in mapfiles.MAP_SUFFIXES:
-        return mapfiles.load_map_scenario(path, resolution=resolution)
-    if suffix != ".json" and not path.exists():
-        candidate = SCENARIO_DIR / f"{text}.json"
-        if not candidate.exists():
+    if is_bare_name(text):
+        path = SCENARIO_DIR / f"{text}.json"
+        if not path.is_file():
             names = ", ".join(shipped_scenarios())
-            raise ScenarioError(f"{text}: no such scenario (shipped: {names}) and no such file")
-        path = candidate
+            raise ScenarioError(
+                f"{text}: no such scenario (shipped: {names}); name a file by its path: ./{text}"
+            )
+    elif suffix in mapfiles.MAP_SUFFIXES:  # it refuses what is not a regular file itself
+        return mapfiles.load_map_scenario(path, resolution=resolution)
+    data = _read_file(path)
     try:
-        raw = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise ScenarioError(f"{path}: cannot read: {error.strerror}") from None
+        raw = data.decode("utf-8")
     except UnicodeDecodeError as error:
         raise ScenarioError(f"{path}: not UTF-8 text (byte {error.start} cannot be decoded)") from None
     try:
-        data = json.loads(raw)
+        decoded = json.loads(raw)
     except json.JSONDecodeError as error:
         raise ScenarioError(f"{path}: not valid JSON: {error.msg} at line {error.lineno}") from None
-    return parse_scenario(data, str(path))
+    except RecursionError:
+        raise ScenarioError(f"{path}: nested deeper than {MAX_SCENARIO_DEPTH} levels") from None
+    if _depth(decoded) > MAX_SCENARIO_DEPTH:
+        raise ScenarioError(f"{path}: nested deeper than {MAX_SCENARIO_DEPTH} levels")
+    return parse_scenario(decoded, str(path))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from pathlib import Path
 from typing import Any, get_args
@@ -18,6 +19,7 @@ from spinoza import geometry, textures
 from spinoza.scenario import (
     MAX_GRID_CELLS,
     MAX_OBSTACLES,
+    MAX_SCENARIO_DEPTH,
     SCENARIO_DIR,
     ScenarioError,
     TextureName,
@@ -284,5 +286,30 @@ def test_unknown_scenario_name_lists_the_shipped_ones() -> None:
     with pytest.raises(ScenarioError) as info:
         load_scenario("no_such_world")
     names = ", ".join(shipped_scenarios())
-    assert str(info.value) == f"no_such_world: no such scenario (shipped: {names}) and no such file"
+    assert str(info.value) == (
+        f"no_such_world: no such scenario (shipped: {names}); name a file by its path: ./no_such_world"
+    )
     assert "lab" in names
+
+
+def test_a_bare_name_is_the_shipped_scenario_whatever_the_working_directory_holds(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "lab").mkdir()  # a folder and a file named as shipped scenarios
+    (tmp_path / "maze").write_text('{"name": "impostor", "size": [5.0, 5.0]}')
+    assert load_scenario("lab").name == "lab"
+    assert load_scenario("maze").name == "maze"
+    assert load_scenario("./maze").name == "impostor"  # a path is a file
+
+
+def test_a_device_a_fifo_and_a_deep_file_are_refused(tmp_path: Path) -> None:
+    fifo = tmp_path / "world.json"
+    os.mkfifo(fifo)  # reading it would wait for a writer for ever
+    for path in (Path("/dev/zero"), fifo):
+        with pytest.raises(ScenarioError, match=rf"^{re.escape(str(path))}: not a regular file$"):
+            load_scenario(path)
+    deep = tmp_path / "deep.json"
+    deep.write_text('{"name": "deep", "size": [5, 5], "walls": ' + "[" * 20 + "]" * 20 + "}")
+    with pytest.raises(ScenarioError, match=f"nested deeper than {MAX_SCENARIO_DEPTH} levels"):
+        load_scenario(deep)
