@@ -133,7 +133,8 @@ class Param:
 PARAMS = {
     p.name: p
     for p in (
-        Param("alpha_max", 0.0, 30.0, 0.5, "", "planner: weight of the obstacle term (the paper's alpha)"),
+        # the planner takes alpha_max >= 1 (1: shortest paths, no repulsion)
+        Param("alpha_max", 1.0, 30.0, 0.5, "", "planner: weight of the obstacle term (the paper's alpha)"),
         Param("safe_distance", 0.2, 2.0, 0.05, "m", "planner: distance beyond which obstacles cost nothing"),
         Param("confidence_threshold", 0.0, 1.0, 0.05, "", "stereo: minimum 1 - S_min / S_blank"),
         Param("max_range", 0.5, 6.0, 0.1, "m", "grid: ranges beyond this update nothing"),
@@ -396,11 +397,22 @@ class Runner:
             case DeleteObstacle(obstacle_id=obstacle_id):
                 return world.delete_obstacle(obstacle_id)
             case SetParams(values=values):
-                robot.configure(with_params(robot.config, values))
+                self._configure(with_params(robot.config, values))
                 return params_of(robot.config)
             case _:
                 raise TypeError(f"unknown command {cmd!r}")
         return None
+
+    def _configure(self, config: RobotConfig) -> None:
+        """Give the robot ``config`` whole or not at all: when the robot refuses it (it may have taken
+        part of it by then), the previous config is put back and the refusal is a ValueError, so the
+        caller gets a 422 and the simulation goes on as before."""
+        previous = self.robot.config
+        try:
+            self.robot.configure(config)
+        except Exception as error:
+            self.robot.configure(previous)
+            raise ValueError(str(error) or type(error).__name__) from error
 
     def _resolve(self, scenario: str | Scenario) -> Scenario:
         """A Scenario from a name: one seen before, a shipped one, or (first call only) a file."""
@@ -419,11 +431,14 @@ class Runner:
         return loaded
 
     def _reset(self, scenario: Scenario, seed: int | None) -> None:
+        """A fresh start on ``scenario``: time 0, mode idle, no error, and running (at the current
+        speed), as when the service starts, whether it was paused, by a user or by a failed step."""
         self.robot.reset(scenario, seed)
         self._scenario = scenario
         self._monitor = Monitor()
         self._monitor.observe(self.robot)
         self.error = None
+        self.running = True
         self._deadline = time.monotonic()
         self._publish(force_metrics=True)
 

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
 
+from server import runner as commands
 from server.app import create_app
-from server.runner import IMAGE_NAMES, Runner
+from server.runner import IMAGE_NAMES, PARAMS, Runner
 from server.schemas import StateResponse
 from spinoza.scenario import shipped_scenarios
 
@@ -284,3 +287,72 @@ def test_a_failing_step_pauses_with_the_error_and_the_server_answers(client: Tes
     resumed = client.post("/api/sim", json={"running": True}).json()
     assert resumed["running"] is True and resumed["error"] is None
     assert_still_running(client)
+
+
+# -- refusals that change nothing, resets that start afresh (issue 16, items 2, 7, 8) ----------------
+def test_a_refused_parameter_is_not_applied(client: TestClient) -> None:
+    before = client.get("/api/params").json()
+    response = client.patch("/api/params", json={"max_range": 3.0, "alpha_max": 0.5})  # planner: >= 1
+    assert response.status_code == 422 and "alpha_max" in error_fields(response)
+    assert client.get("/api/params").json() == before
+    robot = runner_of(client).robot
+    assert robot.config.alpha_max == 8.0 and robot.planner_config.alpha_max == 8.0
+    assert robot.config.grid.max_range == before["max_range"]
+    assert client.post("/api/reset", json={"scenario": "lab"}).status_code == 200
+    assert client.get("/api/state").json()["error"] is None
+    assert_still_running(client)
+
+
+def test_the_runner_puts_the_previous_config_back_when_the_robot_refuses_a_new_one(
+    client: TestClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the runner's own guard, apart from the schema: bounds wider than the planner's let a value reach a
+    # robot that takes the config before it validates it
+    monkeypatch.setitem(PARAMS, "alpha_max", dataclasses.replace(PARAMS["alpha_max"], low=0.0))
+    runner = runner_of(client)
+    with pytest.raises(ValueError, match="alpha_max"):
+        runner.submit(commands.SetParams({"alpha_max": 0.5})).result(timeout=30)
+    assert runner.params()["alpha_max"] == 8.0
+    assert runner.robot.config.alpha_max == 8.0 and runner.robot.planner_config.alpha_max == 8.0
+    assert client.get("/api/state").json()["error"] is None
+    assert client.post("/api/reset", json={"scenario": "maze"}).status_code == 200
+    assert_still_running(client)
+
+
+def fail_next_step(client: TestClient) -> None:
+    """Make the runner's next step raise, and wait until the state shows the error."""
+    robot = runner_of(client).robot
+    original = robot.step
+
+    def failing_once() -> Any:
+        robot.step = original  # type: ignore[method-assign]
+        raise RuntimeError("boom in the physics")
+
+    robot.step = failing_once  # type: ignore[method-assign]
+    deadline = time.monotonic() + 3.0
+    while client.get("/api/state").json()["error"] is None:
+        assert time.monotonic() < deadline, "the error never reached the state"
+        time.sleep(0.02)
+
+
+def test_a_reset_after_a_failed_step_runs_as_a_fresh_start(client: TestClient) -> None:
+    fail_next_step(client)
+    assert client.get("/api/state").json()["running"] is False
+    state = client.post("/api/reset", json={"scenario": "lab"}).json()
+    assert state["running"] is True and state["error"] is None and state["time"] < 1.0
+    assert_still_running(client)
+
+
+def test_a_reset_of_a_paused_simulation_starts_it(client: TestClient) -> None:
+    assert client.post("/api/sim", json={"running": False}).json()["running"] is False
+    assert client.post("/api/reset", json={"scenario": "lab"}).json()["running"] is True
+    assert_still_running(client)
+
+
+def test_a_folder_named_as_a_shipped_scenario_does_not_shadow_it(
+    client: TestClient, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "maze").mkdir()
+    response = client.post("/api/reset", json={"scenario": "maze"})
+    assert response.status_code == 200 and response.json()["scenario"] == "maze"
