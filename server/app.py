@@ -3,22 +3,29 @@ lifespan and injected into the routes (``request.app.state.runner``)."""
 
 from __future__ import annotations
 
+import errno
 import gc
-import math
+import socket
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
-from fastapi import FastAPI, Request
-from fastapi.encoders import jsonable_encoder
+from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from server import errors
+from server.idempotency import IdempotencyMiddleware
 from server.routes import router
 from server.runner import Runner
+from server.security import TOKEN_ENV, Policy, SecurityMiddleware, is_loopback
 from spinoza.robot import RobotConfig
+
+if TYPE_CHECKING:
+    import uvicorn
 
 DEFAULT_HOST = "127.0.0.1"  # DESIGN 8: local only unless asked
 DEFAULT_PORT = 8000
@@ -26,21 +33,13 @@ DEFAULT_VISER_PORT = 8080  # DESIGN 5; if taken, viser takes the next free one a
 WEB_DIR = Path(__file__).resolve().parents[1] / "web"  # the dashboard's static files (DESIGN 5)
 
 
-def _json_safe(value: Any) -> Any:
-    """``value`` with non-finite floats as strings (``"nan"``, ``"inf"``): JSON has no such numbers."""
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
-    return value
+KEEP_ALIVE_TIMEOUT = 5  # s an idle keep-alive connection stays open
+GRACEFUL_SHUTDOWN_TIMEOUT = 5  # s SIGTERM waits for open requests before it cancels them
+WS_MAX_SIZE = 1 << 16  # bytes of one incoming /api/stream message (the stream ignores them anyway)
 
 
-async def _validation_error(request: Request, error: Exception) -> JSONResponse:
-    """FastAPI's 422 body, but one that echoes a NaN or infinite input can still be encoded."""
-    assert isinstance(error, RequestValidationError)
-    return JSONResponse({"detail": _json_safe(jsonable_encoder(error.errors()))}, status_code=422)
+class ServeError(ValueError):
+    """The service cannot start (a port in use, a token missing off loopback); one line says why."""
 
 
 def create_app(
@@ -51,6 +50,7 @@ def create_app(
     rig: str | None = None,
     viser_port: int | None = None,
     viser_host: str = DEFAULT_HOST,
+    policy: Policy | None = None,
 ) -> FastAPI:
     """The app over a new runner on ``scenario`` (a shipped name or a file).
 
@@ -58,8 +58,11 @@ def create_app(
     server starts. With ``start_runner`` False the lifespan leaves the runner unstarted (for tests that
     drive it themselves). ``rig`` is a rig file (default: the shipped calibration). With a
     ``viser_port`` (0: any free port) the lifespan also starts the viser view there
-    (:mod:`server.viz`); ``GET /api/viewer`` tells the dashboard the port it got.
+    (:mod:`server.viz`); ``GET /api/viewer`` tells the dashboard the port it got. ``policy`` (default:
+    loopback names and same origin only, no token, the default limits) guards every request and both
+    WebSockets (:mod:`server.security`).
     """
+    policy = Policy() if policy is None else policy
     runner = Runner(scenario, seed=seed, speed=speed, config=RobotConfig(rig_file=rig))
 
     @asynccontextmanager
@@ -70,7 +73,7 @@ def create_app(
             if viser_port is not None:
                 from server.viz import Viz  # viser starts threads and a port: only when asked
 
-                viz = Viz(runner, host=viser_host, port=viser_port)
+                viz = Viz(runner, host=viser_host, port=viser_port, policy=policy)
                 viz.start()
                 app.state.viser_port = viz.port
             # Start-up leaves hundreds of thousands of long-lived objects (numba, viser, pydantic, the
@@ -93,7 +96,12 @@ def create_app(
         lifespan=lifespan,
     )
     app.state.runner = runner
-    app.add_exception_handler(RequestValidationError, _validation_error)
+    app.state.policy = policy
+    app.add_exception_handler(RequestValidationError, errors.validation_error)
+    app.add_exception_handler(StarletteHTTPException, errors.http_error)
+    # the last added runs first: the security rules before anything else, then idempotent replays
+    app.add_middleware(IdempotencyMiddleware)
+    app.add_middleware(SecurityMiddleware, policy=policy)
     app.include_router(router)
     _add_dashboard(app)
     return app
@@ -110,6 +118,58 @@ def _add_dashboard(app: FastAPI) -> None:
     app.mount("/web", StaticFiles(directory=WEB_DIR), name="web")
 
 
+def uvicorn_config(app: FastAPI, host: str, port: int, log_level: str = "info") -> uvicorn.Config:
+    """uvicorn's settings for the service: idle keep-alive connections close after
+    :data:`KEEP_ALIVE_TIMEOUT`, shutdown cancels requests still open after
+    :data:`GRACEFUL_SHUTDOWN_TIMEOUT` (the body timeout of :mod:`server.security` ends half-sent ones
+    sooner), incoming WebSocket messages are bounded by :data:`WS_MAX_SIZE`."""
+    import uvicorn
+
+    return uvicorn.Config(
+        app,
+        host=host,
+        port=port,
+        log_level=log_level,
+        timeout_keep_alive=KEEP_ALIVE_TIMEOUT,
+        timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_TIMEOUT,
+        ws_max_size=WS_MAX_SIZE,
+    )
+
+
+def bind(host: str, port: int) -> socket.socket:
+    """A listening TCP socket on (host, port); ServeError with one line when that cannot be done (the
+    port is taken, the address is not this machine's)."""
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
+    except socket.gaierror as error:
+        raise ServeError(f"--host {host}: not an address of this machine ({error.strerror})") from None
+    sock = socket.socket(family, kind, proto)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if family == socket.AF_INET6:
+            sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 1)
+        sock.bind(address)
+        sock.listen(2048)
+    except OSError as error:
+        sock.close()
+        if error.errno == errno.EADDRINUSE:
+            raise ServeError(
+                f"--port {port}: already in use on {host} (another spinoza serve?); stop it or choose another"
+            ) from None
+        raise ServeError(f"cannot listen on {host}:{port}: {error.strerror}") from None
+    sock.set_inheritable(True)
+    return sock
+
+
+def require_token_off_loopback(host: str, policy: Policy) -> None:
+    """ServeError unless ``host`` is a loopback address or the policy has a token (DESIGN 8)."""
+    if policy.token is None and not is_loopback(host):
+        raise ServeError(
+            f"--host {host} is not a loopback address: anyone who reaches it could drive the robot; "
+            f"give --token TOKEN (or set {TOKEN_ENV}) to require a token"
+        )
+
+
 def serve(
     scenario: str = "lab",
     host: str = DEFAULT_HOST,
@@ -118,10 +178,23 @@ def serve(
     seed: int | None = None,
     rig: str | None = None,
     viser_port: int | None = DEFAULT_VISER_PORT,
+    policy: Policy | None = None,
+    sock: socket.socket | None = None,
 ) -> None:
     """Run the service with uvicorn until interrupted; ``rig``: a rig file (default the shipped one);
-    viser on ``viser_port`` (None: no viser)."""
+    viser on ``viser_port`` (None: no viser); ``policy``: :mod:`server.security`'s rules (default: the
+    loopback ones); ``sock``: the listening socket of (host, port) from :func:`bind` (default: bound
+    here). The port is bound before the app is built, so a taken one fails at once with ServeError, as
+    does a non-loopback ``host`` without a token."""
     import uvicorn
 
-    app = create_app(scenario, seed=seed, speed=speed, rig=rig, viser_port=viser_port, viser_host=host)
-    uvicorn.run(app, host=host, port=port, log_level="info")
+    policy = Policy() if policy is None else policy
+    require_token_off_loopback(host, policy)
+    sock = bind(host, port) if sock is None else sock
+    try:
+        app = create_app(
+            scenario, seed=seed, speed=speed, rig=rig, viser_port=viser_port, viser_host=host, policy=policy
+        )
+        uvicorn.Server(uvicorn_config(app, host, port)).run(sockets=[sock])
+    finally:
+        sock.close()

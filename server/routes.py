@@ -6,6 +6,8 @@ import asyncio
 import contextlib
 import json
 import tempfile
+from concurrent.futures import CancelledError as FutureCancelled
+from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
 from pathlib import Path
 from typing import Annotated, Any
@@ -35,6 +37,8 @@ from spinoza.scenario import ScenarioError, shipped_scenarios
 from spinoza.world import EditError, UnknownObstacleError
 
 ANSWER_TIMEOUT = 15.0  # s a request waits for the runner (a reset renders and compiles)
+APPLY_TIMEOUT = 60.0  # s more it waits for a command the runner has already taken
+RETRY_AFTER = "1"  # s: sent with the 503 of a cancelled command (nothing was applied; retrying is safe)
 STREAM_PERIOD = 0.1  # s: /api/stream at up to 10 Hz
 
 router = APIRouter(prefix="/api")
@@ -56,10 +60,34 @@ def _unprocessable(message: str, field: str | None = None) -> HTTPException:
     return HTTPException(422, detail=[{"loc": loc, "msg": message, "type": "value_error"}])
 
 
-def _answer(runner: Runner, cmd: commands.Command) -> Any:
-    """Submit ``cmd`` and wait for its answer; a refusal becomes a 4xx with its message."""
+def _wait(future: Future[Any]) -> Any:
+    """The command's answer; when the runner has not taken it within :data:`ANSWER_TIMEOUT`, the
+    command is cancelled (the runner skips a cancelled command: the future's lock makes taking and
+    cancelling exclusive) and the answer is 503 with ``Retry-After``: nothing was applied, and nothing
+    will be. A command already taken is applied once: its answer is awaited a while longer."""
     try:
-        return runner.submit(cmd).result(timeout=ANSWER_TIMEOUT)
+        return future.result(timeout=ANSWER_TIMEOUT)
+    except FutureTimeout:
+        if future.cancel():
+            raise HTTPException(
+                503,
+                detail="the simulation did not answer in time; the command was cancelled and nothing changed",
+                headers={"Retry-After": RETRY_AFTER},
+            ) from None
+    try:
+        return future.result(timeout=APPLY_TIMEOUT)
+    except FutureTimeout:
+        raise HTTPException(
+            503, detail="the simulation is still applying the command; it will be applied once: do not retry"
+        ) from None
+
+
+def _answer(runner: Runner, cmd: commands.Command) -> Any:
+    """Submit ``cmd`` and wait for its answer (:func:`_wait`); a refusal becomes a 4xx with its message."""
+    try:
+        return _wait(runner.submit(cmd))
+    except HTTPException:
+        raise
     except UnknownObstacleError as error:
         raise HTTPException(404, detail=str(error)) from None
     except ScenarioError as error:
@@ -68,8 +96,8 @@ def _answer(runner: Runner, cmd: commands.Command) -> Any:
         raise _unprocessable(str(error)) from None
     except ValueError as error:
         raise _unprocessable(str(error)) from None
-    except FutureTimeout:
-        raise HTTPException(503, detail="the simulation did not answer in time") from None
+    except FutureCancelled:
+        raise HTTPException(503, detail="the simulation is shutting down; nothing was changed") from None
     except Exception as error:
         raise HTTPException(500, detail=f"{type(error).__name__}: {error}") from None
 

@@ -35,6 +35,7 @@ import viser.transforms as vtf
 
 from server import runner as commands
 from server.runner import PARAMS, Published, Runner, distance_field, field_to_grey
+from server.security import Policy, check, token_cookie
 from spinoza import grid
 from spinoza.geometry import Pose2, triangulate
 from spinoza.render import CAMERA_NAMES, Rig
@@ -198,13 +199,77 @@ def _rgb(image: np.ndarray) -> np.ndarray:
 
 
 # -- the view ---------------------------------------------------------------------------------------
+_HANDSHAKE_PATCH = threading.Lock()  # one viser server starts through the guarded serve at a time
+
+
+def guarded_viser_server(host: str, port: int, policy: Policy) -> viser.ViserServer:
+    """A viser server whose every HTTP request and WebSocket handshake passes
+    :func:`server.security.check` first (the REST app's Host, Origin and token rules).
+
+    viser 1.1 has no hook for this: ``viser.infra`` starts its server with
+    ``websockets.asyncio.server.serve`` and its own ``process_request`` (which serves the client's
+    page). For the time ``ViserServer`` takes to start (it calls ``serve`` before its constructor
+    returns), ``serve`` is swapped for one that puts the check in front of viser's
+    ``process_request``; a refusal is answered with its HTTP status before any WebSocket opens. If viser
+    ever starts its server another way, this raises rather than run unguarded.
+    """
+    import websockets.asyncio.server as ws_server
+
+    original = ws_server.serve
+    calls: list[int] = []
+
+    def judge(connection: Any, request: Any) -> Any:
+        headers: dict[str, str] = {}
+        for name, value in request.headers.raw_items():
+            headers.setdefault(name.lower(), value)
+        query = request.path.partition("?")[2]
+        local = connection.local_address[0] if connection.local_address else None
+        websocket = headers.get("upgrade", "").lower() == "websocket"
+        refusal = check(policy, "GET", headers, query, local, websocket=websocket)
+        if refusal is None:
+            return None
+        return connection.respond(refusal.status, refusal.message + "\n")
+
+    def serve(handler: Any, *args: Any, process_request: Any = None, **kwargs: Any) -> Any:
+        def process(connection: Any, request: Any) -> Any:
+            refused = judge(connection, request)
+            if refused is not None:
+                return refused
+            response = None if process_request is None else process_request(connection, request)
+            presented, in_query = policy.token_of({}, request.path.partition("?")[2])
+            if response is not None and in_query and policy.token is not None:
+                response.headers["Set-Cookie"] = token_cookie(presented or "")
+            return response
+
+        calls.append(1)
+        return original(handler, *args, process_request=process, **kwargs)
+
+    with _HANDSHAKE_PATCH:
+        ws_server.serve = serve  # type: ignore[misc,assignment]
+        try:
+            server = viser.ViserServer(host=host, port=port, label="Spinoza", verbose=False)
+        finally:
+            ws_server.serve = original  # type: ignore[misc]
+    if not calls:
+        server.stop()
+        raise RuntimeError("viser did not start its server through websockets' serve: cannot guard it")
+    return server
+
+
 class Viz:
     """The viser server over one runner. :meth:`refresh` redraws from the runner's published data
     (the thread calls it; tests may call it directly); :meth:`close` stops both."""
 
-    def __init__(self, runner: Runner, host: str = "127.0.0.1", port: int = DEFAULT_VISER_PORT) -> None:
+    def __init__(
+        self,
+        runner: Runner,
+        host: str = "127.0.0.1",
+        port: int = DEFAULT_VISER_PORT,
+        policy: Policy | None = None,
+    ) -> None:
         self.runner = runner
-        self.server = viser.ViserServer(host=host, port=port, label="Spinoza", verbose=False)
+        self.policy = Policy() if policy is None else policy
+        self.server = guarded_viser_server(host, port, self.policy)
         self.server.scene.set_up_direction("+z")
         self.click_mode = "goal"
         self._lock = threading.Lock()  # one refresh at a time (the thread's, or a test's)
@@ -240,13 +305,19 @@ class Viz:
     # -- commands (the same runner calls as REST) ------------------------------------------------------
     def _send(self, cmd: commands.Command, client: viser.ClientHandle | None = None) -> Any:
         """Submit ``cmd`` and wait; a refusal is shown to ``client`` and returns None."""
+        future = self.runner.submit(cmd)
         try:
-            return self.runner.submit(cmd).result(timeout=ANSWER_TIMEOUT)
-        except (FutureTimeout, Exception) as error:
+            return future.result(timeout=ANSWER_TIMEOUT)
+        except FutureTimeout:
+            # as REST does: a command the runner has not taken yet is cancelled, never applied later
+            message = "the simulation did not answer in time" + (
+                "; nothing was changed" if future.cancel() else "; it is still being applied"
+            )
+        except Exception as error:
             message = str(error) or type(error).__name__
-            if client is not None:
-                client.add_notification("Refused", message, auto_close_seconds=5.0, color="red")
-            return None
+        if client is not None:
+            client.add_notification("Refused", message, auto_close_seconds=5.0, color="red")
+        return None
 
     def _on_floor_click(self, event: viser.SceneClickEvent) -> None:
         hit = floor_hit(event.ray_origin, event.ray_direction)

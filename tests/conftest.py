@@ -7,6 +7,8 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
 
 import httpx
 import pytest
@@ -20,34 +22,58 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+@dataclass
+class Live:
+    """A server started by :func:`serving`: its base URL and port, the uvicorn Server, its thread."""
+
+    base: str
+    port: int
+    instance: Any
+    thread: threading.Thread
+
+
 @contextmanager
-def live_server(speed: float = 20.0, viser: bool = False) -> Iterator[str]:
-    """uvicorn serving ``create_app("lab", speed=speed)`` in a thread (with ``viser``, the viser view
-    on a free port too, which ``/api/viewer`` names); yields its base URL once ``/api/state`` answers,
-    and stops it afterwards."""
+def serving(app: Any, port: int | None = None) -> Iterator[Live]:
+    """uvicorn serving ``app`` in a thread, with the service's own settings
+    (:func:`server.app.uvicorn_config`), on a free loopback port; yields it once ``/api/state``
+    answers, and stops it afterwards."""
     import uvicorn
 
-    from server.app import create_app
+    from server.app import uvicorn_config
 
-    port = free_port()
-    app = create_app("lab", speed=speed, viser_port=0 if viser else None)
-    config = uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning")
-    instance = uvicorn.Server(config)
+    port = free_port() if port is None else port
+    instance = uvicorn.Server(uvicorn_config(app, "127.0.0.1", port, log_level="warning"))
     thread = threading.Thread(target=instance.run, daemon=True)
     thread.start()
     base = f"http://127.0.0.1:{port}"
+    headers = {}
+    policy = getattr(app.state, "policy", None)
+    if policy is not None and policy.token is not None:
+        headers["Authorization"] = f"Bearer {policy.token}"
     deadline = time.monotonic() + STARTUP_TIMEOUT
     while True:
         try:
-            if httpx.get(f"{base}/api/state", timeout=2).status_code == 200:
+            if httpx.get(f"{base}/api/state", timeout=2, headers=headers).status_code == 200:
                 break
         except httpx.HTTPError:
             pass
-        if time.monotonic() > deadline:
+        if time.monotonic() > deadline or not thread.is_alive():
             pytest.fail(f"the server did not come up within {STARTUP_TIMEOUT} s")
         time.sleep(0.2)
     try:
-        yield base
+        yield Live(base, port, instance, thread)
     finally:
         instance.should_exit = True
         thread.join(timeout=30)
+
+
+@contextmanager
+def live_server(speed: float = 20.0, viser: bool = False, policy: Any = None) -> Iterator[str]:
+    """uvicorn serving ``create_app("lab", speed=speed)`` in a thread (with ``viser``, the viser view
+    on a free port too, which ``/api/viewer`` names; ``policy``: the security rules, default the
+    loopback ones); yields its base URL once ``/api/state`` answers, and stops it afterwards."""
+    from server.app import create_app
+
+    app = create_app("lab", speed=speed, viser_port=0 if viser else None, policy=policy)
+    with serving(app) as live:
+        yield live.base

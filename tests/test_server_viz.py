@@ -4,6 +4,7 @@ drags and sliders become the runner's commands; echoes of the runner's own state
 from __future__ import annotations
 
 import math
+import socket
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -11,10 +12,15 @@ from typing import Any
 
 import numpy as np
 import pytest
+import viser
 import viser.transforms as vtf
+from websockets.exceptions import InvalidStatus
+from websockets.sync.client import connect as ws_connect
+from websockets.typing import Origin, Subprotocol
 
 from server import runner as commands
 from server.runner import Runner
+from server.security import TOKEN_COOKIE, Policy
 from server.viz import (
     BLOCKED_RGB,
     CIRCLE_SEGMENTS,
@@ -255,3 +261,48 @@ def test_a_reset_made_elsewhere_shows_in_the_gui_without_a_command_back(
     viz._send(commands.Reset("lab", None))
     viz.refresh()
     assert viz._scenario.value == "lab"
+
+
+# -- viser's own server is guarded as REST is (issue 16, item 1) ------------------------------------------
+def viser_subprotocol() -> Subprotocol:
+    return Subprotocol(f"viser-v{viser.__version__}")
+
+
+def raw_get(port: int, host: str) -> bytes:
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as sock:
+        sock.sendall(f"GET / HTTP/1.1\r\nHost: {host}\r\n\r\n".encode())
+        return sock.recv(65536)
+
+
+def test_viser_refuses_a_websocket_from_another_origin(viz: Viz) -> None:
+    url = f"ws://127.0.0.1:{viz.port}"
+    for origin in ("http://evil.example", "http://127.0.0.1:9", "null"):
+        with pytest.raises(InvalidStatus) as refused:
+            ws_connect(url, origin=Origin(origin), subprotocols=[viser_subprotocol()], open_timeout=30)
+        assert refused.value.response.status_code == 403
+        assert b"cross-origin WebSocket refused" in refused.value.response.body
+    own = Origin(f"http://127.0.0.1:{viz.port}")
+    with ws_connect(url, origin=own, subprotocols=[viser_subprotocol()], open_timeout=30) as ws:
+        assert ws.recv(timeout=30)  # the scene's first messages
+
+
+def test_viser_refuses_a_foreign_host_and_serves_its_page_to_its_own(viz: Viz) -> None:
+    assert raw_get(viz.port, "evil.example").startswith(b"HTTP/1.1 421")
+    assert raw_get(viz.port, f"127.0.0.1:{viz.port}").startswith(b"HTTP/1.1 200")
+
+
+def test_viser_with_a_token_asks_for_it(viz: Viz) -> None:
+    token = "viser-token-for-tests-only"
+    guarded = Viz(viz.runner, port=0, policy=Policy.create(token=token))
+    try:
+        url, own = f"ws://127.0.0.1:{guarded.port}", Origin(f"http://127.0.0.1:{guarded.port}")
+        with pytest.raises(InvalidStatus) as refused:
+            ws_connect(url, origin=own, subprotocols=[viser_subprotocol()], open_timeout=30)
+        assert refused.value.response.status_code == 401
+        cookie = {"Cookie": f"{TOKEN_COOKIE}={token}"}
+        with ws_connect(
+            url, origin=own, subprotocols=[viser_subprotocol()], additional_headers=cookie, open_timeout=30
+        ) as ws:
+            assert ws.recv(timeout=30)
+    finally:
+        guarded.close()
