@@ -1,6 +1,8 @@
 """The ``spinoza`` command line (DESIGN 5).
 
 Exit codes: 0 success, 1 bad input (a one-line reason on stderr), 3 task not completed.
+``--json`` output is strict JSON (RFC 8259): a number that is not finite (a clearance never measured,
+an infinite cost) is printed as ``null``.
 Subcommands: ``calibrate`` (the rig's calibration from the target, to a rig file), ``render`` (what
 the robot's cameras see, with the truth beside it), ``stereo`` (our
 stereo and validation on anyone's image files), ``run`` (the closed loop, headless, with metrics),
@@ -13,11 +15,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
+import cv2
 import numpy as np
 from tqdm import tqdm
 
@@ -30,6 +35,7 @@ from spinoza.world import World
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_COMPLETED = 0, 1, 3
 DEFAULT_MAX_SIM_TIME = 1200.0  # s
+MAX_DISPARITIES = 256  # `stereo --disparities`: the cost volume grows with it (StereoBM's practical top too)
 
 
 class CliError(ValueError):
@@ -45,6 +51,22 @@ def _floats(text: str, count: int, what: str) -> tuple[float, ...]:
     if len(values) != count or not all(math.isfinite(v) for v in values):
         raise CliError(f"{what}: expected {count} finite comma-separated numbers, got {text!r}")
     return values
+
+
+def _strict(value: Any) -> Any:
+    """``value`` with every non-finite float as None, for strict JSON."""
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _print_json(value: Any, indent: int | None = None) -> None:
+    """Print ``value`` as strict JSON (non-finite numbers as null; see the module docstring)."""
+    print(json.dumps(_strict(value), indent=indent, allow_nan=False))
 
 
 def _load(args: argparse.Namespace) -> Scenario:
@@ -96,7 +118,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         raise CliError(f"--out: cannot write {out}: {error.strerror}") from None
     report = calibration.truth_report(run, scenario)
     if args.json:
-        print(json.dumps(report))
+        _print_json(report)
         return EXIT_OK
     print(f"calibrated {scenario.name} from {report['views']} views x 3 cameras; wrote {out}")
     print(f"reprojection RMS {report['rms_px']:.3f} px")
@@ -176,11 +198,19 @@ def _view(text: str) -> tuple[Path, tuple[float, float]]:
     return Path(path), (ox, oy)
 
 
+def _max_disparities(view: stereo.View, width: int, height: int) -> int:
+    """The most disparities whose largest shift of ``view`` stays inside a width x height image."""
+    ox, oy = abs(view.offset[0]), abs(view.offset[1])
+    by_x = math.ceil(width / ox) if ox else MAX_DISPARITIES
+    by_y = math.ceil(height / oy) if oy else MAX_DISPARITIES
+    return max(2, min(MAX_DISPARITIES, by_x, by_y))
+
+
 def cmd_stereo(args: argparse.Namespace) -> int:
     if not args.view:
         raise CliError("--view: give at least one FILE:OX,OY")
-    if args.disparities < 2:
-        raise CliError(f"--disparities: must be at least 2, got {args.disparities}")
+    if not 2 <= args.disparities <= MAX_DISPARITIES:
+        raise CliError(f"--disparities: must be 2 .. {MAX_DISPARITIES}, got {args.disparities}")
     out = Path(args.out) if args.out else None
     if out is not None and out.suffix.lower() not in (".pfm", ".png"):
         raise CliError(f"--out: must end in .pfm or .png, got {out.name!r}")
@@ -193,6 +223,15 @@ def cmd_stereo(args: argparse.Namespace) -> int:
             got, want = f"{image.shape[1]}x{image.shape[0]}", f"{reference.shape[1]}x{reference.shape[0]}"
             raise CliError(f"--view {path}: size {got} differs from the reference's {want}")
         views.append(stereo.View(image, offset))
+    height, width = reference.shape
+    top = args.disparities - 1
+    for text, view in zip(args.view, views, strict=True):
+        dx, dy = top * abs(view.offset[0]), top * abs(view.offset[1])
+        if dx >= width or dy >= height:  # no pixel could match at the largest disparities
+            raise CliError(
+                f"--disparities: {args.disparities} shift --view {text} by up to ({dx:g}, {dy:g}) px, "
+                f"beyond the {width}x{height} image; give at most {_max_disparities(view, width, height)}"
+            )
     config = stereo.StereoConfig(disparities=args.disparities)
     stereo.match(reference, views, config)  # the first call compiles; time the second
     t0 = time.perf_counter()
@@ -215,7 +254,7 @@ def cmd_stereo(args: argparse.Namespace) -> int:
         "out": str(out) if out else None,
     }
     if args.json:
-        print(json.dumps(summary))
+        _print_json(summary)
     else:
         print(
             f"{summary['width']}x{summary['height']}, {len(views)} view(s), {args.disparities} disparities: "
@@ -287,7 +326,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.out:
         summary["written"] = _write_run_outputs(Path(args.out), robot, trajectory)
     if args.json:
-        print(json.dumps(summary))
+        _print_json(summary)
     else:
         print(
             f"{scenario.name}: {summary['status']} after {summary['sim_time']} s simulated "
@@ -365,7 +404,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "path": [] if result is None else [show(c) for c in result.path],
     }
     if args.json:
-        print(json.dumps(payload))
+        _print_json(payload)
     elif result is None:
         print("no path: the goal cannot be reached from the start")
     else:
@@ -382,22 +421,41 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise CliError(f"--viser-port: must be 0..65535 (0: any free port), got {args.viser_port}")
     if not args.no_viser and args.viser_port == args.port:
         raise CliError(f"--viser-port: {args.viser_port} is already the --port of the REST API")
-    _calibration(_load(args), args.rig)  # a bad scenario, seed or rig file is refused before anything starts
-    from server.app import serve  # the service lives in server/; the library never imports it
+    # the service lives in server/; the library never imports it
+    from server.app import ServeError, bind, require_token_off_loopback, serve
+    from server.security import TOKEN_ENV, Policy, PolicyError
 
+    token = args.token if args.token is not None else os.environ.get(TOKEN_ENV) or None
+    try:
+        policy = Policy.create(allow_origins=args.allow_origin, token=token, max_body=args.max_body)
+        require_token_off_loopback(args.host, policy)
+    except PolicyError as error:
+        raise CliError(f"--allow-origin/--token/--max-body: {error}") from None
+    except ServeError as error:
+        raise CliError(str(error)) from None
+    _calibration(_load(args), args.rig)  # a bad scenario, seed or rig file is refused before anything starts
+    try:
+        sock = bind(args.host, args.port)  # a taken port is refused here, in one line
+    except ServeError as error:
+        raise CliError(str(error)) from None
     viser_port = None if args.no_viser else args.viser_port
     print(f"Spinoza on http://{args.host}:{args.port}/ (REST API and its docs at /docs); Ctrl-C stops it")
     if viser_port is not None:
         print(f"viser view on http://{args.host}:{viser_port}/ (the next free port if that one is taken)")
-    serve(
-        args.scenario,
-        host=args.host,
-        port=args.port,
-        speed=args.speed,
-        seed=args.seed,
-        rig=args.rig,
-        viser_port=viser_port,
-    )
+    try:
+        serve(
+            args.scenario,
+            host=args.host,
+            port=args.port,
+            speed=args.speed,
+            seed=args.seed,
+            rig=args.rig,
+            viser_port=viser_port,
+            policy=policy,
+            sock=sock,
+        )
+    except ServeError as error:
+        raise CliError(str(error)) from None
     return EXIT_OK
 
 
@@ -406,7 +464,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise CliError(f"--frames: must be at least 1, got {args.frames}")
     results = bench.run(args.target, frames=args.frames)
     if args.json:
-        print(json.dumps(results, indent=2))
+        _print_json(results, indent=2)
     else:
         print(bench.format_results(results))
     return EXIT_OK
@@ -493,6 +551,20 @@ def build_parser() -> argparse.ArgumentParser:
     serve_parser.add_argument("--rig", help=rig_help)
     serve_parser.add_argument("--viser-port", type=int, default=8080, help="the viser 3-D view's port")
     serve_parser.add_argument("--no-viser", action="store_true", help="run without the viser view")
+    serve_parser.add_argument(
+        "--allow-origin",
+        action="append",
+        default=[],
+        metavar="ORIGIN",
+        help="also accept writes and WebSockets from pages of this origin (http://host:port); repeatable",
+    )
+    serve_parser.add_argument(
+        "--token",
+        help="require this bearer token on every request (default: $SPINOZA_TOKEN); needed off loopback",
+    )
+    serve_parser.add_argument(
+        "--max-body", type=int, default=1 << 20, help="largest request body in bytes (default 1 MiB)"
+    )
     serve_parser.set_defaults(func=cmd_serve)
 
     bench_parser = sub.add_parser("bench", help="benchmarks, as ratios against a peer in the same process")
@@ -506,6 +578,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # OpenCV logs its own "[ERROR]" lines (a broken PNG) before our one-line reason; the reason says it
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
     try:
         return int(args.func(args))
     except (CliError, ScenarioError, imageio.ImageFileError, RigFileError, CalibrationError) as error:

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import json
+import os
+import socket
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from spinoza import imageio
-from spinoza.cli import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED, EXIT_OK, main
+from spinoza.cli import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED, EXIT_OK, MAX_DISPARITIES, main
 
 
 def test_render_writes_images_depth_and_disparity(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -180,3 +184,107 @@ def test_serve_refuses_bad_input_before_starting(
 ) -> None:
     assert main(argv) == EXIT_BAD_INPUT
     assert message in capsys.readouterr().err
+
+
+# -- hostile input (issue 16, item 9) ---------------------------------------------------------------
+def strict_json(text: str) -> object:
+    """``json.loads`` that refuses ``NaN`` / ``Infinity``, as strict JSON parsers do."""
+
+    def refuse(constant: str) -> object:
+        raise ValueError(f"not JSON: {constant}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_run_json_is_strict_json_with_null_for_a_clearance_never_measured(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    empty = tmp_path / "empty.json"  # nothing to be near: the clearance stays infinite
+    empty.write_text('{"name": "empty", "size": [5.0, 5.0], "robot": {"start": [1.0, 1.0, 0.0]}}')
+    argv = ["run", "--scenario", str(empty), "--goal", "1.3,1.0", "--json", "--quiet"]
+    assert main(argv) == EXIT_OK
+    summary = strict_json(capsys.readouterr().out)
+    assert isinstance(summary, dict) and summary["min_clearance"] is None
+
+
+def nested(depth: int) -> str:
+    return '{"name": "deep", "size": [5, 5], "walls": ' + "[" * depth + "]" * depth + "}"
+
+
+@pytest.mark.parametrize("depth", [100_000, 900])
+def test_a_scenario_nested_very_deep_is_one_line_exit_1(
+    depth: int, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    deep = tmp_path / "deep.json"
+    deep.write_text(nested(depth))
+    assert main(["render", "--scenario", str(deep), "--out", str(tmp_path / "out")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "nested deeper than" in err
+
+
+def test_a_device_or_a_fifo_as_scenario_is_refused_at_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    fifo = tmp_path / "world"
+    os.mkfifo(fifo)  # nobody writes to it: reading it would wait for ever
+    for source in ("/dev/zero", str(fifo)):
+        assert main(["render", "--scenario", source, "--out", str(tmp_path / "out")]) == EXIT_BAD_INPUT
+        err = capsys.readouterr().err.strip()
+        assert err == f"spinoza render: {source}: not a regular file"
+
+
+def test_a_huge_disparity_range_is_refused_naming_the_limit(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ref = tmp_path / "ref.png"
+    imageio.write_png(ref, np.zeros((20, 30), np.uint8))
+    assert main(["stereo", str(ref), "--view", f"{ref}:1,0", "--disparities", "100000"]) == EXIT_BAD_INPUT
+    assert f"must be 2 .. {MAX_DISPARITIES}, got 100000" in capsys.readouterr().err
+    assert main(["stereo", str(ref), "--view", f"{ref}:1,0", "--disparities", "40"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "beyond the 30x20 image; give at most 30" in err
+
+
+def test_a_broken_image_gives_our_line_and_no_opencv_log(tmp_path: Path) -> None:
+    broken = tmp_path / "broken.png"
+    broken.write_bytes(b"\x89PNG\r\n\x1a\n garbage")  # a PNG signature, then no IHDR chunk
+    done = subprocess.run(
+        [sys.executable, "-m", "spinoza.cli", "stereo", str(broken), "--view", f"{broken}:1,0"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == EXIT_BAD_INPUT
+    assert done.stderr.strip() == f"spinoza stereo: {broken}: not a readable image"
+
+
+def test_serve_on_a_port_in_use_is_one_line_exit_1(capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["serve", "--port", str(port), "--no-viser"]) == EXIT_BAD_INPUT
+    captured = capsys.readouterr()
+    assert captured.err.strip() == (
+        f"spinoza serve: --port {port}: already in use on 127.0.0.1 (another spinoza serve?); "
+        "stop it or choose another"
+    )
+    assert captured.out == ""  # nothing claims the service started
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--host", "0.0.0.0"], "--host 0.0.0.0 is not a loopback address"),
+        (["--token", "short"], "at least 16 characters"),
+        (["--allow-origin", "http://example.org/page"], "is not an origin"),
+        (["--max-body", "0"], "body limit"),
+    ],
+)
+def test_serve_refuses_an_unsafe_setting(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.delenv("SPINOZA_TOKEN", raising=False)
+    assert main(["serve", "--no-viser", *argv]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
