@@ -279,12 +279,20 @@ def _is_json(content_type: str) -> bool:
     return media in JSON_TYPES or (media.startswith("application/") and media.endswith("+json"))
 
 
-def _header_map(scope: Scope) -> dict[str, str]:
-    """The request's headers by lower-case name (a repeated header keeps its first value)."""
+def header_map(pairs: Iterable[tuple[str, str]]) -> dict[str, str]:
+    """Headers by lower-case name; a repeated header's values are joined with ", " (as HTTP lists are),
+    so that two ``Host`` or ``Origin`` headers make one value no check accepts, rather than one of
+    them being believed."""
     headers: dict[str, str] = {}
-    for name, value in scope.get("headers", ()):
-        headers.setdefault(name.decode("latin-1").lower(), value.decode("latin-1"))
+    for name, value in pairs:
+        key = name.lower()
+        headers[key] = f"{headers[key]}, {value}" if key in headers else value
     return headers
+
+
+def _header_map(scope: Scope) -> dict[str, str]:
+    pairs = scope.get("headers", ())
+    return header_map((name.decode("latin-1"), value.decode("latin-1")) for name, value in pairs)
 
 
 def _unprocessable(message: str) -> Refusal:

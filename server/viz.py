@@ -35,7 +35,7 @@ import viser.transforms as vtf
 
 from server import runner as commands
 from server.runner import PARAMS, Published, Runner, distance_field, field_to_grey
-from server.security import Policy, check, token_cookie
+from server.security import Policy, check, header_map, token_cookie
 from spinoza import grid
 from spinoza.geometry import Pose2, triangulate
 from spinoza.render import CAMERA_NAMES, Rig
@@ -219,9 +219,7 @@ def guarded_viser_server(host: str, port: int, policy: Policy) -> viser.ViserSer
     calls: list[int] = []
 
     def judge(connection: Any, request: Any) -> Any:
-        headers: dict[str, str] = {}
-        for name, value in request.headers.raw_items():
-            headers.setdefault(name.lower(), value)
+        headers = header_map(request.headers.raw_items())
         query = request.path.partition("?")[2]
         local = connection.local_address[0] if connection.local_address else None
         websocket = headers.get("upgrade", "").lower() == "websocket"

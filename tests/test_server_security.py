@@ -121,6 +121,14 @@ def test_a_foreign_host_is_refused_with_421(client: TestClient) -> None:
     assert client.get("/api/state").json()["mode"] == "idle"
 
 
+def test_two_host_or_origin_headers_are_refused(client: TestClient) -> None:
+    hosts = [("host", "testserver"), ("host", "evil.example")]
+    assert client.get("/api/state", headers=hosts).status_code == 400
+    origins = [("origin", "http://testserver"), ("origin", EVIL)]
+    assert client.post("/api/explore", headers=origins).status_code == 403
+    assert client.get("/api/state").json()["mode"] == "idle"
+
+
 @pytest.mark.parametrize(
     ("method", "url", "body"),
     [
