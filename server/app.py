@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
+from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
@@ -99,8 +100,17 @@ def create_app(
     app.state.policy = policy
     app.add_exception_handler(RequestValidationError, errors.validation_error)
     app.add_exception_handler(StarletteHTTPException, errors.http_error)
-    # the last added runs first: the security rules before anything else, then idempotent replays
+    # the last added runs first: the security rules before anything else, then CORS answers for the
+    # allowed origins (without them a browser would not let those pages send JSON), then idempotent replays
     app.add_middleware(IdempotencyMiddleware)
+    if policy.allow_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=sorted(policy.allow_origins),
+            allow_methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
+            allow_headers=["Content-Type", "Authorization", "Idempotency-Key"],
+            allow_credentials=True,
+        )
     app.add_middleware(SecurityMiddleware, policy=policy)
     app.include_router(router)
     _add_dashboard(app)

@@ -11,7 +11,8 @@ applies the same :func:`check` to the handshakes of viser's own server. The rule
   would otherwise be same-origin with it.
 * **Origin** (every write, ``POST``/``PUT``/``PATCH``/``DELETE``, and every WebSocket): a browser names
   the page that sent the request in ``Origin``; it must be this server's own origin (its host and port
-  equal the ``Host`` header), or one given with ``--allow-origin``. Anything else, ``null`` included, is
+  equal the ``Host`` header), or one given with ``--allow-origin`` (the app then also answers CORS
+  preflights for those origins, so their pages may send JSON). Anything else, ``null`` included, is
   answered 403. A request without ``Origin`` does not come from a web page (curl, scripts, viser's
   Python client) and passes. This is what stops a cross-site form or a ``no-cors`` fetch on
   ``POST /api/stop`` and ``/api/explore``, which take no body: browsers send ``Origin`` on every
@@ -21,7 +22,8 @@ applies the same :func:`check` to the handshakes of viser's own server. The rule
   ``?token=TOKEN`` in the URL. A valid token in the URL of an HTTP request sets the cookie
   (``HttpOnly; SameSite=Strict``), so a browser opened once on ``/?token=TOKEN`` stays signed in for the
   dashboard, ``/api/stream`` and the viser view (cookies are per host, not per port). Missing or wrong:
-  401.
+  401. A CORS preflight (``OPTIONS`` with ``Access-Control-Request-Method``) carries no credentials and
+  is answered without.
 * **Body** (HTTP): at most :attr:`Policy.max_body` bytes (``Content-Length`` is judged before anything
   is read, and the bytes are counted as they arrive, so a body without a length is cut off too): 413.
   The whole body must arrive within :attr:`Policy.body_timeout` seconds of the headers: 408 (a client
@@ -246,7 +248,9 @@ def check(
             f"cross-origin {what} refused: Origin {origin[:100]!r} is not this server's origin; "
             "allow a page of another origin with --allow-origin",
         )
-    if policy.token is not None:
+    # a CORS preflight carries no credentials and changes nothing: answered without the token
+    preflight = method.upper() == "OPTIONS" and "access-control-request-method" in headers
+    if policy.token is not None and not preflight:
         presented, _ = policy.token_of(headers, query)
         if not policy.token_matches(presented):
             reason = "no token given" if presented is None else "wrong token"

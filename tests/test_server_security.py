@@ -198,6 +198,19 @@ def test_with_a_token_every_door_asks_for_it_and_the_url_token_signs_a_browser_i
             assert "time" in ws.receive_json()
 
 
+def test_an_allowed_origin_may_write_and_gets_cors_answers() -> None:
+    page = "http://localhost:8888"  # say, a notebook that drives the robot
+    with TestClient(create_app(speed=20, policy=Policy.create(allow_origins=[page], token=TOKEN))) as client:
+        asks = {"access-control-request-method": "PATCH", "access-control-request-headers": "content-type"}
+        preflight = client.options("/api/params", headers={"origin": page, **asks})
+        assert preflight.status_code == 200 and preflight.headers["access-control-allow-origin"] == page
+        auth = {"origin": page, "authorization": f"Bearer {TOKEN}"}
+        response = client.patch("/api/params", json={"alpha_max": 4.0}, headers=auth)
+        assert response.status_code == 200 and response.headers["access-control-allow-origin"] == page
+        other = client.patch("/api/params", json={"alpha_max": 5.0}, headers={**auth, "origin": EVIL})
+        assert other.status_code == 403 and client.get("/api/params", headers=auth).json()["alpha_max"] == 4.0
+
+
 # -- bodies and answers --------------------------------------------------------------------------------
 def test_a_body_over_the_limit_is_413_by_length_and_by_count(client: TestClient) -> None:
     big = b"[" + b"0," * (MAX_BODY_BYTES // 2) + b"0]"
