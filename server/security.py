@@ -47,6 +47,7 @@ from http.cookies import CookieError, SimpleCookie
 from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
+import numpy as np
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1"})
@@ -262,20 +263,35 @@ def check(
     return None
 
 
-def json_depth(value: Any, limit: int) -> int:
-    """The nesting depth of parsed JSON (a scalar is 0), counted without recursion and stopping at
-    ``limit + 1``."""
-    deepest = 0
-    stack: list[tuple[Any, int]] = [(value, 0)]
-    while stack:
-        item, depth = stack.pop()
-        if isinstance(item, dict | list):
-            depth += 1
-            deepest = max(deepest, depth)
-            if deepest > limit:
-                return deepest
-            stack.extend((child, depth) for child in (item.values() if isinstance(item, dict) else item))
-    return deepest
+_BRACKET_STEP = np.zeros(256, dtype=np.int8)
+_BRACKET_STEP[[ord("["), ord("{")]] = 1
+_BRACKET_STEP[[ord("]"), ord("}")]] = -1
+
+
+def json_depth(text: bytes) -> int:
+    """The deepest nesting of brackets (``[`` and ``{``) in JSON text, outside its strings, without
+    parsing it (a scalar is 0). Vectorised: a 1 MiB body takes milliseconds, and a body too deep for a
+    recursive parser is measured like any other. On malformed text the figure means little; the app
+    refuses such a body anyway."""
+    data = np.frombuffer(text, dtype=np.uint8)
+    steps = _BRACKET_STEP[data]
+    brackets = np.flatnonzero(steps)
+    if brackets.size == 0:
+        return 0
+    quotes = np.flatnonzero(data == ord('"'))
+    if quotes.size:
+        backslash = data == ord("\\")
+        if backslash.any():  # a quote is escaped when an odd run of backslashes ends just before it
+            index = np.arange(data.size, dtype=np.int32)
+            last_other = np.maximum.accumulate(np.where(backslash, -1, index))
+            run = np.where(quotes > 0, quotes - 1 - last_other[np.maximum(quotes - 1, 0)], 0)
+            quotes = quotes[run % 2 == 0]
+        # a bracket lies within a string when an odd number of quotes precede it
+        inside = np.searchsorted(quotes, brackets) % 2 == 1
+        brackets = brackets[~inside]
+    if brackets.size == 0:
+        return 0
+    return int(max(0, np.cumsum(steps[brackets], dtype=np.int32).max()))
 
 
 def _is_json(content_type: str) -> bool:
@@ -400,14 +416,8 @@ class SecurityMiddleware:
         """422 for a body nested deeper than the policy allows (what reaches the app is shallow)."""
         limit = self.policy.max_json_depth
         if body.count(b"[") + body.count(b"{") <= limit:
-            return  # cannot be deeper: spare the parse
-        try:
-            value = json.loads(body)
-        except RecursionError:
-            raise _RefusedError(_deep(limit)) from None
-        except ValueError:
-            return  # not JSON: the app answers 422 for it
-        if json_depth(value, limit) > limit:
+            return  # cannot be deeper: spare the scan
+        if json_depth(body) > limit:
             raise _RefusedError(_deep(limit))
 
     def _with_cookie(self, send: Send, headers: Mapping[str, str], query: str) -> Send:

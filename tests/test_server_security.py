@@ -29,6 +29,7 @@ from server.security import (
     PolicyError,
     check,
     is_loopback,
+    json_depth,
     normalise_origin,
 )
 
@@ -259,6 +260,23 @@ def test_a_422_quotes_a_bounded_excerpt_of_a_huge_input(client: TestClient) -> N
     assert_bounded(many)
     detail = many.json()["detail"]
     assert len(detail) == MAX_ERRORS + 1 and detail[-1]["type"] == "too_many_errors"
+
+
+@pytest.mark.parametrize(
+    ("text", "depth"),
+    [
+        (b"", 0),
+        (b"3", 0),
+        (b"[]", 1),
+        (b'{"a": [1, {"b": [2]}]}', 4),
+        (b'{"a": "[[[[{{{{"}', 1),  # brackets in strings do not count
+        (b'["\\"", "[[["]', 1),  # nor do those after an escaped quote
+        (b'["\\\\", [[]]]', 3),  # an escaped backslash ends its string
+        (b"[" * 100_000 + b"]" * 100_000, 100_000),
+    ],
+)
+def test_json_depth_counts_brackets_outside_strings(text: bytes, depth: int) -> None:
+    assert json_depth(text) == depth
 
 
 def test_an_excerpt_is_bounded_however_big_or_deep_its_value() -> None:
