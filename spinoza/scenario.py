@@ -44,6 +44,7 @@ MAX_MOVERS = 100
 MAX_WALL_SEGMENTS = 50_000
 MAX_OBSTACLE_SIDE = 50.0
 MAX_HEIGHT = 10.0
+MAX_POLYGON_POINTS = 64
 MAX_SCENARIO_BYTES = 64 << 20  # a scenario at every count limit is a few MB
 MAX_SCENARIO_DEPTH = 16  # the format nests 5 deep (movers[].shape.texture)
 
@@ -186,8 +187,16 @@ class CircleSpec(_Textured):
 
 class PolygonSpec(_Textured):
     type: Literal["polygon"]
-    points: Annotated[list[Point2], Field(min_length=3, max_length=64)]
+    points: Annotated[list[Point2], Field(min_length=3, max_length=MAX_POLYGON_POINTS)]
     height: Height = 1.0
+
+    @field_validator("points", mode="before")
+    @classmethod
+    def _not_too_many(cls, points: Any) -> Any:
+        # before each point is validated: a body of 45,000 points took 0.1 s to be refused
+        if isinstance(points, list | tuple) and len(points) > MAX_POLYGON_POINTS:
+            raise ValueError(f"a polygon has at most {MAX_POLYGON_POINTS} points, not {len(points)}")
+        return points
 
     @field_validator("points")
     @classmethod
