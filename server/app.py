@@ -1,5 +1,10 @@
 """The FastAPI application: one :class:`~server.runner.Runner` per app, started and closed by the
-lifespan and injected into the routes (``request.app.state.runner``)."""
+lifespan and injected into the routes (``request.app.state.runner``).
+
+Every request and WebSocket first passes :class:`server.security.SecurityMiddleware` (Host, Origin,
+token, body size and time, JSON depth), then, for writes with an ``Idempotency-Key``,
+:class:`server.idempotency.IdempotencyMiddleware`; error answers are bounded by :mod:`server.errors`.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""The REST API of DESIGN 5, under ``/api``. Every change goes through the runner's queue."""
+"""The REST API of DESIGN 5, under ``/api``. Every change goes through the runner's queue; a command
+the runner has not taken in time is cancelled and answered 503 (:func:`_wait`). Who may call these
+routes, and with how large a body, is decided before them (:mod:`server.security`)."""
 
 from __future__ import annotations
 

@@ -7,9 +7,11 @@ lock after every step, and :meth:`Runner.image_png` / :meth:`Runner.map_grid`, b
 immutable outputs (grid, frame, wave) the thread last published.
 
 An expected refusal (a goal outside the world, an edit the world refuses, an unknown obstacle or
-scenario) is answered to its caller and changes nothing. Anything else that raises, in a command or in
-a step, is caught: its message goes into the state's ``error`` and the simulation pauses; the thread
-and the server go on.
+scenario, parameters out of bounds) is answered to its caller and changes nothing. A command whose
+future was cancelled before the thread took it (its caller gave up: REST answered 503) is skipped:
+taking and cancelling go through the future's lock, so exactly one of them happens. Anything else
+that raises, in a command or in a step, is caught: its message goes into the state's ``error`` and
+the simulation pauses; the thread and the server go on.
 """
 
 from __future__ import annotations
