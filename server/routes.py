@@ -132,7 +132,8 @@ def scenarios() -> list[str]:
 
 @router.get("/metrics")
 def metrics(runner: RunnerDep) -> dict[str, Any]:
-    """DESIGN 6 metrics, refreshed about twice a second."""
+    """The metrics against the truth (explored fraction, map accuracy, stereo, collisions, ...), as
+    ``spinoza run --json`` prints them; refreshed about twice a second."""
     return runner.metrics()
 
 
@@ -165,7 +166,8 @@ def list_obstacles(runner: RunnerDep) -> list[ObstacleOut]:
 
 @router.post("/obstacles", status_code=201, response_model=ObstacleOut)
 def add_obstacle(body: ObstacleCreate, runner: RunnerDep) -> ObstacleOut:
-    """Add a section-4 obstacle; 422 when the world refuses it (outside, over the robot, too many)."""
+    """Add an obstacle (a box, circle or polygon, as in a scenario file); 422 when the world refuses it
+    (outside, over the robot, too many)."""
     obstacle_id = _answer(runner, commands.AddObstacle(body.root))
     return _spec_out(obstacle_id, body.root)
 

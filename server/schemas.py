@@ -47,7 +47,8 @@ class ResetRequest(_Request):
 
 
 class ObstacleCreate(RootModel[ObstacleSpec]):
-    """A section-4 obstacle: ``{"type": "box" | "circle" | "polygon", ...}``."""
+    """An obstacle as in a scenario file: ``{"type": "box" | "circle" | "polygon", ...}`` (README,
+    "Scenario format")."""
 
 
 class ObstaclePatch(_Request):

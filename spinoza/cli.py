@@ -1,4 +1,4 @@
-"""The ``spinoza`` command line (DESIGN 5).
+"""The spinoza command line: render, stereo, run, plan, serve, bench and calibrate.
 
 Exit codes: 0 success, 1 bad input (a one-line reason on stderr), 3 task not completed.
 Subcommands: ``calibrate`` (the rig's calibration from the target, to a rig file), ``render`` (what
