@@ -15,6 +15,7 @@ from fastapi import APIRouter, Depends, HTTPException, Response, WebSocket, WebS
 from starlette.requests import HTTPConnection
 
 from server import runner as commands
+from server import truth
 from server.runner import IMAGE_NAMES, Runner
 from server.schemas import (
     GoalRequest,
@@ -28,6 +29,8 @@ from server.schemas import (
     ResetRequest,
     SimRequest,
     StateResponse,
+    TrueMovers,
+    TrueWorld,
     Viewer,
 )
 from spinoza import grid
@@ -182,6 +185,27 @@ def move_obstacle(obstacle_id: int, body: ObstaclePatch, runner: RunnerDep) -> O
 def delete_obstacle(obstacle_id: int, runner: RunnerDep) -> ObstacleOut:
     removed = _answer(runner, commands.DeleteObstacle(obstacle_id))
     return _spec_out(obstacle_id, removed)
+
+
+# -- the true world (display only) -----------------------------------------------------------------
+@router.get("/world", response_model=TrueWorld, summary="The true world (TRUTH, for display only)")
+def get_world(runner: RunnerDep) -> Response:
+    """The simulation's true walls, static obstacles and walkers (where they are now), marked
+    ``"truth": true``. For people to compare the map with: the robot never gets it and maps from its
+    own cameras alone. Refetch when ``static_key`` changes; ``/api/world/movers`` gives the walkers
+    alone, for frequent polling."""
+    data = runner.published()
+    body = truth.world_json(data.scenario, data.world)
+    return Response(json.dumps(body, separators=(",", ":")), media_type="application/json")
+
+
+@router.get("/world/movers", response_model=TrueMovers, summary="The true walkers (TRUTH, for display only)")
+def get_world_movers(runner: RunnerDep) -> Response:
+    """The walkers where they are now, with the ``static_key`` of the walls and obstacles (marked
+    ``"truth": true``; the robot never gets it)."""
+    data = runner.published()
+    body = truth.movers_json(data.scenario, data.world)
+    return Response(json.dumps(body, separators=(",", ":")), media_type="application/json")
 
 
 # -- map and images --------------------------------------------------------------------------------

@@ -182,6 +182,7 @@ class Published:
     fx_baseline: float  # f b (px m): depth = f b / disparity
     rig: Rig  # the robot's cameras (robot frame)
     world: WorldSnapshot  # the truth, for display only
+    scenario: str = ""  # the scenario's name (the world's)
 
 
 def plain(value: Any) -> Any:
@@ -488,6 +489,7 @@ class Runner:
             fx_baseline=geometry.fx * geometry.baseline,
             rig=robot.rig,
             world=world.snapshot(),
+            scenario=robot.scenario.name,
         )
         obstacles = world.obstacles()
         with self._lock:

@@ -7,11 +7,12 @@ world can judge (a goal outside it, an obstacle over the robot) is refused by th
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, RootModel, StrictBool
 
 from server.runner import PARAMS
+from server.truth import TRUTH_DESCRIPTION
 from spinoza.scenario import ObstacleSpec
 
 MAX_SPEED = 50.0  # simulated seconds per real second, at most
@@ -137,3 +138,45 @@ class MapResponse(BaseModel):
 
 class Message(BaseModel):
     detail: str
+
+
+class TrueSolid(BaseModel):
+    """One true solid seen from above: a polygon ``outline`` (m, counter-clockwise) or a circle
+    (``center`` and ``radius``, m); the other fields are null."""
+
+    kind: Literal["wall", "obstacle", "mover"]
+    key: int = Field(
+        description="the wall's index, the obstacle's id (as in /api/obstacles) or the mover's index"
+    )
+    height: float  # m
+    outline: list[tuple[float, float]] | None
+    center: tuple[float, float] | None
+    radius: float | None
+
+
+class _Truth(BaseModel):
+    truth: Literal[True] = Field(
+        description="Always true: this is the simulation's ground truth, for display; the robot never gets it"
+    )
+    description: str = Field(examples=[TRUTH_DESCRIPTION])
+    scenario: str
+    time: float  # simulated s
+    static_key: str = Field(
+        description="names this version of the walls and obstacles: it changes with every edit and reset"
+    )
+
+
+class TrueMovers(_Truth):
+    """TRUTH, for display only: the walkers where they are now."""
+
+    movers: list[TrueSolid]
+
+
+class TrueWorld(_Truth):
+    """TRUTH, for display only: the simulation's walls, static obstacles and walkers (where they are
+    now). The robot never gets it: it maps from its own cameras alone."""
+
+    size: tuple[float, float]  # m: the world spans [0, size[0]] x [0, size[1]]
+    walls: list[TrueSolid]  # one rectangle per wall segment, square caps
+    obstacles: list[TrueSolid]
+    movers: list[TrueSolid]
