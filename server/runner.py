@@ -29,9 +29,11 @@ from typing import Any
 import cv2
 import numpy as np
 
+from server import figures
 from spinoza import grid, imageio, planning
 from spinoza.grid import GridConfig, OccupancyGrid
 from spinoza.metrics import Monitor
+from spinoza.planning import PlannerConfig
 from spinoza.render import Rig
 from spinoza.robot import Perception, Robot, RobotConfig
 from spinoza.scenario import ObstacleSpec, Scenario, ScenarioError, load_scenario, shipped_scenarios
@@ -42,8 +44,7 @@ SPEED_WINDOW = 5.0  # wall s over which the achieved real-time factor is measure
 MAX_LAG = 0.25  # wall s the loop may fall behind real time before it gives up catching up
 IDLE_WAIT = 0.1  # wall s a paused loop waits for a command
 IMAGE_NAMES = ("ref", "left", "top", "depth", "planar", "distance", "cost")
-PLANAR_PIXELS = 240  # side of the planar map plot
-PLANAR_RANGE = 4.0  # m shown ahead of the robot in the plot
+FIGURE_NAMES = ("depth", "distance", "cost")  # shown as figures with a colour bar (server.figures)
 REFUSALS = (ValueError, EditError, UnknownObstacleError, ScenarioError)  # answered, nothing changes
 
 
@@ -182,7 +183,9 @@ class Published:
     fx_baseline: float  # f b (px m): depth = f b / disparity
     rig: Rig  # the robot's cameras (robot frame)
     world: WorldSnapshot  # the truth, for display only
-    scenario: str = ""  # the scenario's name (the world's)
+    planner_config: PlannerConfig
+    wave_kind: str | None  # "goal" (the planner's wave), "explore" (the explorer's) or None (no wave)
+    scenario: str  # the scenario's name
 
 
 def plain(value: Any) -> Any:
@@ -304,8 +307,11 @@ class Runner:
         return _image(name, self.published())
 
     def image_png(self, name: str) -> bytes:
-        """PNG bytes of :meth:`image`."""
-        image = self.image(name)
+        """PNG bytes of what the dashboard shows (:func:`display_image`): the fields as figures with a
+        colour bar, the other images as :meth:`image`."""
+        if name not in IMAGE_NAMES:
+            raise KeyError(name)
+        image = display_image(name, self.published())
         ok, encoded = cv2.imencode(".png", image)
         if not ok:
             raise RuntimeError(f"cannot encode the {name} image")
@@ -480,15 +486,18 @@ class Runner:
             "error": self.error,
         }
         geometry = robot.geometry
+        wave = robot.cost_field()
         published = Published(
             grid=robot.grid,
             grid_config=robot.grid_config,
             resolution=robot.planner_config.resolution,
             perception=robot.last,
-            wave=robot.cost_field(),
+            wave=wave,
             fx_baseline=geometry.fx * geometry.baseline,
             rig=robot.rig,
             world=world.snapshot(),
+            planner_config=robot.planner_config,
+            wave_kind=None if wave is None else ("explore" if robot.mode == "explore" else "goal"),
             scenario=robot.scenario.name,
         )
         obstacles = world.obstacles()
@@ -503,6 +512,9 @@ class Runner:
 
 
 # -- images (reader side, from immutable published data) ------------------------------------------
+DEPTH_RANGE = 6.0  # m: the depth image's colour bar spans 0 .. this (farther is clipped to its end)
+
+
 def distance_field(data: Published) -> np.ndarray:
     """o: metres from each cell to the nearest blocked cell of the published map (float64[R, C])."""
     classes = grid.classify(data.grid.values, data.grid_config)
@@ -521,29 +533,31 @@ def field_to_grey(field_: np.ndarray) -> np.ndarray:
 
 
 def _planar_plot(perception: Perception | None) -> np.ndarray:
-    """Top-down plot of the planar map in the robot frame: robot at the bottom centre, forward up."""
-    side = PLANAR_PIXELS
-    image = np.full((side, side), 255, dtype=np.uint8)
-    scale = (side - 20) / PLANAR_RANGE  # px per m
-    origin = (side // 2, side - 10)
-    for r in range(1, int(PLANAR_RANGE) + 1):  # range rings, 1 m apart
-        cv2.circle(image, origin, int(r * scale), 200, 1, cv2.LINE_AA)
-    cv2.circle(image, origin, 5, 0, -1, cv2.LINE_AA)
-    cv2.line(image, origin, (origin[0], origin[1] - 12), 0, 2)
-    if perception is not None:
-        planar = perception.planar
-        ok = planar.valid & np.isfinite(planar.range) & np.isfinite(planar.bearing)
-        forward = planar.range[ok] * np.cos(planar.bearing[ok])
-        left = planar.range[ok] * np.sin(planar.bearing[ok])
-        us = np.rint(origin[0] - left * scale).astype(int)
-        vs = np.rint(origin[1] - forward * scale).astype(int)
-        inside = (us >= 0) & (us < side) & (vs >= 0) & (vs < side)
-        for u, v in zip(us[inside], vs[inside], strict=True):
-            cv2.circle(image, (int(u), int(v)), 2, 0, -1)
-    return image
+    """Top-down plot of the planar map in the robot frame (:func:`server.figures.planar_plot`)."""
+    if perception is None:
+        return figures.planar_plot(np.zeros(0), np.zeros(0))
+    planar = perception.planar
+    ok = planar.valid & np.isfinite(planar.range) & np.isfinite(planar.bearing)
+    forward = planar.range[ok] * np.cos(planar.bearing[ok])
+    left = planar.range[ok] * np.sin(planar.bearing[ok])
+    return figures.planar_plot(forward, left)
+
+
+def _depth(data: Published) -> tuple[np.ndarray, str]:
+    """The reference camera's depth (m, NaN where unknown) and its title."""
+    perception = data.perception
+    assert perception is not None
+    if perception.stereo is None:  # the truth sensor: show the true depth
+        return perception.frame.depth["ref"], "true depth (m)"
+    disparity = perception.stereo.disparity.astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = np.where(disparity > 0, data.fx_baseline / disparity, np.nan)
+    return depth, "stereo depth (m)"
 
 
 def _image(name: str, data: Published) -> np.ndarray:
+    """The raw images: cameras and depth as uint8 grey (depth lighter nearer, as the paper's Figure 5),
+    the planar plot, and the fields normalised to grey (north up)."""
     perception = data.perception
     if name in ("ref", "left", "top"):
         if perception is None:
@@ -552,13 +566,7 @@ def _image(name: str, data: Published) -> np.ndarray:
     if name == "depth":
         if perception is None:
             return np.zeros((1, 1), dtype=np.uint8)
-        if perception.stereo is None:  # the truth sensor: show the true depth
-            depth = perception.frame.depth["ref"]
-        else:
-            disparity = perception.stereo.disparity.astype(np.float64)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                depth = np.where(disparity > 0, data.fx_baseline / disparity, np.nan)
-        return imageio.depth_to_grey(depth)
+        return imageio.depth_to_grey(_depth(data)[0])
     if name == "planar":
         return _planar_plot(perception)
     if name == "distance":
@@ -568,3 +576,46 @@ def _image(name: str, data: Published) -> np.ndarray:
             return np.zeros(data.grid.shape, dtype=np.uint8)
         return field_to_grey(data.wave)
     raise KeyError(name)
+
+
+def field_figure(name: str, data: Published) -> tuple[np.ndarray, figures.ColourScale, str | None]:
+    """What the figure of ``depth``, ``distance`` or ``cost`` shows: the values (row 0 at the top),
+    their colour scale (quantity, unit, range, what black means) and a note.
+
+    Depth runs from 0 to :data:`DEPTH_RANGE` m, nearer lighter; distance from 0 to its largest value;
+    the cost is the planner's or the explorer's wave (weighted m). With no plan the cost figure shows
+    what a plan would pay per metre of travel in each cell, ``alpha(o)`` of the distance to
+    obstacles, from 1 to ``alpha_max`` (black: impassable), titled "no plan".
+    """
+    if name == "depth":
+        if data.perception is None:
+            return np.full((1, 1), np.nan), figures.ColourScale("depth (m)", 0.0, DEPTH_RANGE), "no frame yet"
+        depth, title = _depth(data)
+        return depth, figures.ColourScale(title, 0.0, DEPTH_RANGE, reverse=True, none_label="no depth"), None
+    if name == "distance":
+        distance = distance_field(data)[::-1]
+        finite = distance[np.isfinite(distance)]
+        high = float(finite.max()) if finite.size else 1.0
+        scale = figures.ColourScale("distance to obstacles (m)", 0.0, high, none_label="no obstacle mapped")
+        return distance, scale, None
+    if name == "cost":
+        if data.wave is not None:
+            wave = data.wave[::-1]
+            finite = wave[np.isfinite(wave)]
+            high = float(finite.max()) if finite.size else 1.0
+            towards = "the goal" if data.wave_kind == "goal" else "unknown space"
+            title = f"cost to {towards} (weighted m)"
+            return wave, figures.ColourScale(title, 0.0, high, none_label="unreachable"), None
+        multiplier = planning.alpha(distance_field(data), data.planner_config)[::-1]
+        alpha_max = max(data.planner_config.alpha_max, 1.0)
+        scale = figures.ColourScale("no plan: cost per metre (x)", 1.0, alpha_max, none_label="impassable")
+        return multiplier, scale, "set a goal or explore"
+    raise KeyError(name)
+
+
+def display_image(name: str, data: Published) -> np.ndarray:
+    """The image the dashboard shows: the figure of a field (:func:`field_figure`), else the raw one."""
+    if name in FIGURE_NAMES:
+        values, scale, note = field_figure(name, data)
+        return figures.figure(values, scale, note).image
+    return _image(name, data)
