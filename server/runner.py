@@ -228,6 +228,7 @@ class Runner:
         self._monitor = Monitor()
         self._metrics: dict[str, Any] = {}
         self._metrics_at = -math.inf
+        self._outcome: tuple[Any, ...] | None = None  # (mode, status, goal) the metrics were taken at
         self._speed_samples: collections.deque[tuple[float, float]] = collections.deque()
         self._snapshot: dict[str, Any] = {}
         self._snapshot_json: bytes | None = None
@@ -459,7 +460,11 @@ class Runner:
         while len(samples) > 2 and now - samples[0][0] > SPEED_WINDOW:
             samples.popleft()
         metrics = None
-        if force_metrics or now - self._metrics_at >= METRICS_PERIOD:
+        # the metrics (they say what is left unknown when exploring ends) follow every change of mode
+        # or status at once, so that a state never reports an outcome with the metrics of before it
+        outcome = (s.mode, s.status, s.goal)
+        if force_metrics or outcome != self._outcome or now - self._metrics_at >= METRICS_PERIOD:
+            self._outcome = outcome
             metrics = plain(self._monitor.summary(robot))
             # the robot's own figure is simulated time over compute time; here what matters is the
             # speed achieved against the wall clock, over the last SPEED_WINDOW seconds
