@@ -4,14 +4,20 @@ download: ``executable_path`` is /usr/bin/chromium, which ``.ci/run`` installs w
 Loads the dashboard of a live server (uvicorn on a free loopback port, simulation at 20x, viser on
 another free port), clicks the map to set a goal and sees the robot reach it, draws a box by dragging
 and finds it in ``GET /api/obstacles``; then loads the viser page and finds the occupancy grid's
-colours on its canvas. Screenshots go to ``test-artifacts/``.
+colours on its canvas. Then the true world on the map: ``maze``'s walls where the scenario has them,
+``people``'s walkers where ``GET /api/world/movers`` has them (and again after they walked on), the
+status line's wording of each outcome, and the map's scale bar. Screenshots go to
+``test-artifacts/``; those of ``maze`` and ``people`` also to ``web/`` for the README.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import cv2
 import httpx
@@ -19,8 +25,18 @@ import numpy as np
 import pytest
 from conftest import live_server
 
+from spinoza import geometry
+from spinoza.scenario import load_scenario
+
 CHROMIUM = Path("/usr/bin/chromium")
-ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
+ROOT = Path(__file__).resolve().parents[1]
+ARTIFACTS = ROOT / "test-artifacts"
+WEB = ROOT / "web"
+WALL_RGB = (0x9C, 0x5B, 0x34)  # web/dashboard.js COLOURS.wall
+MOVER_RGB = (0x8E, 0x24, 0xAA)  # COLOURS.mover
+COLOUR_TOLERANCE = 8  # per channel
+WALL_SAMPLE_STEP = 0.25  # m between samples along a wall's centre line
+VIEWPORT = {"width": 1400, "height": 1000}
 CHROMIUM_ARGS = [
     "--no-sandbox",
     # WebGL for the viser view without a GPU: ANGLE on SwiftShader, Chromium's CPU renderer
@@ -80,6 +96,7 @@ def test_click_sets_a_goal_the_robot_reaches_and_a_drag_draws_an_obstacle(server
         assert reached, f"the robot did not reach the goal: {state['status']}"
         assert state["goal"] == pytest.approx(list(goal), abs=0.05)
         assert abs(state["pose"]["x"] - goal[0]) < 0.2 and abs(state["pose"]["y"] - goal[1]) < 0.2
+        page.wait_for_function("document.getElementById('status').textContent.startsWith('Reached')")
 
         before = {o["id"] for o in httpx.get(f"{server}/api/obstacles").json()}
         start, end = pixel(9.0, 2.0), pixel(9.6, 2.8)
@@ -97,6 +114,7 @@ def test_click_sets_a_goal_the_robot_reaches_and_a_drag_draws_an_obstacle(server
         assert wait_for(appeared, 10), "no obstacle was created by the drag"
         page.wait_for_timeout(1500)
         page.screenshot(path=str(ARTIFACTS / "dashboard_obstacle.png"))
+        page.screenshot(path=str(WEB / "screenshot.png"))  # the README's
         spec = new[0]["spec"]
         assert spec["type"] == "box"
         assert spec["center"] == pytest.approx([9.3, 2.4], abs=0.1)
@@ -149,4 +167,230 @@ def test_the_viser_view_loads_shows_the_grid_and_is_embedded_in_the_dashboard(se
         assert frame.get_attribute("src") == viser_url
         frame.scroll_into_view_if_needed()
         page.frame_locator("#viser-frame").locator("canvas").first.wait_for(timeout=60_000)
+        browser.close()
+
+
+# -- the true world on the map ----------------------------------------------------------------------
+def open_dashboard(browser: Any, server: str, scenario: str) -> Any:
+    """A page on the dashboard once it has drawn ``scenario``'s true world."""
+    page = browser.new_page(viewport=VIEWPORT)
+    page.goto(server + "/")
+    page.wait_for_function(
+        "(name) => { const d = window.spinozaDashboard; const w = d && d.world();"
+        " return w && w.scenario === name && document.getElementById('map').width > 0; }",
+        arg=scenario,
+    )
+    return page
+
+
+def map_pixel(page: Any, world_size: tuple[float, float]) -> Any:
+    """World (x, y) m -> the screenshot's pixel (column, row) of the map canvas."""
+    box = page.locator("#map").bounding_box()
+    assert box is not None
+    width_m, height_m = world_size
+
+    def pixel(x: float, y: float) -> tuple[int, int]:
+        return (
+            round(box["x"] + x / width_m * box["width"]),
+            round(box["y"] + (height_m - y) / height_m * box["height"]),
+        )
+
+    return pixel
+
+
+def rgb_at(image: np.ndarray, pixel: tuple[int, int]) -> np.ndarray:
+    column, row = pixel
+    return image[row, column, ::-1].astype(int)  # cv2 reads BGR
+
+
+def is_colour(image: np.ndarray, pixel: tuple[int, int], rgb: tuple[int, int, int]) -> bool:
+    return bool(np.abs(rgb_at(image, pixel) - np.array(rgb)).max() <= COLOUR_TOLERANCE)
+
+
+def reset(server: str, scenario: str) -> None:
+    assert httpx.post(f"{server}/api/reset", json={"scenario": scenario}, timeout=60).status_code == 200
+
+
+def explore_then_pause(server: str, seconds: float) -> None:
+    assert httpx.post(f"{server}/api/sim", json={"running": True, "speed": 10.0}).status_code == 200
+    assert httpx.post(f"{server}/api/explore").status_code == 200
+    time.sleep(seconds)
+    assert httpx.post(f"{server}/api/sim", json={"running": False}).status_code == 200
+
+
+def test_the_maze_walls_are_drawn_where_the_scenario_has_them(server: str) -> None:
+    from playwright.sync_api import sync_playwright
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    reset(server, "maze")
+    scenario = load_scenario("maze")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        page = open_dashboard(browser, server, "maze")
+        explore_then_pause(server, 8.0)
+        page.wait_for_timeout(2000)  # the map, the state and the images have arrived
+        page.screenshot(path=str(WEB / "maze.png"))
+        image = cv2.imread(str(WEB / "maze.png"))
+        pixel = map_pixel(page, scenario.size)
+        page.locator(".images").screenshot(path=str(WEB / "images.png"))  # scrolls: after map_pixel
+        samples = []
+        for wall in scenario.walls:
+            for a, b in zip(wall.points[:-1], wall.points[1:], strict=True):
+                steps = max(1, math.ceil(math.dist(a, b) / WALL_SAMPLE_STEP))
+                samples += [
+                    (a[0] + (b[0] - a[0]) * k / steps, a[1] + (b[1] - a[1]) * k / steps)
+                    for k in range(steps + 1)
+                ]
+        on_walls = [is_colour(image, pixel(x, y), WALL_RGB) for x, y in samples]
+        # off the walls: the middles of the 1 m cells of the maze's grid that no wall rectangle covers
+        rects = [r for w in scenario.walls for r in geometry.wall_rectangles(w.points, w.thickness)]
+        off = [
+            (x + 0.5, y + 0.5)
+            for x in range(10)
+            for y in range(10)
+            if not any(
+                cv2.pointPolygonTest(r.astype(np.float32), (x + 0.5, y + 0.5), True) > -0.2 for r in rects
+            )
+        ]
+        off_walls = [is_colour(image, pixel(x, y), WALL_RGB) for x, y in off]
+        browser.close()
+    assert len(samples) > 100 and len(off) > 30
+    assert np.mean(on_walls) > 0.9, (
+        f"{np.mean(on_walls):.2f} of the wall samples are wall-coloured (see web/maze.png)"
+    )
+    assert not any(off_walls), "wall colour away from the walls"
+
+
+def test_the_walkers_are_drawn_where_the_simulation_has_them_and_follow_them(server: str) -> None:
+    from playwright.sync_api import sync_playwright
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    reset(server, "people")
+    size = tuple(httpx.get(f"{server}/api/world").json()["size"])
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        page = open_dashboard(browser, server, "people")
+        explore_then_pause(server, 8.0)
+        seen = []
+        for shot in (WEB / "people.png", ARTIFACTS / "people_later.png"):
+            truth = httpx.get(f"{server}/api/world/movers").json()
+            assert truth["truth"] is True and len(truth["movers"]) == 4
+            centres = [m["center"] for m in truth["movers"]]
+            page.wait_for_function(
+                "(c) => JSON.stringify(window.spinozaDashboard.movers().map((m) => m.center)) === c",
+                arg=json.dumps(centres, separators=(",", ":")),
+            )
+            page.wait_for_timeout(1500)
+            page.screenshot(path=str(shot))
+            image = cv2.imread(str(shot))
+            pixel = map_pixel(page, size)
+            assert all(is_colour(image, pixel(x, y), MOVER_RGB) for x, y in centres), (
+                f"a walker is missing in {shot}"
+            )
+            seen.append((centres, image, pixel))
+            # walk on for a while, then look again
+            assert httpx.post(f"{server}/api/sim", json={"running": True}).status_code == 200
+            time.sleep(2.0)
+            assert httpx.post(f"{server}/api/sim", json={"running": False}).status_code == 200
+        browser.close()
+    (first, _, _), (later, image, pixel) = seen
+    moved = [a for a, b in zip(first, later, strict=True) if math.dist(a, b) > 0.6]
+    assert moved, "no walker walked more than 0.6 m"
+    assert not any(is_colour(image, pixel(x, y), MOVER_RGB) for x, y in moved), "a walker stayed where it was"
+
+
+STATUS_CASES = [
+    (
+        {
+            "mode": "done",
+            "status": "explored",
+            "running": True,
+            "metrics": {
+                "unknown_left": {
+                    "unknown_cells": 12,
+                    "too_close_to_obstacles": 9,
+                    "enclosed": 3,
+                    "unobservable": 0,
+                }
+            },
+        },
+        "Explored (12 unknown cells left: 9 too close to obstacles, 3 enclosed)",
+    ),
+    (
+        {
+            "mode": "done",
+            "status": "explored",
+            "running": True,
+            "metrics": {"unknown_left": {"unknown_cells": 0}},
+        },
+        "Explored (no unknown cell left)",
+    ),
+    (
+        {"mode": "idle", "status": "unreachable", "running": True, "goal": [3, 4]},
+        "Unreachable: no safe path to the goal (3.00, 4.00) m",
+    ),
+    (
+        {"mode": "idle", "status": "reached", "running": True, "goal": [2.2, 2]},
+        "Reached the goal (2.20, 2.00) m",
+    ),
+    (
+        {"mode": "explore", "status": "moving", "running": False},
+        "Exploring \u2013 paused: nothing moves until Resume",
+    ),
+    (
+        {"mode": "goto", "status": "moving", "running": False, "goal": [1, 1]},
+        "Going to (1.00, 1.00) m \u2013 paused",
+    ),
+    (
+        {"mode": "explore", "status": "moving", "running": True, "metrics": {"explored_fraction": 0.5}},
+        "Exploring: 50.0 % explored",
+    ),
+    (
+        {"mode": "idle", "status": "stopped", "running": True, "error": "step failed: ValueError: x"},
+        "Stopped by an error: step failed",
+    ),
+]
+
+
+def test_the_status_line_says_how_things_ended_and_that_a_pause_holds_everything(server: str) -> None:
+    from playwright.sync_api import sync_playwright
+
+    reset(server, "lab")
+    assert httpx.post(f"{server}/api/sim", json={"running": False}).status_code == 200
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        page = open_dashboard(browser, server, "lab")
+        for state, expected in STATUS_CASES:
+            text = page.evaluate("(s) => window.spinozaDashboard.describe(s).text", state)
+            assert text.startswith(expected), (state, text)
+        # Explore while paused: the line says paused, and nothing moves
+        pose = httpx.get(f"{server}/api/state").json()["pose"]
+        page.click("#explore")
+        page.wait_for_function("document.getElementById('status').textContent.includes('paused')")
+        assert page.locator("#status").text_content().startswith("Exploring \u2013 paused")
+        page.wait_for_timeout(1000)
+        state = httpx.get(f"{server}/api/state").json()
+        assert state["mode"] == "explore" and state["pose"] == pose
+        # resumed, it explores
+        page.click("#pause")
+        page.wait_for_function("document.getElementById('status').textContent.startsWith('Exploring:')")
+        browser.close()
+
+
+def test_the_map_has_a_scale_bar_of_its_scale(server: str) -> None:
+    from playwright.sync_api import sync_playwright
+
+    size = httpx.get(f"{server}/api/world").json()["size"]
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        page = open_dashboard(browser, server, httpx.get(f"{server}/api/state").json()["scenario"])
+        page.wait_for_selector("#scale-bar:not([hidden])")
+        metres = float(page.locator("#scale-bar").get_attribute("data-metres") or "nan")
+        assert page.locator("#scale-bar-label").text_content() == f"{metres:g} m"
+        line = page.locator("#scale-bar-line").bounding_box()
+        canvas = page.locator("#map").bounding_box()
+        assert line is not None and canvas is not None
+        px_per_m = canvas["width"] / size[0]
+        assert line["width"] == pytest.approx(metres * px_per_m, abs=1.5)
+        assert line["width"] >= 60
         browser.close()

@@ -7,10 +7,27 @@
   const RECONNECT_MS = 3000;      // retry the stream this often while polling
   const MAP_MS = 1000;            // occupancy grid refresh
   const OBSTACLES_MS = 2000;      // true obstacles refresh (other clients may edit)
+  const MOVERS_MS = 250;          // true walkers refresh (4 Hz) in a world that has them
+  const WORLD_CHECK_MS = 2000;    // in a world without walkers: how often to look for edits
+  const NOTICE_MS = 6000;         // a command's message stays this long unless the outcome changes
   const IMAGES_MS = 1000;         // live images refresh
   const ROBOT_RADIUS = 0.2;       // m, for drawing only
   const MAX_COVERAGE_POINTS = 2000;
   const NEW_BOX = { angle: 0, height: 1.0, texture: "noise" };
+  const SCALE_BAR_LENGTHS = [0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100];  // m
+  const SCALE_BAR_MIN_PX = 60;    // the scale bar is the shortest length at least this long
+  const COLOURS = {
+    wall: "#9c5b34",              // the true walls, filled
+    wallEdge: "#6d3d20",
+    obstacle: "#e67e22",          // the true obstacles, outlined
+    obstacleSelected: "#d35400",
+    mover: "#8e24aa",             // the true walkers, filled discs
+    moverEdge: "#ffffff",
+    path: "#1e88e5",
+    goal: "#d81b60",
+    robot: "rgba(46, 125, 50, 0.85)",
+    robotHeading: "#1b5e20",
+  };
 
   const $ = (id) => document.getElementById(id);
   const mapCanvas = $("map");
@@ -22,17 +39,85 @@
   let map = null;            // {resolution, origin, width, height} of the last grid
   let mapImage = null;       // offscreen canvas, one pixel a cell, north up
   let obstacles = [];        // [{id, spec}]
+  let world = null;          // GET /api/world: the true walls, obstacles and walkers (display only)
+  let movers = [];           // the true walkers, refreshed from /api/world/movers
   let selected = null;       // id of the selected obstacle
   let state = null;          // last state
   let coverage = [];         // [[sim time, explored fraction]]
   let coverageKey = null;    // scenario/seed the coverage belongs to
   let press = null;          // {x, y, dragging, cx, cy} in canvas CSS pixels
   let view = { scale: 1, widthM: 1, heightM: 1 };
+  let notice = null;         // {text, kind, key, until}: a command's message over the outcome
 
   // -- status line ---------------------------------------------------------------------------------
+  // The line says what the simulation is doing or how it ended, from the state (mode, status,
+  // running, error, metrics); a command's message shows over it until the outcome changes or
+  // NOTICE_MS pass.
   function setStatus(text, kind) {
     statusEl.textContent = text;
     statusEl.className = "status" + (kind ? " " + kind : "");
+  }
+
+  function point(xy) {
+    return "(" + xy[0].toFixed(2) + ", " + xy[1].toFixed(2) + ") m";
+  }
+
+  const UNKNOWN_REASONS = [
+    ["too_close_to_obstacles", "too close to obstacles"],
+    ["enclosed", "enclosed"],
+    ["unobservable", "unobservable (no texture to see)"],
+  ];
+
+  function unknownLeftText(left) {
+    if (!left || typeof left.unknown_cells !== "number") return "";
+    if (left.unknown_cells === 0) return " (no unknown cell left)";
+    const reasons = UNKNOWN_REASONS.filter(([key]) => left[key] > 0).map(([key, words]) => left[key] + " " + words);
+    return " (" + left.unknown_cells + " unknown cells left" + (reasons.length ? ": " + reasons.join(", ") : "") + ")";
+  }
+
+  // What the status line says of a state: {text, kind}, kind "" | "ok" | "warn" | "error".
+  function describe(s) {
+    const paused = " – paused: nothing moves until Resume";
+    const m = s.metrics || {};
+    if (s.error) return { text: "Stopped by an error: " + s.error + " (Resume or Reset goes on)", kind: "error" };
+    if (s.mode === "done" || s.status === "explored") {
+      return { text: "Explored" + unknownLeftText(m.unknown_left), kind: "ok" };
+    }
+    if (s.status === "unreachable") {
+      return { text: "Unreachable: no safe path to " + (s.goal ? "the goal " + point(s.goal) : "the goal") +
+        " on the map the robot has", kind: "error" };
+    }
+    if (s.status === "reached") {
+      return { text: "Reached " + (s.goal ? "the goal " + point(s.goal) : "the goal"), kind: "ok" };
+    }
+    if (s.mode === "explore") {
+      if (!s.running) return { text: "Exploring" + paused, kind: "warn" };
+      const explored = typeof m.explored_fraction === "number" ? ": " + percent(m.explored_fraction) + " explored" : "";
+      return { text: "Exploring" + explored, kind: "" };
+    }
+    if (s.mode === "goto") {
+      const where = s.goal ? " to " + point(s.goal) : "";
+      if (!s.running) return { text: "Going" + where + paused, kind: "warn" };
+      const left = typeof s.distance_remaining === "number" ? ": " + s.distance_remaining.toFixed(2) + " m to go" : "";
+      return { text: "Going" + where + left, kind: "" };
+    }
+    if (!s.running) return { text: "Paused: Resume runs the simulation again", kind: "warn" };
+    return { text: "Stopped: click the map to set a goal, or Explore", kind: "" };
+  }
+
+  function outcomeKey(s) {
+    return s ? [s.scenario, s.seed, s.mode, s.status, s.running, s.error, JSON.stringify(s.goal)].join("|") : "";
+  }
+
+  function notify(text, kind) {
+    notice = { text: text, kind: kind, key: outcomeKey(state), until: Date.now() + NOTICE_MS };
+    renderStatus();
+  }
+
+  function renderStatus() {
+    if (notice && (Date.now() > notice.until || notice.key !== outcomeKey(state))) notice = null;
+    if (notice) setStatus(notice.text, notice.kind);
+    else if (state) { const d = describe(state); setStatus(d.text, d.kind); }
   }
 
   function errorText(status, body) {
@@ -70,13 +155,15 @@
     return data;
   }
 
-  async function command(label, method, path, body) {
+  // ``label`` names the command in a failure's message; ``done``, if given, is the message of its
+  // success (commands whose outcome the state shows give none).
+  async function command(label, method, path, body, done) {
     try {
       const result = await api(method, path, body);
-      setStatus(label, "ok");
+      if (done) notify(done, "ok");
       return result;
     } catch (error) {
-      setStatus(label + " failed" + (error.status ? " (" + error.status + ")" : "") + ": " + error.message, "error");
+      notify(label + " failed" + (error.status ? " (" + error.status + ")" : "") + ": " + error.message, "error");
       return null;
     }
   }
@@ -183,6 +270,43 @@
     mapCtx.closePath();
   }
 
+  function traceSolid(solid) {
+    if (solid.outline) {
+      tracePolygon(solid.outline);
+    } else {
+      const [px, py] = toCanvas(solid.center[0], solid.center[1]);
+      mapCtx.beginPath();
+      mapCtx.arc(px, py, solid.radius * view.scale, 0, 2 * Math.PI);
+    }
+  }
+
+  // The true walls, filled, one rectangle per segment (their union is the wall).
+  function drawWalls() {
+    if (!world) return;
+    mapCtx.fillStyle = COLOURS.wall;
+    mapCtx.beginPath();
+    world.walls.forEach((wall) => {
+      wall.outline.forEach(([x, y], i) => {
+        const [px, py] = toCanvas(x, y);
+        if (i === 0) mapCtx.moveTo(px, py); else mapCtx.lineTo(px, py);
+      });
+      mapCtx.closePath();
+    });
+    mapCtx.fill("nonzero");
+  }
+
+  // The true walkers where they are now: filled discs (or boxes) with a white rim.
+  function drawMovers() {
+    movers.forEach((m) => {
+      traceSolid(m);
+      mapCtx.fillStyle = COLOURS.mover;
+      mapCtx.fill();
+      mapCtx.lineWidth = 1.5;
+      mapCtx.strokeStyle = COLOURS.moverEdge;
+      mapCtx.stroke();
+    });
+  }
+
   function drawObstacle(o) {
     const spec = o.spec;
     if (spec.type === "circle") {
@@ -202,8 +326,20 @@
       mapCtx.fill();
     }
     mapCtx.lineWidth = isSelected ? 3 : 1.5;
-    mapCtx.strokeStyle = isSelected ? "#d35400" : "#e67e22";
+    mapCtx.strokeStyle = isSelected ? COLOURS.obstacleSelected : COLOURS.obstacle;
     mapCtx.stroke();
+  }
+
+  // The scale bar under the map's lower left corner: the shortest of SCALE_BAR_LENGTHS that is at
+  // least SCALE_BAR_MIN_PX long at the map's scale.
+  function drawScaleBar() {
+    const bar = $("scale-bar");
+    const metres = SCALE_BAR_LENGTHS.find((m) => m * view.scale >= SCALE_BAR_MIN_PX) || SCALE_BAR_LENGTHS[SCALE_BAR_LENGTHS.length - 1];
+    const px = Math.round(metres * view.scale);
+    bar.hidden = false;
+    bar.dataset.metres = String(metres);
+    $("scale-bar-line").style.width = px + "px";
+    $("scale-bar-label").textContent = metres + " m";
   }
 
   function drawMap() {
@@ -216,7 +352,11 @@
       mapCtx.imageSmoothingEnabled = false;
       mapCtx.drawImage(mapImage, 0, 0, view.widthM * view.scale, view.heightM * view.scale);
     }
-    obstacles.forEach(drawObstacle);
+    const truth = $("show-truth").checked;
+    if (truth) {
+      drawWalls();
+      obstacles.forEach(drawObstacle);
+    }
 
     if (state) {
       const path = state.path || [];
@@ -227,7 +367,7 @@
           if (i === 0) mapCtx.moveTo(px, py); else mapCtx.lineTo(px, py);
         });
         mapCtx.lineWidth = 2;
-        mapCtx.strokeStyle = "#1e88e5";
+        mapCtx.strokeStyle = COLOURS.path;
         mapCtx.stroke();
       }
       if (state.goal) {
@@ -237,20 +377,21 @@
         mapCtx.moveTo(gx - r, gy - r); mapCtx.lineTo(gx + r, gy + r);
         mapCtx.moveTo(gx + r, gy - r); mapCtx.lineTo(gx - r, gy + r);
         mapCtx.lineWidth = 3;
-        mapCtx.strokeStyle = "#d81b60";
+        mapCtx.strokeStyle = COLOURS.goal;
         mapCtx.stroke();
         mapCtx.beginPath();
         mapCtx.arc(gx, gy, r + 3, 0, 2 * Math.PI);
         mapCtx.lineWidth = 1.5;
         mapCtx.stroke();
       }
+      if (truth) drawMovers();
       if (state.pose) {
         const p = state.pose;
         const [rx, ry] = toCanvas(p.x, p.y);
         const rr = Math.max(4, ROBOT_RADIUS * view.scale);
         mapCtx.beginPath();
         mapCtx.arc(rx, ry, rr, 0, 2 * Math.PI);
-        mapCtx.fillStyle = "rgba(46, 125, 50, 0.85)";
+        mapCtx.fillStyle = COLOURS.robot;
         mapCtx.fill();
         mapCtx.lineWidth = 1.5;
         mapCtx.strokeStyle = "#ffffff";
@@ -260,10 +401,13 @@
         // heading: theta counter-clockwise from +x, canvas y points down
         mapCtx.lineTo(rx + Math.cos(p.theta) * rr * 1.8, ry - Math.sin(p.theta) * rr * 1.8);
         mapCtx.lineWidth = 3;
-        mapCtx.strokeStyle = "#1b5e20";
+        mapCtx.strokeStyle = COLOURS.robotHeading;
         mapCtx.stroke();
       }
     }
+
+    if (!state && truth) drawMovers();
+    drawScaleBar();
 
     if (press && press.dragging) {
       const x = Math.min(press.x, press.cx), y = Math.min(press.y, press.cy);
@@ -292,6 +436,28 @@
     }
   }
 
+  async function refreshWorld() {
+    try {
+      world = await api("GET", "/api/world");
+      movers = world.movers;
+      requestDraw();
+    } catch (error) {
+      /* the next check tries again */
+    }
+  }
+
+  // Walkers at MOVERS_MS while the world has some; else a slower look for edits (static_key).
+  async function pollMovers() {
+    try {
+      const data = await api("GET", "/api/world/movers");
+      if (!world || data.static_key !== world.static_key || data.scenario !== world.scenario) await refreshWorld();
+      else { movers = data.movers; requestDraw(); }
+    } catch (error) {
+      /* the next poll tries again */
+    }
+    window.setTimeout(pollMovers, movers.length ? MOVERS_MS : WORLD_CHECK_MS);
+  }
+
   async function refreshObstacles() {
     try {
       obstacles = await api("GET", "/api/obstacles");
@@ -315,7 +481,7 @@
       });
       if (state && state.scenario) box.value = state.scenario;
     } catch (error) {
-      setStatus("Cannot list the scenarios: " + error.message, "error");
+      notify("Cannot list the scenarios: " + error.message, "error");
     }
   }
 
@@ -361,11 +527,11 @@
       const w = Math.abs(x1 - x0), h = Math.abs(y1 - y0);
       const body = Object.assign({ type: "box", center: [round3((x0 + x1) / 2), round3((y0 + y1) / 2)],
         size: [round3(w), round3(h)] }, NEW_BOX);
-      const made = await command("Added a " + w.toFixed(2) + " x " + h.toFixed(2) + " m box", "POST", "/api/obstacles", body);
+      const made = await command("Adding a " + w.toFixed(2) + " x " + h.toFixed(2) + " m box", "POST", "/api/obstacles", body);
       if (made) {
         await refreshObstacles();
         select(made.id);
-        setStatus("Added box obstacle " + made.id + " (" + w.toFixed(2) + " x " + h.toFixed(2) + " m)", "ok");
+        notify("Added box obstacle " + made.id + " (" + w.toFixed(2) + " x " + h.toFixed(2) + " m)", "ok");
       }
       return;
     }
@@ -375,11 +541,11 @@
     if (hit !== null) {
       select(hit);
       const o = obstacles.find((item) => item.id === hit);
-      setStatus("Selected obstacle " + hit + (o ? " (" + o.spec.type + ")" : "") + ": press Delete to remove it", "");
+      notify("Selected obstacle " + hit + (o ? " (" + o.spec.type + ")" : "") + ": press Delete to remove it", "");
       return;
     }
     select(null);
-    const done = await command("Goal set to (" + wx.toFixed(2) + ", " + wy.toFixed(2) + ") m", "POST", "/api/goal",
+    const done = await command("Setting the goal " + point([wx, wy]), "POST", "/api/goal",
       { x: round3(wx), y: round3(wy) });
     if (done) onState(done, false);
   });
@@ -389,7 +555,7 @@
   async function deleteSelected() {
     if (selected === null) return;
     const id = selected;
-    const done = await command("Deleted obstacle " + id, "DELETE", "/api/obstacles/" + id);
+    const done = await command("Deleting obstacle " + id, "DELETE", "/api/obstacles/" + id, undefined, "Deleted obstacle " + id);
     if (done) select(null);
     await refreshObstacles();
   }
@@ -406,17 +572,17 @@
 
   // -- buttons -------------------------------------------------------------------------------------
   $("explore").addEventListener("click", async () => {
-    const s = await command("Exploring", "POST", "/api/explore");
+    const s = await command("Explore", "POST", "/api/explore");
     if (s) onState(s, false);
   });
   $("stop").addEventListener("click", async () => {
-    const s = await command("Stopped", "POST", "/api/stop");
+    const s = await command("Stop", "POST", "/api/stop");
     if (s) onState(s, false);
   });
   $("reset").addEventListener("click", async () => {
     const name = $("scenario").value;
     if (!name) return;
-    setStatus("Resetting to " + name + "\u2026", "");
+    notify("Resetting to " + name + "\u2026", "");
     $("reset").disabled = true;
     const s = await command("Reset to " + name, "POST", "/api/reset", { scenario: name });
     $("reset").disabled = false;
@@ -425,17 +591,17 @@
       coverage = [];
       state = null;
       onState(s);
-      await Promise.all([refreshMap(), refreshObstacles()]);
+      await Promise.all([refreshMap(), refreshObstacles(), refreshWorld()]);
     }
   });
   $("pause").addEventListener("click", async () => {
     const running = state ? !state.running : false;
-    const s = await command(running ? "Resumed" : "Paused", "POST", "/api/sim", { running: running });
+    const s = await command(running ? "Resume" : "Pause", "POST", "/api/sim", { running: running });
     if (s) onState(s, false);
   });
   $("speed").addEventListener("change", async () => {
     const speed = parseFloat($("speed").value);
-    const s = await command("Speed " + speed + "\u00d7", "POST", "/api/sim", { speed: speed });
+    const s = await command("Speed " + speed + "\u00d7", "POST", "/api/sim", { speed: speed }, "Speed " + speed + "\u00d7");
     if (s) onState(s, false);
   });
   $("delete").addEventListener("click", deleteSelected);
@@ -559,7 +725,8 @@
     if (scenarioChanged && document.activeElement !== scenarioBox && scenarioBox.options.length) {
       scenarioBox.value = s.scenario;
     }
-    if (scenarioChanged) { refreshMap(); refreshObstacles(); }
+    if (scenarioChanged) { refreshMap(); refreshObstacles(); refreshWorld(); }
+    renderStatus();
     renderMetrics(s);
     addCoverage(s);
     drawCoverage();
@@ -657,15 +824,20 @@
 
   // -- start ---------------------------------------------------------------------------------------
   window.addEventListener("resize", () => { requestDraw(); drawCoverage(); });
-  setStatus("Ready: click the map to set a goal, drag to draw a box", "");
+  setStatus("Connecting\u2026", "");
   loadScenarios();
   refreshMap();
   refreshObstacles();
+  pollMovers();
   connect();
   refreshImages();
   embedViewer();
   window.setInterval(refreshMap, MAP_MS);
   window.setInterval(refreshObstacles, OBSTACLES_MS);
   window.setInterval(refreshImages, IMAGES_MS);
+  window.setInterval(renderStatus, 1000);  // a notice expires even when the state does not change
+  $("show-truth").addEventListener("change", requestDraw);
+  // for tests: the status line's wording, and what the map last drew of the true world
+  window.spinozaDashboard = { describe: describe, world: () => world, movers: () => movers };
   drawCoverage();
 })();
