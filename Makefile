@@ -1,5 +1,6 @@
 # `make test` and `make run` create .venv with the standard library's venv when it is missing,
-# install the project with its test extras into it, then run.
+# install the project with its test extras into it, compile the numba kernels once (so that the
+# first `make run` answers in seconds, not minutes), then run.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -10,9 +11,14 @@ STAMP := $(VENV)/.installed
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
+# setuptools warns on every editable install that a folder named like the package may shadow it
+# (ours is the package): silenced, as the only thing pip would print.
+QUIET_PIP := PYTHONWARNINGS="ignore:Editable installation:UserWarning"
+
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(QUIET_PIP) $(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/python -m server.warmup
 	touch $(STAMP)
 
 lint: $(STAMP)

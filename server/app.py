@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import gc
 import math
-from collections.abc import AsyncIterator
+import time
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
@@ -51,6 +52,7 @@ def create_app(
     rig: str | None = None,
     viser_port: int | None = None,
     viser_host: str = DEFAULT_HOST,
+    on_ready: Callable[[FastAPI], None] | None = None,
 ) -> FastAPI:
     """The app over a new runner on ``scenario`` (a shipped name or a file).
 
@@ -58,7 +60,9 @@ def create_app(
     server starts. With ``start_runner`` False the lifespan leaves the runner unstarted (for tests that
     drive it themselves). ``rig`` is a rig file (default: the shipped calibration). With a
     ``viser_port`` (0: any free port) the lifespan also starts the viser view there
-    (:mod:`server.viz`); ``GET /api/viewer`` tells the dashboard the port it got.
+    (:mod:`server.viz`); ``GET /api/viewer`` tells the dashboard the port it got. ``on_ready`` is
+    called with the app once the runner (and viser) have started, just before the server opens its
+    port.
     """
     runner = Runner(scenario, seed=seed, speed=speed, config=RobotConfig(rig_file=rig))
 
@@ -78,6 +82,8 @@ def create_app(
             # (measured: p99 of `spinoza bench serve` 100-240 ms; frozen, 15-18 ms).
             gc.collect()
             gc.freeze()
+        if on_ready is not None:
+            on_ready(app)
         try:
             yield
         finally:
@@ -110,6 +116,16 @@ def _add_dashboard(app: FastAPI) -> None:
     app.mount("/web", StaticFiles(directory=WEB_DIR), name="web")
 
 
+def start_message(scenario: str, uncached: int) -> str:
+    """What ``serve`` prints before it starts: that it compiles ``uncached`` numba kernels, if any."""
+    if uncached:
+        return (
+            f"Starting Spinoza on {scenario}: compiling {uncached} numba kernels, first start only "
+            "(a few minutes on 2 cores; cached afterwards, and `make run` compiles them at install)..."
+        )
+    return f"Starting Spinoza on {scenario}..."
+
+
 def serve(
     scenario: str = "lab",
     host: str = DEFAULT_HOST,
@@ -120,8 +136,27 @@ def serve(
     viser_port: int | None = DEFAULT_VISER_PORT,
 ) -> None:
     """Run the service with uvicorn until interrupted; ``rig``: a rig file (default the shipped one);
-    viser on ``viser_port`` (None: no viser)."""
+    viser on ``viser_port`` (None: no viser). Prints :func:`start_message` at once, and the URLs once
+    the simulation has started, just before the port opens."""
     import uvicorn
 
-    app = create_app(scenario, seed=seed, speed=speed, rig=rig, viser_port=viser_port, viser_host=host)
+    from server.warmup import uncached_kernels
+
+    print(start_message(scenario, len(uncached_kernels())), flush=True)
+    started = time.monotonic()
+
+    def ready(app: FastAPI) -> None:
+        took = time.monotonic() - started
+        print(
+            f"Spinoza on http://{host}:{port}/ (REST API and its docs at /docs), started in {took:.0f} s; "
+            "Ctrl-C stops it",
+            flush=True,
+        )
+        viser = getattr(app.state, "viser_port", None)
+        if viser is not None:
+            print(f"viser view on http://{host}:{viser}/", flush=True)
+
+    app = create_app(
+        scenario, seed=seed, speed=speed, rig=rig, viser_port=viser_port, viser_host=host, on_ready=ready
+    )
     uvicorn.run(app, host=host, port=port, log_level="info")

@@ -25,6 +25,7 @@ import dataclasses
 import json
 import math
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -33,6 +34,7 @@ from typing import Any
 import cv2
 import numba
 import numpy as np
+from tqdm import tqdm
 
 from spinoza import calibration, metrics, stereo
 from spinoza.render import Renderer, RigConfig, RigFrame, make_rig
@@ -376,10 +378,18 @@ TARGETS: dict[str, Callable[..., dict[str, Any]]] = {
 }
 
 
-def run(target: str, frames: int = 30) -> dict[str, Any]:
-    """Run one target or ``all``; returns {target: results}."""
+def run(target: str, frames: int = 30, progress: bool = True) -> dict[str, Any]:
+    """Run one target or ``all``; returns {target: results}. ``progress``: a bar on stderr naming the
+    benchmark under way."""
     names = list(TARGETS) if target == "all" else [target]
-    return {name: TARGETS[name](frames=frames) for name in names}
+    results: dict[str, Any] = {}
+    # mininterval 0: a handful of updates, each seconds apart, every one shown
+    bar_options = {"unit": "benchmark", "file": sys.stderr, "leave": False, "mininterval": 0}
+    with tqdm(names, disable=not progress, **bar_options) as bar:
+        for name in bar:
+            bar.set_description(f"bench {name}")
+            results[name] = TARGETS[name](frames=frames)
+    return results
 
 
 def format_results(results: dict[str, Any]) -> str:

@@ -272,7 +272,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     trajectory: list[tuple[float, ...]] = []
     world = robot.world
     assert world is not None
-    with tqdm(total=round(limit), unit="sim s", file=sys.stderr, disable=args.quiet, leave=False) as bar:
+    # the bar counts simulated seconds against the time limit; a task done before it ends the bar at 100 %
+    with tqdm(total=round(limit), unit="sim s", file=sys.stderr, disable=args.quiet) as bar:
         shown = 0
         while robot.mode in ("goto", "explore") and world.time < limit - 1e-9:
             state = robot.step()
@@ -283,6 +284,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                 bar.update(int(state.time) - shown)
                 shown = int(state.time)
                 bar.set_postfix(status=state.status, collisions=state.collisions, refresh=False)
+        if robot.status in ("reached", "explored"):
+            bar.total = bar.n = max(math.ceil(world.time), 1)
+            bar.set_postfix(status=robot.status, collisions=world.collisions, refresh=False)
+            bar.refresh()
     summary = monitor.summary(robot)
     if args.out:
         summary["written"] = _write_run_outputs(Path(args.out), robot, trajectory)
@@ -386,10 +391,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from server.app import serve  # the service lives in server/; the library never imports it
 
     viser_port = None if args.no_viser else args.viser_port
-    print(f"Spinoza on http://{args.host}:{args.port}/ (REST API and its docs at /docs); Ctrl-C stops it")
-    if viser_port is not None:
-        print(f"viser view on http://{args.host}:{viser_port}/ (the next free port if that one is taken)")
-    serve(
+    serve(  # it says when it starts and, once the simulation runs, where it listens
         args.scenario,
         host=args.host,
         port=args.port,
