@@ -5,6 +5,8 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# `make run PORT=8001` when 8000 is taken
+PORT ?= 8000
 
 .PHONY: test run lint clean
 
@@ -29,7 +31,7 @@ test: lint
 	$(BIN)/pytest
 
 run: $(STAMP)
-	$(BIN)/spinoza serve --scenario lab
+	$(BIN)/spinoza serve --scenario lab --port $(PORT)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache
