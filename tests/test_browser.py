@@ -12,7 +12,6 @@ status line's wording of each outcome, and the map's scale bar. Screenshots go t
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Iterator
@@ -277,8 +276,9 @@ def test_the_walkers_are_drawn_where_the_simulation_has_them_and_follow_them(ser
             assert truth["truth"] is True and len(truth["movers"]) == 4
             centres = [m["center"] for m in truth["movers"]]
             page.wait_for_function(
-                "(c) => JSON.stringify(window.spinozaDashboard.movers().map((m) => m.center)) === c",
-                arg=json.dumps(centres, separators=(",", ":")),
+                "(c) => { const m = window.spinozaDashboard.movers(); return m.length === c.length &&"
+                " m.every((w, i) => Math.hypot(w.center[0] - c[i][0], w.center[1] - c[i][1]) < 1e-6); }",
+                arg=centres,
             )
             page.wait_for_timeout(1500)
             page.screenshot(path=str(shot))
