@@ -11,7 +11,8 @@ from __future__ import annotations
 import errno
 import gc
 import socket
-from collections.abc import AsyncIterator
+import time
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -57,6 +58,7 @@ def create_app(
     viser_port: int | None = None,
     viser_host: str = DEFAULT_HOST,
     policy: Policy | None = None,
+    on_ready: Callable[[FastAPI], None] | None = None,
 ) -> FastAPI:
     """The app over a new runner on ``scenario`` (a shipped name or a file).
 
@@ -66,7 +68,9 @@ def create_app(
     ``viser_port`` (0: any free port) the lifespan also starts the viser view there
     (:mod:`server.viz`); ``GET /api/viewer`` tells the dashboard the port it got. ``policy`` (default:
     loopback names and same origin only, no token, the default limits) guards every request and both
-    WebSockets (:mod:`server.security`).
+    WebSockets (:mod:`server.security`). ``on_ready`` is
+    called with the app once the runner (and viser) have started, just before the server opens its
+    port.
     """
     policy = Policy() if policy is None else policy
     runner = Runner(scenario, seed=seed, speed=speed, config=RobotConfig(rig_file=rig))
@@ -87,6 +91,8 @@ def create_app(
             # (measured: p99 of `spinoza bench serve` 100-240 ms; frozen, 15-18 ms).
             gc.collect()
             gc.freeze()
+        if on_ready is not None:
+            on_ready(app)
         try:
             yield
         finally:
@@ -185,6 +191,16 @@ def require_token_off_loopback(host: str, policy: Policy) -> None:
         )
 
 
+def start_message(scenario: str, uncached: int) -> str:
+    """What ``serve`` prints before it starts: that it compiles ``uncached`` numba kernels, if any."""
+    if uncached:
+        return (
+            f"Starting Spinoza on {scenario}: compiling {uncached} numba kernels, first start only "
+            "(a few minutes on 2 cores; cached afterwards, and `make run` compiles them at install)..."
+        )
+    return f"Starting Spinoza on {scenario}..."
+
+
 def serve(
     scenario: str = "lab",
     host: str = DEFAULT_HOST,
@@ -200,16 +216,34 @@ def serve(
     viser on ``viser_port`` (None: no viser); ``policy``: :mod:`server.security`'s rules (default: the
     loopback ones); ``sock``: the listening socket of (host, port) from :func:`bind` (default: bound
     here). The port is bound before the app is built, so a taken one fails at once with ServeError, as
-    does a non-loopback ``host`` without a token."""
+    does a non-loopback ``host`` without a token. Prints :func:`start_message` at once, and the URLs
+    once the simulation has started, just before the server takes requests."""
     import uvicorn
+
+    from server.warmup import uncached_kernels
 
     policy = Policy() if policy is None else policy
     require_token_off_loopback(host, policy)
     sock = bind(host, port) if sock is None else sock
+    print(start_message(scenario, len(uncached_kernels())), flush=True)
+    started = time.monotonic()
+
+    def ready(app: FastAPI) -> None:
+        took = time.monotonic() - started
+        print(
+            f"Spinoza on http://{host}:{port}/ (REST API and its docs at /docs), started in {took:.0f} s; "
+            "Ctrl-C stops it",
+            flush=True,
+        )
+        viser = getattr(app.state, "viser_port", None)
+        if viser is not None:
+            print(f"viser view on http://{host}:{viser}/", flush=True)
+
     try:
         app = create_app(
-            scenario, seed=seed, speed=speed, rig=rig, viser_port=viser_port, viser_host=host, policy=policy
-        )
+            scenario, seed=seed, speed=speed, rig=rig, viser_port=viser_port, viser_host=host, policy=policy,
+            on_ready=ready,
+        )  # fmt: skip
         uvicorn.Server(uvicorn_config(app, host, port)).run(sockets=[sock])
     finally:
         sock.close()

@@ -1,4 +1,4 @@
-"""The ``spinoza`` command line (DESIGN 5).
+"""The spinoza command line: render, stereo, run, plan, serve, bench and calibrate.
 
 Exit codes: 0 success, 1 bad input (a one-line reason on stderr), 3 task not completed.
 ``--json`` output is strict JSON (RFC 8259): a number that is not finite (a clearance never measured,
@@ -311,7 +311,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     trajectory: list[tuple[float, ...]] = []
     world = robot.world
     assert world is not None
-    with tqdm(total=round(limit), unit="sim s", file=sys.stderr, disable=args.quiet, leave=False) as bar:
+    # the bar counts simulated seconds against the time limit; a task done before it ends the bar at 100 %
+    with tqdm(total=round(limit), unit="sim s", file=sys.stderr, disable=args.quiet) as bar:
         shown = 0
         while robot.mode in ("goto", "explore") and world.time < limit - 1e-9:
             state = robot.step()
@@ -322,6 +323,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                 bar.update(int(state.time) - shown)
                 shown = int(state.time)
                 bar.set_postfix(status=state.status, collisions=state.collisions, refresh=False)
+        if robot.status in ("reached", "explored"):
+            bar.total = bar.n = max(math.ceil(world.time), 1)
+            bar.set_postfix(status=robot.status, collisions=world.collisions, refresh=False)
+            bar.refresh()
     summary = monitor.summary(robot)
     if args.out:
         summary["written"] = _write_run_outputs(Path(args.out), robot, trajectory)
@@ -439,11 +444,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     except ServeError as error:
         raise CliError(str(error)) from None
     viser_port = None if args.no_viser else args.viser_port
-    print(f"Spinoza on http://{args.host}:{args.port}/ (REST API and its docs at /docs); Ctrl-C stops it")
-    if viser_port is not None:
-        print(f"viser view on http://{args.host}:{viser_port}/ (the next free port if that one is taken)")
     try:
-        serve(
+        serve(  # it says when it starts and, once the simulation runs, where it listens
             args.scenario,
             host=args.host,
             port=args.port,
