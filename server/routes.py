@@ -1,4 +1,6 @@
-"""The REST API of DESIGN 5, under ``/api``. Every change goes through the runner's queue."""
+"""The REST API of DESIGN 5, under ``/api``. Every change goes through the runner's queue; a command
+the runner has not taken in time is cancelled and answered 503 (:func:`_wait`). Who may call these
+routes, and with how large a body, is decided before them (:mod:`server.security`)."""
 
 from __future__ import annotations
 
@@ -6,6 +8,8 @@ import asyncio
 import contextlib
 import json
 import tempfile
+from concurrent.futures import CancelledError as FutureCancelled
+from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
 from pathlib import Path
 from typing import Annotated, Any
@@ -15,6 +19,7 @@ from fastapi import APIRouter, Depends, HTTPException, Response, WebSocket, WebS
 from starlette.requests import HTTPConnection
 
 from server import runner as commands
+from server import truth
 from server.runner import IMAGE_NAMES, Runner
 from server.schemas import (
     GoalRequest,
@@ -28,6 +33,8 @@ from server.schemas import (
     ResetRequest,
     SimRequest,
     StateResponse,
+    TrueMovers,
+    TrueWorld,
     Viewer,
 )
 from spinoza.mapping import grid
@@ -35,6 +42,8 @@ from spinoza.sim.scenario import ScenarioError, shipped_scenarios
 from spinoza.sim.world import EditError, UnknownObstacleError
 
 ANSWER_TIMEOUT = 15.0  # s a request waits for the runner (a reset renders and compiles)
+APPLY_TIMEOUT = 60.0  # s more it waits for a command the runner has already taken
+RETRY_AFTER = "1"  # s: sent with the 503 of a cancelled command (nothing was applied; retrying is safe)
 STREAM_PERIOD = 0.1  # s: /api/stream at up to 10 Hz
 
 router = APIRouter(prefix="/api")
@@ -56,10 +65,34 @@ def _unprocessable(message: str, field: str | None = None) -> HTTPException:
     return HTTPException(422, detail=[{"loc": loc, "msg": message, "type": "value_error"}])
 
 
-def _answer(runner: Runner, cmd: commands.Command) -> Any:
-    """Submit ``cmd`` and wait for its answer; a refusal becomes a 4xx with its message."""
+def _wait(future: Future[Any]) -> Any:
+    """The command's answer; when the runner has not taken it within :data:`ANSWER_TIMEOUT`, the
+    command is cancelled (the runner skips a cancelled command: the future's lock makes taking and
+    cancelling exclusive) and the answer is 503 with ``Retry-After``: nothing was applied, and nothing
+    will be. A command already taken is applied once: its answer is awaited a while longer."""
     try:
-        return runner.submit(cmd).result(timeout=ANSWER_TIMEOUT)
+        return future.result(timeout=ANSWER_TIMEOUT)
+    except FutureTimeout:
+        if future.cancel():
+            raise HTTPException(
+                503,
+                detail="the simulation did not answer in time; the command was cancelled and nothing changed",
+                headers={"Retry-After": RETRY_AFTER},
+            ) from None
+    try:
+        return future.result(timeout=APPLY_TIMEOUT)
+    except FutureTimeout:
+        raise HTTPException(
+            503, detail="the simulation is still applying the command; it will be applied once: do not retry"
+        ) from None
+
+
+def _answer(runner: Runner, cmd: commands.Command) -> Any:
+    """Submit ``cmd`` and wait for its answer (:func:`_wait`); a refusal becomes a 4xx with its message."""
+    try:
+        return _wait(runner.submit(cmd))
+    except HTTPException:
+        raise
     except UnknownObstacleError as error:
         raise HTTPException(404, detail=str(error)) from None
     except ScenarioError as error:
@@ -68,8 +101,8 @@ def _answer(runner: Runner, cmd: commands.Command) -> Any:
         raise _unprocessable(str(error)) from None
     except ValueError as error:
         raise _unprocessable(str(error)) from None
-    except FutureTimeout:
-        raise HTTPException(503, detail="the simulation did not answer in time") from None
+    except FutureCancelled:
+        raise HTTPException(503, detail="the simulation is shutting down; nothing was changed") from None
     except Exception as error:
         raise HTTPException(500, detail=f"{type(error).__name__}: {error}") from None
 
@@ -132,7 +165,8 @@ def scenarios() -> list[str]:
 
 @router.get("/metrics")
 def metrics(runner: RunnerDep) -> dict[str, Any]:
-    """DESIGN 6 metrics, refreshed about twice a second."""
+    """The metrics against the truth (explored fraction, map accuracy, stereo, collisions, ...), as
+    ``spinoza run --json`` prints them; refreshed about twice a second."""
     return runner.metrics()
 
 
@@ -165,7 +199,8 @@ def list_obstacles(runner: RunnerDep) -> list[ObstacleOut]:
 
 @router.post("/obstacles", status_code=201, response_model=ObstacleOut)
 def add_obstacle(body: ObstacleCreate, runner: RunnerDep) -> ObstacleOut:
-    """Add a section-4 obstacle; 422 when the world refuses it (outside, over the robot, too many)."""
+    """Add an obstacle (a box, circle or polygon, as in a scenario file); 422 when the world refuses it
+    (outside, over the robot, too many)."""
     obstacle_id = _answer(runner, commands.AddObstacle(body.root))
     return _spec_out(obstacle_id, body.root)
 
@@ -180,6 +215,27 @@ def move_obstacle(obstacle_id: int, body: ObstaclePatch, runner: RunnerDep) -> O
 def delete_obstacle(obstacle_id: int, runner: RunnerDep) -> ObstacleOut:
     removed = _answer(runner, commands.DeleteObstacle(obstacle_id))
     return _spec_out(obstacle_id, removed)
+
+
+# -- the true world (display only) -----------------------------------------------------------------
+@router.get("/world", response_model=TrueWorld, summary="The true world (TRUTH, for display only)")
+def get_world(runner: RunnerDep) -> Response:
+    """The simulation's true walls, static obstacles and walkers (where they are now), marked
+    ``"truth": true``. For people to compare the map with: the robot never gets it and maps from its
+    own cameras alone. Refetch when ``static_key`` changes; ``/api/world/movers`` gives the walkers
+    alone, for frequent polling."""
+    data = runner.published()
+    body = truth.world_json(data.scenario, data.world)
+    return Response(json.dumps(body, separators=(",", ":")), media_type="application/json")
+
+
+@router.get("/world/movers", response_model=TrueMovers, summary="The true walkers (TRUTH, for display only)")
+def get_world_movers(runner: RunnerDep) -> Response:
+    """The walkers where they are now, with the ``static_key`` of the walls and obstacles (marked
+    ``"truth": true``; the robot never gets it)."""
+    data = runner.published()
+    body = truth.movers_json(data.scenario, data.world)
+    return Response(json.dumps(body, separators=(",", ":")), media_type="application/json")
 
 
 # -- map and images --------------------------------------------------------------------------------

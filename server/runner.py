@@ -8,9 +8,11 @@ lock after every step, and :meth:`Runner.image_png` / :meth:`Runner.map_grid`, b
 immutable outputs (grid, frame, wave) the thread last published.
 
 An expected refusal (a goal outside the world, an edit the world refuses, an unknown obstacle or
-scenario) is answered to its caller and changes nothing. Anything else that raises, in a command or in
-a step, is caught: its message goes into the state's ``error`` and the simulation pauses; the thread
-and the server go on.
+scenario, parameters out of bounds) is answered to its caller and changes nothing. A command whose
+future was cancelled before the thread took it (its caller gave up: REST answered 503) is skipped:
+taking and cancelling go through the future's lock, so exactly one of them happens. Anything else
+that raises, in a command or in a step, is caught: its message goes into the state's ``error`` and
+the simulation pauses; the thread and the server go on.
 """
 
 from __future__ import annotations
@@ -30,11 +32,13 @@ from typing import Any
 import cv2
 import numpy as np
 
+from server import figures
 from spinoza import imageio
 from spinoza.agent import AgentConfig, Mode
 from spinoza.mapping.costmap import Costmap
 from spinoza.mapping.grid import GridConfig, OccupancyGrid
 from spinoza.metrics import Monitor
+from spinoza.navigation.planning import PlannerConfig
 from spinoza.perception.frames import Perception
 from spinoza.sim.render import Rig
 from spinoza.sim.scenario import ObstacleSpec, Scenario, ScenarioError, load_scenario, shipped_scenarios
@@ -46,8 +50,7 @@ SPEED_WINDOW = 5.0  # wall s over which the achieved real-time factor is measure
 MAX_LAG = 0.25  # wall s the loop may fall behind real time before it gives up catching up
 IDLE_WAIT = 0.1  # wall s a paused loop waits for a command
 IMAGE_NAMES = ("ref", "left", "top", "depth", "planar", "distance", "cost")
-PLANAR_PIXELS = 240  # side of the planar map plot
-PLANAR_RANGE = 4.0  # m shown ahead of the robot in the plot
+FIGURE_NAMES = ("depth", "distance", "cost")  # shown as figures with a colour bar (server.figures)
 REFUSALS = (ValueError, EditError, UnknownObstacleError, ScenarioError)  # answered, nothing changes
 
 
@@ -137,7 +140,8 @@ class Param:
 PARAMS = {
     p.name: p
     for p in (
-        Param("alpha_max", 0.0, 30.0, 0.5, "", "planner: weight of the obstacle term (the paper's alpha)"),
+        # the planner takes alpha_max >= 1 (1: shortest paths, no repulsion)
+        Param("alpha_max", 1.0, 30.0, 0.5, "", "planner: weight of the obstacle term (the paper's alpha)"),
         Param("safe_distance", 0.2, 2.0, 0.05, "m", "planner: distance beyond which obstacles cost nothing"),
         Param("confidence_threshold", 0.0, 1.0, 0.05, "", "stereo: minimum 1 - S_min / S_blank"),
         Param("max_range", 0.5, 6.0, 0.1, "m", "grid: ranges beyond this update nothing"),
@@ -189,6 +193,9 @@ class Published:
     rig: Rig  # the robot's cameras (robot frame)
     world: WorldSnapshot  # the truth, for display only
     truth: FrameTruth | None  # the truth of the agent's last frame, for display only
+    planner_config: PlannerConfig
+    wave_kind: str | None  # "goal" (the planner's wave), "explore" (the explorer's) or None (no wave)
+    scenario: str  # the scenario's name
 
 
 def plain(value: Any) -> Any:
@@ -234,6 +241,7 @@ class Runner:
         self._monitor = Monitor()
         self._metrics: dict[str, Any] = {}
         self._metrics_at = -math.inf
+        self._outcome: tuple[Any, ...] | None = None  # (mode, status, goal) the metrics were taken at
         self._speed_samples: collections.deque[tuple[float, float]] = collections.deque()
         self._snapshot: dict[str, Any] = {}
         self._snapshot_json: bytes | None = None
@@ -313,8 +321,11 @@ class Runner:
         return _image(name, self.published())
 
     def image_png(self, name: str) -> bytes:
-        """PNG bytes of :meth:`image`."""
-        image = self.image(name)
+        """PNG bytes of what the dashboard shows (:func:`display_image`): the fields as figures with a
+        colour bar, the other images as :meth:`image`."""
+        if name not in IMAGE_NAMES:
+            raise KeyError(name)
+        image = display_image(name, self.published())
         ok, encoded = cv2.imencode(".png", image)
         if not ok:
             raise RuntimeError(f"cannot encode the {name} image")
@@ -406,11 +417,24 @@ class Runner:
             case DeleteObstacle(obstacle_id=obstacle_id):
                 return world.delete_obstacle(obstacle_id)
             case SetParams(values=values):
-                agent.configure(with_params(agent.config, values))
+                self._configure(with_params(agent.config, values))
                 return params_of(agent.config)
             case _:
                 raise TypeError(f"unknown command {cmd!r}")
         return None
+
+    def _configure(self, config: AgentConfig) -> None:
+        """Give the robot ``config`` whole or not at all: when the robot refuses it (it may have taken
+        part of it by then), the previous config is put back and the refusal is a ValueError, so the
+        caller gets a 422 and the simulation goes on as before."""
+        agent = self.agent
+        assert agent is not None
+        previous = agent.config
+        try:
+            agent.configure(config)
+        except Exception as error:
+            agent.configure(previous)
+            raise ValueError(str(error) or type(error).__name__) from error
 
     def _resolve(self, scenario: str | Scenario) -> Scenario:
         """A Scenario from a name: one seen before, a shipped one, or (first call only) a file."""
@@ -429,11 +453,14 @@ class Runner:
         return loaded
 
     def _reset(self, scenario: Scenario, seed: int | None) -> None:
+        """A fresh start on ``scenario``: time 0, mode idle, no error, and running (at the current
+        speed), as when the service starts, whether it was paused, by a user or by a failed step."""
         self.sim.reset(scenario, seed)
         self._scenario = scenario
         self._monitor = Monitor()
         self._monitor.observe(self.sim)
         self.error = None
+        self.running = True
         self._deadline = time.monotonic()
         self._publish(force_metrics=True)
 
@@ -463,7 +490,11 @@ class Runner:
         while len(samples) > 2 and now - samples[0][0] > SPEED_WINDOW:
             samples.popleft()
         metrics = None
-        if force_metrics or now - self._metrics_at >= METRICS_PERIOD:
+        # the metrics (they say what is left unknown when exploring ends) follow every change of mode
+        # or status at once, so that a state never reports an outcome with the metrics of before it
+        outcome = (s.mode, s.status, s.goal)
+        if force_metrics or outcome != self._outcome or now - self._metrics_at >= METRICS_PERIOD:
+            self._outcome = outcome
             metrics = plain(self._monitor.summary(sim))
             # the robot's own figure is simulated time over compute time; here what matters is the
             # speed achieved against the wall clock, over the last SPEED_WINDOW seconds
@@ -492,17 +523,21 @@ class Runner:
             "error": self.error,
         }
         geometry = sim.spec.rig.geometry
+        wave = agent.cost_field()
         published = Published(
             grid=agent.grid,
             grid_config=agent.stages.grid,
             resolution=agent.stages.planner.resolution,
             costmap=agent.costmap,
             perception=agent.last,
-            wave=agent.cost_field(),
+            wave=wave,
             fx_baseline=geometry.fx * geometry.baseline,
             rig=sim.rig,
             world=world.snapshot(),
             truth=sim.truth,
+            planner_config=agent.stages.planner,
+            wave_kind=None if wave is None else ("explore" if agent.mode == Mode.EXPLORE else "goal"),
+            scenario=sim.scenario.name,
         )
         obstacles = world.obstacles()
         with self._lock:
@@ -516,6 +551,9 @@ class Runner:
 
 
 # -- images (reader side, from immutable published data) ------------------------------------------
+DEPTH_RANGE = 6.0  # m: the depth image's colour bar spans 0 .. this (farther is clipped to its end)
+
+
 def distance_field(data: Published) -> np.ndarray:
     """o: metres from each cell to the nearest blocked cell of the published costmap (float64[R, C])."""
     return data.costmap.clearance
@@ -533,26 +571,28 @@ def field_to_grey(field_: np.ndarray) -> np.ndarray:
 
 
 def _planar_plot(perception: Perception | None) -> np.ndarray:
-    """Top-down plot of the planar map in the robot frame: robot at the bottom centre, forward up."""
-    side = PLANAR_PIXELS
-    image = np.full((side, side), 255, dtype=np.uint8)
-    scale = (side - 20) / PLANAR_RANGE  # px per m
-    origin = (side // 2, side - 10)
-    for r in range(1, int(PLANAR_RANGE) + 1):  # range rings, 1 m apart
-        cv2.circle(image, origin, int(r * scale), 200, 1, cv2.LINE_AA)
-    cv2.circle(image, origin, 5, 0, -1, cv2.LINE_AA)
-    cv2.line(image, origin, (origin[0], origin[1] - 12), 0, 2)
-    if perception is not None:
-        planar = perception.planar
-        ok = planar.valid & np.isfinite(planar.range) & np.isfinite(planar.bearing)
-        forward = planar.range[ok] * np.cos(planar.bearing[ok])
-        left = planar.range[ok] * np.sin(planar.bearing[ok])
-        us = np.rint(origin[0] - left * scale).astype(int)
-        vs = np.rint(origin[1] - forward * scale).astype(int)
-        inside = (us >= 0) & (us < side) & (vs >= 0) & (vs < side)
-        for u, v in zip(us[inside], vs[inside], strict=True):
-            cv2.circle(image, (int(u), int(v)), 2, 0, -1)
-    return image
+    """Top-down plot of the planar map in the robot frame (:func:`server.figures.planar_plot`)."""
+    if perception is None:
+        return figures.planar_plot(np.zeros(0), np.zeros(0))
+    planar = perception.planar
+    ok = planar.valid & np.isfinite(planar.range) & np.isfinite(planar.bearing)
+    forward = planar.range[ok] * np.cos(planar.bearing[ok])
+    left = planar.range[ok] * np.sin(planar.bearing[ok])
+    return figures.planar_plot(forward, left)
+
+
+def _depth(data: Published) -> tuple[np.ndarray, str]:
+    """The reference camera's depth (m, NaN where unknown) and its title."""
+    perception = data.perception
+    assert perception is not None
+    if perception.stereo is None:  # the truth sensor: show the true depth
+        if data.truth is None:
+            return np.full((1, 1), np.nan), "true depth (m)"
+        return data.truth.depth["ref"], "true depth (m)"
+    disparity = perception.stereo.disparity.astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = np.where(disparity > 0, data.fx_baseline / disparity, np.nan)
+    return depth, "stereo depth (m)"
 
 
 def seen_images(data: Published) -> dict[str, np.ndarray]:
@@ -564,6 +604,8 @@ def seen_images(data: Published) -> dict[str, np.ndarray]:
 
 
 def _image(name: str, data: Published) -> np.ndarray:
+    """The raw images: cameras and depth as uint8 grey (depth lighter nearer, as the paper's Figure 5),
+    the planar plot, and the fields normalised to grey (north up)."""
     perception = data.perception
     if name in ("ref", "left", "top"):
         images = seen_images(data)
@@ -571,15 +613,7 @@ def _image(name: str, data: Published) -> np.ndarray:
     if name == "depth":
         if perception is None:
             return np.zeros((1, 1), dtype=np.uint8)
-        if perception.stereo is None:  # the truth sensor: show the true depth
-            if data.truth is None:
-                return np.zeros((1, 1), dtype=np.uint8)
-            depth = data.truth.depth["ref"]
-        else:
-            disparity = perception.stereo.disparity.astype(np.float64)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                depth = np.where(disparity > 0, data.fx_baseline / disparity, np.nan)
-        return imageio.depth_to_grey(depth)
+        return imageio.depth_to_grey(_depth(data)[0])
     if name == "planar":
         return _planar_plot(perception)
     if name == "distance":
@@ -589,3 +623,46 @@ def _image(name: str, data: Published) -> np.ndarray:
             return np.zeros(data.grid.shape, dtype=np.uint8)
         return field_to_grey(data.wave)
     raise KeyError(name)
+
+
+def field_figure(name: str, data: Published) -> tuple[np.ndarray, figures.ColourScale, str | None]:
+    """What the figure of ``depth``, ``distance`` or ``cost`` shows: the values (row 0 at the top),
+    their colour scale (quantity, unit, range, what black means) and a note.
+
+    Depth runs from 0 to :data:`DEPTH_RANGE` m, nearer lighter; distance from 0 to its largest value;
+    the cost is the planner's or the explorer's wave (weighted m). With no plan the cost figure shows
+    what a plan would pay per metre of travel in each cell, ``alpha(o)`` of the distance to
+    obstacles, from 1 to ``alpha_max`` (black: impassable), titled "no plan".
+    """
+    if name == "depth":
+        if data.perception is None:
+            return np.full((1, 1), np.nan), figures.ColourScale("depth (m)", 0.0, DEPTH_RANGE), "no frame yet"
+        depth, title = _depth(data)
+        return depth, figures.ColourScale(title, 0.0, DEPTH_RANGE, reverse=True, none_label="no depth"), None
+    if name == "distance":
+        distance = distance_field(data)[::-1]
+        finite = distance[np.isfinite(distance)]
+        high = float(finite.max()) if finite.size else 1.0
+        scale = figures.ColourScale("distance to obstacles (m)", 0.0, high, none_label="no obstacle mapped")
+        return distance, scale, None
+    if name == "cost":
+        if data.wave is not None:
+            wave = data.wave[::-1]
+            finite = wave[np.isfinite(wave)]
+            high = float(finite.max()) if finite.size else 1.0
+            towards = "the goal" if data.wave_kind == "goal" else "unknown space"
+            title = f"cost to {towards} (weighted m)"
+            return wave, figures.ColourScale(title, 0.0, high, none_label="unreachable"), None
+        multiplier = data.costmap.multiplier[::-1]
+        alpha_max = max(data.planner_config.alpha_max, 1.0)
+        scale = figures.ColourScale("no plan: cost per metre (x)", 1.0, alpha_max, none_label="impassable")
+        return multiplier, scale, "set a goal or explore"
+    raise KeyError(name)
+
+
+def display_image(name: str, data: Published) -> np.ndarray:
+    """The image the dashboard shows: the figure of a field (:func:`field_figure`), else the raw one."""
+    if name in FIGURE_NAMES:
+        values, scale, note = field_figure(name, data)
+        return figures.figure(values, scale, note).image
+    return _image(name, data)

@@ -5,9 +5,12 @@ costmap. One frame without a plan proves little (a spurious reading beside the r
 stereo has not yet seen clear: far readings have wide range intervals, and their blocked cells reach
 towards the robot), so when no path reaches the goal the robot *approaches* it: it goes to the
 reachable cell nearest the goal (:func:`approach`), looking at it on the way, and the map near the
-goal sharpens as the intervals narrow. The goal is reported unreachable only when the robot stands
-at that nearest cell and :attr:`GotoConfig.patience_frames` frames in a row have had no path to the
-goal, and with the reason (:class:`Unreachable`):
+goal sharpens as the intervals narrow. The goal is reported unreachable only when
+:attr:`GotoConfig.patience_frames` frames in a row have had no path to the goal while the robot
+stood as near it as the map lets it, or made no progress towards it for
+:attr:`GotoConfig.progress_frames` (by :attr:`GotoConfig.progress`, as Nav2's progress checker;
+nearer by the way it can go: the approach's length plus the straight line from its end), and with
+the reason (:class:`Unreachable`):
 
 * ``goal_blocked``: the goal's cell is blocked, or closer to a blocked cell than the robot's body;
 * ``goal_enclosed``: the goal is free, but walled off from the robot;
@@ -23,6 +26,7 @@ Functional core over the costmap's arrays; the only state is the count of frames
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -44,14 +48,17 @@ class Unreachable(StrEnum):
 
 @dataclass(frozen=True)
 class GotoConfig:
-    """``patience_frames``: frames in a row without a plan, standing as near the goal as the map lets
-    it, before the goal is unreachable (>= 1); ``body_radius`` (m): the robot's own radius, how close
-    to a blocked cell a goal may lie; ``approach_tolerance`` (m): how near the robot must stand to the
-    reachable cell nearest the goal for a frame to count against the patience."""
+    """``patience_frames``: frames in a row without a path to the goal, standing as near it as the
+    map lets the robot (within ``approach_tolerance``, m) or making no progress, before the goal is
+    unreachable (>= 1); ``body_radius`` (m): the robot's own radius, how close to a blocked cell a
+    goal may lie; ``progress`` (m) how much nearer the robot must come within ``progress_frames``
+    frames (Nav2's progress checker: 0.5 m in 10 s) not to count as stuck."""
 
     patience_frames: int = 6
     body_radius: float = 0.20
     approach_tolerance: float = 0.15
+    progress: float = 0.10
+    progress_frames: int = 20
 
     def __post_init__(self) -> None:
         if not (isinstance(self.patience_frames, int) and self.patience_frames >= 1):
@@ -63,8 +70,8 @@ class GotoConfig:
 @dataclass(frozen=True)
 class GotoStep:
     """One re-plan: the ``plan`` (to the goal, or with ``approaching`` to the reachable cell nearest
-    it; None: neither this frame), ``failures`` the frames in a row without a path to the goal while
-    standing at the nearest cell, and ``unreachable`` the reason once patience has run out."""
+    it; None: neither this frame), ``failures`` the frames in a row without a path to the goal or
+    progress towards it, and ``unreachable`` the reason once patience has run out."""
 
     plan: planning.Plan | None
     failures: int
@@ -135,6 +142,8 @@ class GoalNavigator:
         self.goal = goal
         self.config = config
         self.failures = 0
+        self.nearest = math.inf  # m: the least distance to the goal by the way (module docstring)
+        self.since_progress = 0  # frames since the robot last came nearer by `progress`
 
     def replan(self, costmap: Costmap, start: Cell, new_frame: bool = True) -> GotoStep:
         """The plan from the robot's cell ``start`` on this frame's costmap; a failure counts towards
@@ -144,14 +153,25 @@ class GoalNavigator:
         if not costmap.blocked[self.goal]:
             plan = planning.plan_on(costmap.clearance, mult, start, self.goal, costmap.resolution)
         if plan is not None:
-            self.failures = 0
+            self.failures, self.nearest, self.since_progress = 0, math.inf, 0
             return GotoStep(plan, 0, None)
         nearer = approach(mult, start, self.goal, costmap.resolution)
-        if nearer is not None and nearer.length > self.config.approach_tolerance:
+        # how far the robot is from the goal by the way it can go: along the approach, then straight
+        end = start if nearer is None else nearer.path[-1]
+        distance = (0.0 if nearer is None else nearer.length) + costmap.resolution * math.hypot(
+            end[0] - self.goal[0], end[1] - self.goal[1]
+        )
+        if distance < self.nearest - self.config.progress:
+            self.nearest, self.since_progress = distance, 0
+        elif new_frame:
+            self.since_progress += 1
+        there = nearer is None or nearer.length <= self.config.approach_tolerance
+        if there or self.since_progress >= self.config.progress_frames:
+            self.failures += int(new_frame)
+        else:
             self.failures = 0  # the robot can still get nearer: the map near the goal may yet clear
-            return GotoStep(nearer, 0, None, approaching=True)
-        self.failures += int(new_frame)
         reason = None
         if self.failures >= self.config.patience_frames:
             reason = why_unreachable(costmap, mult, start, self.goal, self.config.body_radius)
         return GotoStep(nearer, self.failures, reason, approaching=nearer is not None)
+
