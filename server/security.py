@@ -367,7 +367,7 @@ class SecurityMiddleware:
             return
         except _DisconnectedError:
             return
-        await self.app(scope, _replay(body, receive), self._with_cookie(send, headers, query))
+        await self.app(scope, replay_body(body, receive), self._with_cookie(send, headers, query))
 
     async def _read_body(self, scope: Scope, receive: Receive, headers: Mapping[str, str]) -> bytes:
         """The whole body, at most ``max_body`` bytes, within ``body_timeout`` s; refusals raised."""
@@ -450,7 +450,7 @@ def _deep(limit: int) -> Refusal:
     return _unprocessable(f"the JSON body is nested deeper than {limit} levels")
 
 
-def _replay(body: bytes, receive: Receive) -> Receive:
+def replay_body(body: bytes, receive: Receive) -> Receive:
     """A ``receive`` that gives ``body`` once, then waits on the real one (for a disconnect)."""
     sent = False
 

@@ -184,8 +184,7 @@ class Agent:
         self.stages = StageConfigs.derive(self.config, spec)
         self.perceiver = Perceiver(spec.rig, self.config.views, self.config.stereo)
         self.grid = OccupancyGrid.empty(spec.map_size, self.stages.grid)
-        self.short_term = ShortTermLayer()
-        self.costmap = costmaps.build(self.grid, self.stages.grid, self.short_term, self.stages.costmap)
+        self.costmap = costmaps.build(self.grid, self.stages.grid, ShortTermLayer(), self.stages.costmap)
         self.T_odom_robot = spec.T_odom_start
         self.time = 0.0
         self.mode = Mode.IDLE
@@ -317,8 +316,9 @@ class Agent:
         readings = np.column_stack(
             [pose.x + planar.range[ok] * np.cos(heading), pose.y + planar.range[ok] * np.sin(heading)]
         )
-        self.short_term = self.short_term.add(readings, observation.time, self.stages.costmap.short_term_keep)
-        self.costmap = costmaps.build(self.grid, self.stages.grid, self.short_term, self.stages.costmap)
+        keep = self.stages.costmap.short_term_keep
+        short_term = self.costmap.short_term.add(readings, observation.time, keep)
+        self.costmap = costmaps.build(self.grid, self.stages.grid, short_term, self.stages.costmap)
         self.frames += 1
 
     def _start_cell(self) -> tuple[int, int]:
@@ -394,9 +394,9 @@ class Agent:
         return self._turn_command(error, LOOK_HEADING_TOLERANCE)
 
     def _readings_now(self, pose: Pose2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The short-term layer's readings seen from the robot's current (odometry) pose: bearing
+        """The costmap's short-term readings seen from the robot's current (odometry) pose: bearing
         (rad), range (m), valid."""
-        points = pose.inverse().apply(self.short_term.points)
+        points = pose.inverse().apply(self.costmap.short_term.points)
         return (
             np.arctan2(points[:, 1], points[:, 0]),
             np.hypot(points[:, 0], points[:, 1]),

@@ -106,7 +106,8 @@ def spurious_cell_beside_the_robot() -> Simulation:
     values = agent.grid.values.copy()
     values[agent.grid.world_to_cell(float(x), float(y))] = 255
     agent.grid = dataclasses.replace(agent.grid, values=values)
-    agent.costmap = costmaps.build(agent.grid, agent.stages.grid, agent.short_term, agent.stages.costmap)
+    stages = agent.stages
+    agent.costmap = costmaps.build(agent.grid, stages.grid, agent.costmap.short_term, stages.costmap)
     assert not agent.costmap.standable[agent.costmap.world_to_cell(pose.x, pose.y)]
     return sim
 
