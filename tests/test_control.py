@@ -57,15 +57,17 @@ def test_arrival_within_the_goal_tolerance() -> None:
     assert command.arrived and command.v == 0.0
 
 
-def test_near_a_goal_the_stop_needs_only_the_way_left_and_the_margin() -> None:
-    # the goal 0.15 m ahead, an obstacle 0.23 m ahead of the front: 0.15 + 0.05 < 0.23, go on slowly
+def test_near_a_goal_the_stop_needs_only_the_way_left_to_arrive_and_the_margin() -> None:
+    # the goal 0.15 m ahead (0.05 m to arrive within the tolerance), an obstacle 0.23 m ahead of the
+    # front: 0.05 + 0.05 < 0.23, go on slowly
     short = np.array([[0.0, 0.0], [0.075, 0.0], [0.15, 0.0]])
     command = control.follow(Pose2(0.0, 0.0, 0.0), short, CONFIG, 0.23, to_goal=True)
     assert not command.blocked and 0 < command.v <= 0.2 * CONFIG.max_speed + 1e-12
     # an exploration frontier there is looked at from where the full stopping distance holds
     assert control.follow(Pose2(0.0, 0.0, 0.0), short, CONFIG, 0.23).blocked
-    # the same obstacle with the goal 0.2 m ahead: 0.2 + 0.05 > 0.23, stop
+    # the goal 0.2 m ahead (0.1 m to arrive) and an obstacle 0.12 m ahead: 0.1 + 0.05 > 0.12, stop
     longer = np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]])
-    assert control.follow(Pose2(0.0, 0.0, 0.0), longer, CONFIG, 0.23, to_goal=True).blocked
+    assert control.follow(Pose2(0.0, 0.0, 0.0), longer, CONFIG, 0.12, to_goal=True).blocked
+    assert not control.follow(Pose2(0.0, 0.0, 0.0), longer, CONFIG, 0.16, to_goal=True).blocked
     # far from the goal, the full stopping distance holds
     assert control.follow(Pose2(0.0, 0.0, 0.0), STRAIGHT, CONFIG, 0.23, to_goal=True).blocked

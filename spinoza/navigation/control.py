@@ -4,7 +4,7 @@
   that reaches it), turning in place when the heading error is large, slowing near obstacles seen
   in the newest planar map, and stopping (turning still allowed) when the planar map shows an
   obstacle inside the stopping distance in the robot's swept corridor ahead; within the stopping
-  distance of a goal it must reach it needs only the way left plus ``corridor_margin``.
+  distance of a goal it must reach it needs only the way left to arrive plus ``corridor_margin``.
 
 Units: metres, seconds, radians; poses in the world frame, planar-map bearings in the robot frame.
 """
@@ -89,7 +89,8 @@ def follow(
 
     ``free_ahead`` (m) is :func:`obstacle_ahead` of the newest planar map. ``to_goal``: the path ends
     at a goal that must be reached (not at an exploration frontier, which the robot may look at from
-    where it stops); near it the stop needs only the way left plus the corridor margin.
+    where it stops); near it the stop needs only the way left to arrive (to within the goal
+    tolerance) plus the corridor margin.
     """
     if len(path) == 0:
         return Command(0.0, 0.0, arrived=True)
@@ -104,8 +105,9 @@ def follow(
     # slow down near obstacles, stop inside the stopping distance; near the path's end the robot needs
     # only the way that is left plus the corridor margin (else a goal near a wall is never reached)
     needed = config.stop_distance
-    if to_goal:
-        needed = min(needed, math.hypot(goal[0] - pose.x, goal[1] - pose.y) + config.corridor_margin)
+    if to_goal:  # the way left to arrive (within the goal tolerance), and the margin
+        to_arrive = math.hypot(goal[0] - pose.x, goal[1] - pose.y) - config.goal_tolerance
+        needed = min(needed, to_arrive + config.corridor_margin)
     if free_ahead <= needed:
         w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
         return Command(0.0, w, blocked=True)
