@@ -476,6 +476,7 @@ class Viz:
         metrics = state.get("metrics") or {}
         explored = metrics.get("explored_fraction")
         accuracy = metrics.get("map_accuracy")
+        false_free = metrics.get("false_free_cells")
         lines = [
             f"**{state.get('scenario')}**, t = {state.get('time', 0.0):.1f} s, "
             f"{'running' if state.get('running') else 'paused'}",
@@ -483,6 +484,7 @@ class Viz:
             f"explored {explored:.2f}, accuracy {accuracy:.2f}"
             if explored is not None and accuracy is not None
             else "",
+            f"false free cells {false_free}" if false_free is not None else "",
             f"collisions {state.get('collisions')}",
         ]
         if state.get("error"):

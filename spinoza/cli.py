@@ -350,7 +350,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(
             f"{scenario.name}: {summary['status']} after {summary['sim_time']} s simulated "
             f"({summary['wall_time']} s wall), explored {summary['explored_fraction']}, "
-            f"map accuracy {summary['map_accuracy']}, collisions {summary['collisions']}"
+            f"map accuracy {summary['map_accuracy']}, false free cells {summary['false_free_cells']}, "
+            f"collisions {summary['collisions']}"
         )
     done = summary["status"] in ("reached", "explored")
     return EXIT_OK if done else EXIT_NOT_COMPLETED

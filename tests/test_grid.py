@@ -7,6 +7,7 @@ can be worked out by hand: cell (row, col) covers x in [col, col + 1), y in [row
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -186,6 +187,95 @@ def test_the_default_config_is_the_papers_numbers() -> None:
     assert (c.max_range, c.footprint_radius) == (2.0, 0.20)  # max_range: measured, see grid.py
 
 
+# -- the guarded rule (issue 17) ---------------------------------------------------------------------
+
+# the guarded rule (guard "beyond_range") with the paper's steps and a 6 m mapping range
+GUARDED = grid.GridConfig(resolution=1.0, max_range=6.0, footprint_radius=0.0, update="guarded", miss_step=30)
+PAPER = dataclasses.replace(GUARDED, update="paper")
+FRONT = readings((0.0, 3.6, 4.4))  # from (2.5, 5.5): clears cols 2..5, marks col 6 ([3.5, 4.5) meets it)
+# the same bearing, a reading beyond max_range (a face the stereo did not see): clears cols 2..7, the
+# cells it leaves by 6 m (col 8 holds the 6 m point)
+THROUGH = readings((0.0, 7.2, 7.8))
+
+
+def marked_three_times(config: grid.GridConfig) -> grid.OccupancyGrid:
+    g = empty10(config)
+    for _ in range(3):
+        g = grid.update(g, Pose2(2.5, 5.5, 0.0), *FRONT, config)
+    assert g.values[5, 2:7].tolist() == [38, 38, 38, 38, 218]
+    return g
+
+
+def test_the_default_rule_is_the_papers_and_the_guarded_one_misses_by_25() -> None:
+    c = grid.GridConfig()
+    assert (c.update, c.guard, c.miss_step, c.clear_margin) == ("paper", "beyond_range", 25, 0.0)
+
+
+def test_with_a_miss_step_of_25_an_unknown_cell_takes_two_clearing_frames() -> None:
+    config = dataclasses.replace(GUARDED, miss_step=25)
+    once = grid.update(empty10(config), Pose2(2.5, 5.5, 0.0), *FRONT, config)
+    assert once.values[5, 2:7].tolist() == [103, 103, 103, 103, 158]
+    assert grid.classify(once.values, config)[5, 2:6].tolist() == [grid.UNKNOWN] * 4
+    twice = grid.update(once, Pose2(2.5, 5.5, 0.0), *FRONT, config)
+    assert twice.values[5, 2:7].tolist() == [78, 78, 78, 78, 188]
+    assert grid.classify(twice.values, config)[5, 2:6].tolist() == [grid.CLEAR] * 4
+
+
+def test_a_cell_marked_blocked_by_several_frames_is_not_cleared_by_one_ray_through_it() -> None:
+    once = grid.update(marked_three_times(GUARDED), Pose2(2.5, 5.5, 0.0), *THROUGH, GUARDED)
+    # col 6 (218, blocked) steps down to 188 and stays blocked; the ray clears nothing behind it, so
+    # col 7 stays unknown
+    assert once.values[5].tolist() == [128, 128, 8, 8, 8, 8, 188, 128, 128, 128]
+    assert grid.classify(once.values, GUARDED)[5, 6:8].tolist() == [grid.BLOCKED, grid.UNKNOWN]
+    # the paper's rule clears the cell behind the obstacle's face in one frame
+    paper = grid.update(marked_three_times(PAPER), Pose2(2.5, 5.5, 0.0), *THROUGH, PAPER)
+    assert paper.values[5].tolist() == [128, 128, 8, 8, 8, 8, 188, 98, 128, 128]
+
+
+def test_a_cell_an_obstacle_left_is_cleared_after_the_stated_number_of_frames() -> None:
+    # at 218 with miss_step 30 the cell is clear (<= 98) after ceil((218 - 98) / 30) = 4 frames of rays
+    # through it; the cell behind it is cleared from the frame in which it starts below 158
+    g = marked_three_times(GUARDED)
+    rows = []
+    for _ in range(4):
+        g = grid.update(g, Pose2(2.5, 5.5, 0.0), *THROUGH, GUARDED)
+        rows.append(g.values[5, 6:8].tolist())
+    assert rows == [[188, 128], [158, 128], [128, 128], [98, 98]]
+    assert grid.classify(g.values, GUARDED)[5, 2:8].tolist() == [grid.CLEAR] * 6
+
+
+def test_beyond_range_guards_only_rays_that_only_clear_and_all_guards_every_ray() -> None:
+    long_ = readings((0.0, 5.6, 5.8))  # within max_range: a marking ray through col 6, marks col 8
+    out = grid.update(marked_three_times(GUARDED), Pose2(2.5, 5.5, 0.0), *long_, GUARDED)
+    assert out.values[5, 6:9].tolist() == [188, 98, 158]
+    every = dataclasses.replace(GUARDED, guard="all")
+    out = grid.update(marked_three_times(every), Pose2(2.5, 5.5, 0.0), *long_, every)
+    assert out.values[5, 6:9].tolist() == [188, 128, 158]
+    off = dataclasses.replace(GUARDED, guard="off")
+    out = grid.update(marked_three_times(off), Pose2(2.5, 5.5, 0.0), *THROUGH, off)
+    assert out.values[5, 6:9].tolist() == [188, 98, 128]
+
+
+def test_the_paper_rule_ignores_the_guarded_fields() -> None:
+    odd = dataclasses.replace(PAPER, guard="all", miss_step=7, clear_margin=2.0)
+    for config in (PAPER, odd):
+        out = grid.update(marked_three_times(config), Pose2(2.5, 5.5, 0.0), *THROUGH, config)
+        assert out.values[5].tolist() == [128, 128, 8, 8, 8, 8, 188, 98, 128, 128]
+
+
+def test_a_clear_margin_keeps_the_cells_just_before_the_near_point() -> None:
+    config = dataclasses.replace(CFG, update="guarded", miss_step=30, clear_margin=1.0)
+    out = grid.update(empty10(config), Pose2(2.5, 5.5, 0.0), *EAST, config)
+    # near 4.2, margin 1: clears the cells left by 3.2 (cols 2..4); col 5 (left at 3.5) is untouched
+    np.testing.assert_array_equal(out.values, expected_row5(range(2, 5), range(6, 9)))
+
+
+def test_an_asymmetric_miss_step_clears_by_less() -> None:
+    config = dataclasses.replace(CFG, update="guarded", miss_step=10)
+    out = grid.update(empty10(config), Pose2(2.5, 5.5, 0.0), *EAST, config)
+    assert out.values[5, 2:9].tolist() == [118] * 4 + [158] * 3
+
+
 # -- grids and classes -----------------------------------------------------------------------------
 
 
@@ -335,6 +425,10 @@ def test_bad_readings_are_refused_naming_the_field(reading: tuple[float, float, 
         ({"step": 0}, "step"),
         ({"initial": 300}, "initial"),
         ({"blocked_threshold": 120}, "blocked_threshold"),
+        ({"update": "octomap"}, "update"),
+        ({"miss_step": 0}, "miss_step"),
+        ({"clear_margin": -0.1}, "clear_margin"),
+        ({"guard": "some"}, "guard"),
     ],
 )
 def test_bad_config_is_refused_naming_the_field(kwargs: dict[str, float], field: str) -> None:

@@ -141,6 +141,7 @@ def test_images_are_png(client: TestClient, name: str) -> None:
 def test_metrics(client: TestClient) -> None:
     metrics = client.get("/api/metrics").json()
     assert metrics["scenario"] == "lab" and 0 <= metrics["map_accuracy"] <= 1
+    assert isinstance(metrics["false_free_cells"], int) and metrics["false_free_cells"] >= 0  # issue 17
 
 
 def test_stream_sends_states_with_increasing_time(client: TestClient) -> None:

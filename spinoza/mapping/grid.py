@@ -86,6 +86,8 @@ BLOCKED_THRESHOLD: Final = INITIAL_VALUE + STEP  # 158: values >= this are block
 CLEAR_THRESHOLD: Final = INITIAL_VALUE - STEP  # 98: values <= this are clear
 MAX_RANGE: Final = 2.0  # m: measured on the closed loop, see the module docstring
 FOOTPRINT_RADIUS: Final = 0.20  # m: the robot's radius (DESIGN 3 "World")
+# the guarded rule's miss step: an unknown cell (128) needs two clearing frames to turn clear (<= 98)
+GUARDED_MISS_STEP: Final = 25
 
 # classes of classify(): int8
 BLOCKED: Final = 1
@@ -105,6 +107,11 @@ _CLEARED: Final = 1
 _MARKED: Final = 2
 
 RosMode = Literal["trinary", "scale"]
+UpdateRule = Literal["paper", "guarded"]
+UPDATE_RULES: Final = ("paper", "guarded")
+Guard = Literal["off", "beyond_range", "all"]
+GUARDS: Final = ("off", "beyond_range", "all")
+_NO_GUARD: Final = VALUE_MAX + 1  # a guard value no cell reaches: rays clear through everything
 
 
 def _is_int(value: object) -> bool:
@@ -130,10 +137,19 @@ class GridConfig:
             clipped to it and readings beyond it only clear (module docstring for the 4 m default).
         footprint_radius: radius (m) of the robot's disc, whose wholly covered cells are set free
             every frame; 0 turns footprint clearing off.
+        update: the ray rule. ``"paper"``: the paper's exact rule (module docstring), the three fields
+            below ignored. ``"guarded"``: the same rule with them.
+        guard: (``guarded``) which rays clear no cell beyond the first one that is blocked before the
+            frame (they still step that one down): ``"beyond_range"`` the rays of readings whose near
+            edge lies beyond ``max_range`` (which only clear), ``"all"`` every ray, ``"off"`` none.
+        miss_step: (``guarded``) how far a cleared cell steps down (``step``: symmetric).
+        clear_margin: (``guarded``) m before a reading's near point within which its ray clears nothing.
 
     Raises:
         ValueError: naming the field, when a value is out of range (``0 <= clear_threshold < initial <
-            blocked_threshold <= 255``, ``1 <= step <= 255``, positive finite lengths).
+            blocked_threshold <= 255``, ``1 <= step, miss_step <= 255``, positive finite lengths, a
+            finite ``clear_margin >= 0``, an ``update`` in :data:`UPDATE_RULES`, a ``guard`` in
+            :data:`GUARDS`).
     """
 
     resolution: float = RESOLUTION
@@ -143,8 +159,19 @@ class GridConfig:
     clear_threshold: int = CLEAR_THRESHOLD
     max_range: float = MAX_RANGE
     footprint_radius: float = FOOTPRINT_RADIUS
+    update: UpdateRule = "paper"
+    guard: Guard = "beyond_range"
+    miss_step: int = GUARDED_MISS_STEP
+    clear_margin: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.update not in UPDATE_RULES:
+            raise ValueError(f"GridConfig.update must be one of {UPDATE_RULES}, not {self.update!r}")
+        if self.guard not in GUARDS:
+            raise ValueError(f"GridConfig.guard must be one of {GUARDS}, not {self.guard!r}")
+        margin = self.clear_margin
+        if not _is_real(margin) or not math.isfinite(margin) or margin < 0:
+            raise ValueError(f"GridConfig.clear_margin must be a finite number >= 0 m, not {margin!r}")
         for name in ("resolution", "max_range"):
             value = getattr(self, name)
             if not _is_real(value) or not math.isfinite(value) or value <= 0:
@@ -154,12 +181,13 @@ class GridConfig:
         radius = self.footprint_radius
         if not _is_real(radius) or not math.isfinite(radius) or radius < 0:
             raise ValueError(f"GridConfig.footprint_radius must be a finite number >= 0 m, not {radius!r}")
-        for name in ("initial", "step", "blocked_threshold", "clear_threshold"):
+        for name in ("initial", "step", "blocked_threshold", "clear_threshold", "miss_step"):
             value = getattr(self, name)
             if not _is_int(value) or not VALUE_MIN <= value <= VALUE_MAX:
                 raise ValueError(f"GridConfig.{name} must be an integer in 0..255, not {value!r}")
-        if self.step < 1:
-            raise ValueError(f"GridConfig.step must be at least 1, not {self.step}")
+        for name in ("step", "miss_step"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"GridConfig.{name} must be at least 1, not {getattr(self, name)}")
         if not self.clear_threshold < self.initial < self.blocked_threshold:
             raise ValueError(
                 "GridConfig needs clear_threshold < initial < blocked_threshold (a new grid is unknown), got "
@@ -280,6 +308,7 @@ def classify(values: np.ndarray, config: GridConfig | None = None) -> np.ndarray
 
 @numba.njit(cache=True, nogil=True)
 def _trace(
+    values,
     flags,
     fr0,
     fc0,
@@ -297,6 +326,8 @@ def _trace(
     t_mark,
     t_clear,
     marking,
+    guard,
+    guard_gap,
 ):  # pragma: no cover - compiled
     """Walk one ray through the grid (Amanatides and Woo) and flag the cells it clears or marks.
 
@@ -304,8 +335,12 @@ def _trace(
     ``(fr0, fc0)`` that holds every cell within reach (0 untouched, 1 cleared, 2 marked this frame),
     ``touched`` int64[K] the window's flat indices flagged so far (``n_touched`` of them). Distances along
     the ray in m. With ``marking`` the cells meeting ``[t_near, t_mark]`` are marked and those left before
-    ``t_near`` cleared; without it the cells left before ``t_clear`` are cleared. A ray that only grazes
-    the grid's edge, or has zero length, flags nothing. Returns the new ``n_touched``.
+    ``t_clear`` (``<= t_near``) cleared; without it the cells left before ``t_clear`` are cleared. With
+    ``guard`` (a value, ``<= 255``) the ray clears no cell beyond the first one whose ``values`` (before the
+    frame) is ``>= guard`` and that it leaves more than ``guard_gap`` m before ``t_near`` (any, without
+    ``marking``): that cell is still cleared, the ones behind it are not (they may still be marked). A
+    ray that only grazes the grid's edge, or has zero length, flags nothing. Returns the new
+    ``n_touched``.
     """
     wr, wc = flags.shape
     dx, dy = math.cos(heading), math.sin(heading)
@@ -343,21 +378,31 @@ def _trace(
         t_next_y, t_delta_y = inf, inf
     t_enter = t_lo
     capacity = touched.shape[0]
+    stopped = False  # the ray has met a guarded (blocked) cell: it clears nothing further
     while True:
         t_exit = min(t_next_x, t_next_y)
         if marking:
             if t_enter > t_mark:
                 break
-            flag = _MARKED if t_exit > t_near else _CLEARED
+            if t_exit > t_near:
+                flag = _MARKED
+            elif t_exit <= t_clear and not stopped:
+                flag = _CLEARED
+            else:
+                flag = _UNTOUCHED  # in the margin before the near point, or behind a guarded cell
         else:
-            if t_exit > t_clear:
+            if t_exit > t_clear or stopped:
                 break
             flag = _CLEARED
         fr, fc = row - fr0, col - fc0
         if fr < 0 or fr >= wr or fc < 0 or fc >= wc or n_touched >= capacity:
             break  # cannot happen (the window and buffer hold every reachable cell); never write outside
+        if flag == _CLEARED and values[row, col] >= guard:
+            stopped = not marking or t_near - t_exit > guard_gap
         old = flags[fr, fc]
-        if old == _UNTOUCHED:
+        if flag == _UNTOUCHED:
+            pass
+        elif old == _UNTOUCHED:
             touched[n_touched] = fr * wc + fc
             n_touched += 1
             flags[fr, fc] = flag
@@ -380,9 +425,15 @@ def _trace(
 
 @numba.njit(cache=True, nogil=True)
 def _update_kernel(
-    values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, max_range, step
-):  # pragma: no cover - compiled
+    values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, max_range, step, miss_step, margin, guard,
+    guard_gap,
+):  # fmt: skip # pragma: no cover - compiled
     """Trace every valid reading, then step each flagged cell once: uint8[rows, cols] in, a new one out.
+
+    Marked cells step up by ``step``, cleared ones down by ``miss_step``; a marking ray clears only the
+    cells it leaves ``margin`` m before its near point, and ``guard`` (a value; 256 never) stops a ray's
+    clearing at the first cell at least that high lying more than ``guard_gap`` m before the near point
+    (:func:`_trace`). The paper's rule is ``miss_step = step``, ``margin = 0``, ``guard = 256``.
 
     Every ray ends within ``max_range`` of the robot, so the per-frame flags cover only the cells within
     ``max_range`` (plus a cell against rounding) of it: the cost does not grow with the grid, beyond the
@@ -406,7 +457,9 @@ def _update_kernel(
             continue
         marking = near[i] <= max_range
         t_mark = min(far[i], max_range)
+        t_clear = near[i] - margin if marking else max_range
         n = _trace(
+            values,
             flags,
             fr0,
             fc0,
@@ -422,14 +475,16 @@ def _update_kernel(
             theta + bearing[i],
             near[i],
             t_mark,
-            max_range,
+            t_clear,
             marking,
+            guard,
+            guard_gap,
         )
     for k in range(n):
         fr, fc = divmod(touched[k], wc)
         v = np.int32(out[fr + fr0, fc + fc0])
         up = flags[fr, fc] == _MARKED
-        out[fr + fr0, fc + fc0] = min(v + step, VALUE_MAX) if up else max(v - step, VALUE_MIN)
+        out[fr + fr0, fc + fc0] = min(v + step, VALUE_MAX) if up else max(v - miss_step, VALUE_MIN)
     return out
 
 
@@ -461,6 +516,16 @@ def _footprint(values: np.ndarray, grid: OccupancyGrid, x: float, y: float, radi
     row, col = grid.world_to_cell(x, y)
     if grid.contains(row, col):
         values[row, col] = VALUE_MIN
+
+
+def _rule(cfg: GridConfig) -> tuple[int, int, float, int, float]:
+    """The kernel's (step, miss_step, margin, guard, guard_gap) for a config's update rule."""
+    if cfg.update == "paper":
+        return int(cfg.step), int(cfg.step), 0.0, _NO_GUARD, 0.0
+    guard = _NO_GUARD if cfg.guard == "off" else int(cfg.blocked_threshold)
+    # a marking ray is guarded only when its near point lies more than guard_gap beyond the cell
+    guard_gap = 0.0 if cfg.guard == "all" else math.inf
+    return int(cfg.step), int(cfg.miss_step), float(cfg.clear_margin), guard, guard_gap
 
 
 def update(
@@ -535,7 +600,7 @@ def update(
         far,
         ok,
         float(cfg.max_range),
-        int(cfg.step),
+        *_rule(cfg),
     )
     if cfg.footprint_radius > 0:
         _footprint(values, grid, float(pose.x), float(pose.y), float(cfg.footprint_radius))

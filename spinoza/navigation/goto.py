@@ -174,4 +174,3 @@ class GoalNavigator:
         if self.failures >= self.config.patience_frames:
             reason = why_unreachable(costmap, mult, start, self.goal, self.config.body_radius)
         return GotoStep(nearer, self.failures, reason, approaching=nearer is not None)
-
