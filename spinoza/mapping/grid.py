@@ -40,6 +40,14 @@ The update rule (:func:`update`), decisions written down here:
 * Invalid columns change nothing (their arrays may hold NaN). Parts of a ray outside the grid are
   dropped; a robot outside the grid still updates the cells its rays cross.
 
+``GridConfig(update="guarded")`` changes two things against false free cells (cells called clear that
+an obstacle covers), measured with :mod:`spinoza.bench.false_free` (README, "False free cells"): cells
+step down by ``miss_step`` (:data:`GUARDED_MISS_STEP` 25: an unknown cell needs two clearing frames,
+as one over-long ray through an obstacle whose pixels were rejected is the main cause), and with
+``guard="beyond_range"`` a ray of a reading beyond ``max_range`` (one that only clears) clears no cell
+behind the first one that was blocked before the frame. ``update="paper"`` (the default) is the rule
+above exactly.
+
 The maximum mapping range (:data:`MAX_RANGE`, 2 m), like Nav2's ``obstacle_max_range``: a stereo range
 is ``Z = f b / d``, so a disparity error of ``dd`` px is a range error of ``Z^2 dd / (f b)``. On
 Spinoza's rig (128 px across an 80 deg field, ``f = 64 / tan 40 deg = 76.3 px``, ``b = 0.10 m``,
