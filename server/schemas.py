@@ -109,7 +109,7 @@ class StateResponse(BaseModel):
     speed: float
     mode: str  # idle | goto | explore | done
     status: str  # moving | reached | unreachable | explored | stopped
-    # why a goal was given up: goal_blocked | goal_enclosed | robot_enclosed (None otherwise)
+    # why a goal was given up: goal_blocked | goal_enclosed | robot_enclosed | goal_unseen (None otherwise)
     unreachable: str | None = None
     pose: Pose  # true pose (display), heading wrapped to (-pi, pi]
     velocity: Velocity

@@ -363,7 +363,10 @@ class Agent:
         pose = self.T_odom_robot
         free = control.obstacle_ahead(*self._readings_now(pose), self.stages.control)
         to_goal = self.mode == Mode.GOTO  # a goal, or the standable cell nearest it: both to be reached
-        command = control.follow(pose, self.path_world, self.stages.control, free, to_goal)
+        unseen, unseen_cell = self._unseen_ahead(pose)
+        command = control.follow(pose, self.path_world, self.stages.control, free, to_goal, unseen)
+        if command.unseen and self.navigator is not None:
+            self.navigator.held_by_unseen(unseen_cell)
         if command.arrived:
             if self.mode == Mode.GOTO and self.approaching and self.goal is not None:
                 return self._turn_towards(self.goal)  # as near as the map lets it: look at the goal
@@ -392,6 +395,33 @@ class Agent:
         pose = self.T_odom_robot
         error = self.explorer.look_heading_error(math.atan2(y - pose.y, x - pose.x), pose.theta)
         return self._turn_command(error, LOOK_HEADING_TOLERANCE)
+
+    def _unseen_ahead(self, pose: Pose2) -> tuple[float, tuple[int, int] | None]:
+        """A goto's free distance (m) before unseen space in the robot's corridor, and the nearest such
+        cell (inf and None outside a goto, or when none is within reach of the stop)."""
+        navigator = self.navigator
+        if self.mode != Mode.GOTO or navigator is None or navigator.unseen is None:
+            return math.inf, None
+        cfg = self.stages.control
+        reach = cfg.robot_radius + max(cfg.stop_distance, cfg.slow_distance) + cfg.corridor_margin
+        r0, c0 = self.costmap.world_to_cell(pose.x - reach, pose.y - reach)
+        r1, c1 = self.costmap.world_to_cell(pose.x + reach, pose.y + reach)
+        rows, cols = np.nonzero(navigator.unseen[r0 : r1 + 1, c0 : c1 + 1])
+        if rows.size == 0:
+            return math.inf, None
+        rows, cols = rows + r0, cols + c0
+        res, (ox, oy) = self.costmap.resolution, self.costmap.origin
+        centres = np.column_stack([ox + (cols + 0.5) * res, oy + (rows + 0.5) * res])
+        free = control.points_ahead(pose, centres, cfg)
+        if not math.isfinite(free):
+            return math.inf, None
+        nearest = int(np.argmin(np.hypot(centres[:, 0] - pose.x, centres[:, 1] - pose.y)))
+        local = pose.inverse().apply(centres)
+        inside = (local[:, 0] > 0) & (np.abs(local[:, 1]) <= cfg.robot_radius + cfg.corridor_margin)
+        if inside.any():
+            k = np.flatnonzero(inside)
+            nearest = int(k[np.argmin(local[k, 0])])
+        return free, (int(rows[nearest]), int(cols[nearest]))
 
     def _readings_now(self, pose: Pose2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The costmap's short-term readings seen from the robot's current (odometry) pose: bearing

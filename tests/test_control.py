@@ -71,3 +71,21 @@ def test_near_a_goal_the_stop_needs_only_the_way_left_to_arrive_and_the_margin()
     assert not control.follow(Pose2(0.0, 0.0, 0.0), longer, CONFIG, 0.16, to_goal=True).blocked
     # far from the goal, the full stopping distance holds
     assert control.follow(Pose2(0.0, 0.0, 0.0), STRAIGHT, CONFIG, 0.23, to_goal=True).blocked
+
+
+def test_unseen_space_in_the_corridor_stops_the_robot_without_slowing_it_before() -> None:
+    pose = Pose2(1.0, 2.0, math.pi / 2)  # facing +y
+    # unknown cell centres: one 0.35 m ahead (0.15 m before the front), one 0.5 m to the side
+    points = np.array([[1.0, 2.35], [1.5, 2.2]])
+    unseen = control.points_ahead(pose, points, CONFIG)
+    assert unseen == pytest.approx(0.35 - CONFIG.robot_radius)
+    path = np.array([[1.0, 2.0 + y] for y in np.arange(0.0, 3.01, 0.05)])
+    held = control.follow(pose, path, CONFIG, unseen_ahead=unseen)
+    assert held.blocked and held.unseen and held.v == 0.0
+    # an obstacle reading as near holds it too, and then it is not the unseen space that held it
+    both = control.follow(pose, path, CONFIG, free_ahead=0.1, unseen_ahead=unseen)
+    assert both.blocked and not both.unseen
+    # unseen space 0.6 m ahead (inside slow_distance) does not slow the robot, a reading there does
+    far = control.points_ahead(pose, np.array([[1.0, 2.8]]), CONFIG)
+    assert control.follow(pose, path, CONFIG, unseen_ahead=far).v == pytest.approx(CONFIG.max_speed)
+    assert control.follow(pose, path, CONFIG, free_ahead=far).v < CONFIG.max_speed

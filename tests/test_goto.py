@@ -14,7 +14,7 @@ from spinoza.agent import Mode
 from spinoza.mapping import costmap as costmaps
 from spinoza.mapping.costmap import CostmapConfig, ShortTermLayer
 from spinoza.mapping.grid import GridConfig, OccupancyGrid
-from spinoza.navigation import planning
+from spinoza.navigation import goto, planning
 from spinoza.navigation.goto import GoalNavigator, GotoConfig, Unreachable, approach, why_unreachable
 from spinoza.sim.scenario import load_scenario
 from spinoza.simulation import Simulation
@@ -134,3 +134,75 @@ def test_beside_a_spurious_blocked_cell_an_exploration_does_not_end_at_once() ->
     for _ in range(200):
         sim.step()
     assert agent.mode == Mode.EXPLORE and world.collisions == 0
+
+
+def test_unknown_regions_keep_only_regions_of_the_stated_size() -> None:
+    unknown = np.zeros((10, 10), dtype=bool)
+    unknown[1:3, 1:3] = True  # 4 cells
+    unknown[5:10, 5] = True  # 5 cells, one region (8-connected with the next)
+    unknown[9, 6] = True
+    kept = goto.unknown_regions(unknown, 5)
+    assert kept.sum() == 6 and not kept[1:3, 1:3].any()
+    assert (goto.unknown_regions(unknown, 1) == unknown).all()
+
+
+def test_unseen_space_that_holds_the_robot_for_the_patience_becomes_an_obstacle() -> None:
+    values = np.zeros((60, 60), dtype=np.uint8)
+    values[0:45, 30:34] = 128  # an unknown band across the straight way (a blank wall's floor)
+    cm = costmaps.build(OccupancyGrid(values=values, resolution=RES), GRID, ShortTermLayer(), CONFIG)
+    assert cm.unknown[20, 30] and not cm.blocked.any()
+    start, goal = (20, 25), (20, 50)
+    navigator = goto.GoalNavigator(goal, GOTO)
+    step = navigator.replan(cm, start)
+    assert step.plan is not None and (20, 30) in step.plan.path  # straight through the unknown band
+    assert navigator.unseen is not None and navigator.unseen[20, 30]
+    # held by the band: one frame is not enough (GOTO.unseen_patience_frames = 2), two are
+    for _ in range(GOTO.unseen_patience_frames):
+        assert navigator.excluded is not None and not navigator.excluded.any()
+        navigator.held_by_unseen((20, 30))
+        step = navigator.replan(cm, start)
+    excluded = navigator.excluded
+    assert excluded is not None and excluded[20, 30] and excluded[12, 30] and not excluded[11, 30]
+    assert step.plan is not None and step.plan.path[-1] == goal
+    assert not any(excluded[cell] for cell in step.plan.path)
+    # the excluded cells are inflated as obstacles: the plan keeps the robot's radius from them
+    res = CONFIG.planner.resolution
+    gaps = [np.hypot(*(np.argwhere(excluded) - np.array(cell)).T).min() * res for cell in step.plan.path]
+    assert min(gaps) >= CONFIG.planner.robot_radius - 1e-9
+    # the excluded cells no longer stop the robot (they are obstacles now, not unseen space)
+    assert navigator.unseen is not None and not (navigator.unseen & excluded).any()
+    # a frame in which unseen space held the robot counts; one in which nothing did resets the count
+    navigator.held_by_unseen((30, 30))
+    navigator.replan(cm, start)
+    assert navigator.held_frames == 1
+    navigator.replan(cm, start)
+    assert navigator.held_frames == 0
+
+
+def test_a_goal_in_unseen_space_that_held_the_robot_is_given_up_as_goal_unseen() -> None:
+    values = np.zeros((60, 60), dtype=np.uint8)
+    values[0:45, 30:34] = 128  # the unknown band before a blank wall; the goal lies in it
+    cm = costmaps.build(OccupancyGrid(values=values, resolution=RES), GRID, ShortTermLayer(), CONFIG)
+    goal = (20, 31)
+    navigator = goto.GoalNavigator(goal, GOTO)
+    step = navigator.replan(cm, (20, 15))
+    assert step.plan is not None and step.plan.path[-1] == goal
+    for _ in range(GOTO.unseen_patience_frames):
+        navigator.held_by_unseen((20, 30))
+        step = navigator.replan(cm, (20, 15))
+    assert step.approaching and step.plan is not None  # the goal is an obstacle now: go near it
+    nearest = step.plan.path[-1]
+    for _ in range(GOTO.patience_frames):
+        step = navigator.replan(cm, nearest)
+    assert step.unreachable == goto.Unreachable.GOAL_UNSEEN
+    # a goal blocked by what the robot saw keeps its reason
+    seen = values.copy()
+    seen[20, 31] = 255
+    cm_seen = costmaps.build(OccupancyGrid(values=seen, resolution=RES), GRID, ShortTermLayer(), CONFIG)
+    plain = goto.GoalNavigator(goal, GOTO)
+    step = plain.replan(cm_seen, (20, 15))
+    assert step.approaching and step.plan is not None
+    nearest = step.plan.path[-1]
+    for _ in range(GOTO.patience_frames):
+        step = plain.replan(cm_seen, nearest)
+    assert step.unreachable == goto.Unreachable.GOAL_BLOCKED

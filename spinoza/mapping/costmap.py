@@ -25,7 +25,7 @@ Grid layout as everywhere (DESIGN 2): ``[row, col]``, row 0 at the map's minimum
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Final
 
 import numpy as np
@@ -123,6 +123,19 @@ class Costmap:
         return (
             self.origin[0] + (col + 0.5) * self.resolution,
             self.origin[1] + (row + 0.5) * self.resolution,
+        )
+
+    def with_blocked(self, cells: np.ndarray) -> Costmap:
+        """This costmap with ``cells`` (bool[R, C]) also blocked (and no longer unknown), its inflation
+        layer recomputed: a caller's own obstacles over the frame's costmap (the frame's is unchanged)."""
+        blocked = self.blocked | cells
+        clearance = obstacle_distance(blocked, self.config.planner.resolution)
+        return replace(
+            self,
+            blocked=blocked,
+            unknown=self.unknown & ~cells,
+            clearance=clearance,
+            multiplier=alpha(clearance, self.config.planner),
         )
 
     def cost(self) -> np.ndarray:

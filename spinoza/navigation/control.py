@@ -44,13 +44,15 @@ class ControlConfig:
 
 @dataclass(frozen=True)
 class Command:
-    """A unicycle command: v (m/s), w (rad/s); ``blocked`` when the safety stop held v at 0;
-    ``arrived`` when the robot is within the goal tolerance of the path's end."""
+    """A unicycle command: v (m/s), w (rad/s); ``blocked`` when the safety stop held v at 0, with
+    ``unseen`` when only unseen space held it; ``arrived`` when the robot is within the goal tolerance
+    of the path's end."""
 
     v: float
     w: float
     blocked: bool = False
     arrived: bool = False
+    unseen: bool = False
 
 
 def lookahead_point(pose: Pose2, path: np.ndarray, lookahead: float) -> tuple[float, float]:
@@ -78,19 +80,34 @@ def obstacle_ahead(
     return float(forward[inside].min() - config.robot_radius)
 
 
+def points_ahead(pose: Pose2, points: np.ndarray, config: ControlConfig) -> float:
+    """Free distance (m) ahead of the robot's front inside its swept corridor before any of
+    ``points`` (float[N, 2], world m, e.g. the centres of unknown cells); inf when none is there."""
+    local = pose.inverse().apply(points)
+    return obstacle_ahead(
+        np.arctan2(local[:, 1], local[:, 0]),
+        np.hypot(local[:, 0], local[:, 1]),
+        np.ones(len(local), bool),
+        config,
+    )
+
+
 def follow(
     pose: Pose2,
     path: np.ndarray,
     config: ControlConfig,
     free_ahead: float = math.inf,
     to_goal: bool = False,
+    unseen_ahead: float = math.inf,
 ) -> Command:
     """The command that follows ``path`` (float[N, 2] world points from near the robot to the goal).
 
     ``free_ahead`` (m) is :func:`obstacle_ahead` of the newest planar map. ``to_goal``: the path ends
     at a goal that must be reached (not at an exploration frontier, which the robot may look at from
     where it stops); near it the stop needs only the way left to arrive (to within the goal
-    tolerance) plus the corridor margin.
+    tolerance) plus the corridor margin. ``unseen_ahead`` (m): the free distance before space the map
+    has never seen (:func:`points_ahead` of unknown cells); it stops the robot as an obstacle does,
+    without slowing it before (a wall no stereo can see leaves the floor before it unknown).
     """
     if len(path) == 0:
         return Command(0.0, 0.0, arrived=True)
@@ -108,9 +125,9 @@ def follow(
     if to_goal:  # the way left to arrive (within the goal tolerance), and the margin
         to_arrive = math.hypot(goal[0] - pose.x, goal[1] - pose.y) - config.goal_tolerance
         needed = min(needed, to_arrive + config.corridor_margin)
-    if free_ahead <= needed:
+    if min(free_ahead, unseen_ahead) <= needed:
         w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
-        return Command(0.0, w, blocked=True)
+        return Command(0.0, w, blocked=True, unseen=free_ahead > needed)
     scale = min(
         1.0, (free_ahead - config.stop_distance) / max(config.slow_distance - config.stop_distance, 1e-9)
     )

@@ -15,7 +15,19 @@ the reason (:class:`Unreachable`):
 * ``goal_blocked``: the goal's cell is blocked, or closer to a blocked cell than the robot's body;
 * ``goal_enclosed``: the goal is free, but walled off from the robot;
 * ``robot_enclosed``: the robot is walled in (the cells it can reach are fewer than those around
-  the goal).
+  the goal);
+* ``goal_unseen``: the goal lies in unseen space that held the robot (below): the robot cannot
+  tell whether it is free, and does not drive there blind.
+
+The planner leads through unknown space (DESIGN 3), and the safety stop also stops the robot
+before unknown space in its corridor (:func:`spinoza.navigation.control.follow`'s ``unseen_ahead``;
+unknown regions of at least :attr:`GotoConfig.unknown_region_cells`, so that a speck amid clear floor
+does not): a wall no stereo can see (``stripes``' blank wall) leaves the floor before it unknown and
+gives the stop no reading. Usually the cameras, facing the way, clear it within a frame; when the
+unseen space still holds the robot after :attr:`GotoConfig.unseen_patience_frames` frames, the
+unknown cells within :data:`spinoza.navigation.explore.LOOK_EXCLUDE_CELLS` of where it held it
+become obstacles for this goal (:meth:`spinoza.mapping.costmap.Costmap.with_blocked`), while they
+stay unknown, and the robot plans round them.
 
 A robot inside the inflated zone first leaves it down the distance gradient
 (:func:`spinoza.navigation.escape.escape_multiplier`); a goal in the inflated zone but clear of the
@@ -30,10 +42,12 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
+import cv2
 import numpy as np
 
 from spinoza.mapping.costmap import Costmap
 from spinoza.navigation import escape, planning
+from spinoza.navigation.explore import LOOK_EXCLUDE_CELLS, disc_mask
 
 Cell = tuple[int, int]
 
@@ -44,6 +58,7 @@ class Unreachable(StrEnum):
     GOAL_BLOCKED = "goal_blocked"
     GOAL_ENCLOSED = "goal_enclosed"
     ROBOT_ENCLOSED = "robot_enclosed"
+    GOAL_UNSEEN = "goal_unseen"
 
 
 @dataclass(frozen=True)
@@ -52,13 +67,18 @@ class GotoConfig:
     map lets the robot (within ``approach_tolerance``, m) or making no progress, before the goal is
     unreachable (>= 1); ``body_radius`` (m): the robot's own radius, how close to a blocked cell a
     goal may lie; ``progress`` (m) how much nearer the robot must come within ``progress_frames``
-    frames (Nav2's progress checker: 0.5 m in 10 s) not to count as stuck."""
+    frames (Nav2's progress checker: 0.5 m in 10 s) not to count as stuck; ``unknown_region_cells``
+    the fewest cells of an unknown region that stops the robot (about its footprint), and
+    ``unseen_patience_frames`` the frames unseen space may hold it before it becomes an obstacle
+    (module docstring)."""
 
     patience_frames: int = 6
     body_radius: float = 0.20
     approach_tolerance: float = 0.15
     progress: float = 0.10
     progress_frames: int = 20
+    unknown_region_cells: int = 50
+    unseen_patience_frames: int = 2
 
     def __post_init__(self) -> None:
         if not (isinstance(self.patience_frames, int) and self.patience_frames >= 1):
@@ -135,6 +155,16 @@ def approach(multiplier: np.ndarray, start: Cell, goal: Cell, resolution: float)
     )
 
 
+def unknown_regions(unknown: np.ndarray, min_cells: int) -> np.ndarray:
+    """bool[R, C]: the unknown cells in 8-connected regions of at least ``min_cells`` cells."""
+    if min_cells <= 1 or not unknown.any():
+        return unknown
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(unknown.astype(np.uint8), connectivity=8)
+    big = stats[:, cv2.CC_STAT_AREA] >= min_cells
+    big[0] = False  # label 0: the known cells
+    return big[labels]
+
+
 class GoalNavigator:
     """Re-plans to one goal every frame and gives up only after its patience (module docstring)."""
 
@@ -144,10 +174,43 @@ class GoalNavigator:
         self.failures = 0
         self.nearest = math.inf  # m: the least distance to the goal by the way (module docstring)
         self.since_progress = 0  # frames since the robot last came nearer by `progress`
+        self.unseen: np.ndarray | None = None  # bool[R, C]: the unknown space that stops the robot
+        self.excluded: np.ndarray | None = None  # bool[R, C]: unseen space that held the robot
+        self.held_at: Cell | None = None  # the unseen cell that held the robot since the last frame
+        self.held_frames = 0  # frames in a row in which unseen space held the robot
+        self.resolution = 0.0  # m per cell of the last costmap
+
+    def _unseen_near_goal(self) -> bool:
+        """Whether the goal's cell or a cell within the robot's body of it is unseen space that held
+        the robot (then the goal is blocked by what the robot could not see, not by what it saw)."""
+        if self.excluded is None or not self.excluded.any():
+            return False
+        cells = math.ceil(self.config.body_radius / self.resolution) if self.resolution else 0
+        return bool(self.excluded[disc_mask(self.excluded.shape, self.goal, cells)].any())
+
+    def held_by_unseen(self, cell: Cell | None) -> None:
+        """Told by the follower which unseen cell held the robot this control period (None: none)."""
+        if cell is not None:
+            self.held_at = cell
 
     def replan(self, costmap: Costmap, start: Cell, new_frame: bool = True) -> GotoStep:
         """The plan from the robot's cell ``start`` on this frame's costmap; a failure counts towards
         the patience only on a ``new_frame`` (not when the goal was just set on the same map)."""
+        unknown = costmap.unknown
+        self.resolution = costmap.resolution
+        if self.excluded is None or self.excluded.shape != unknown.shape:
+            self.excluded = np.zeros(unknown.shape, dtype=bool)
+        if new_frame:
+            held = self.held_at is not None and bool(unknown[self.held_at])
+            self.held_frames = self.held_frames + 1 if held else 0
+            if held and self.held_frames >= self.config.unseen_patience_frames and self.held_at is not None:
+                self.excluded |= unknown & disc_mask(unknown.shape, self.held_at, LOOK_EXCLUDE_CELLS)
+                self.held_frames = 0
+            self.held_at = None
+        unobservable = self.excluded & unknown
+        if unobservable.any():  # the goto's own obstacles: unseen space that held the robot
+            costmap = costmap.with_blocked(unobservable)
+        self.unseen = unknown_regions(costmap.unknown, self.config.unknown_region_cells)
         mult = travel_multiplier(costmap, start, self.goal, self.config.body_radius)
         plan = None
         if not costmap.blocked[self.goal]:
@@ -173,4 +236,6 @@ class GoalNavigator:
         reason = None
         if self.failures >= self.config.patience_frames:
             reason = why_unreachable(costmap, mult, start, self.goal, self.config.body_radius)
+            if reason == Unreachable.GOAL_BLOCKED and self._unseen_near_goal():
+                reason = Unreachable.GOAL_UNSEEN
         return GotoStep(nearer, self.failures, reason, approaching=nearer is not None)
