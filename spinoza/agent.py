@@ -361,7 +361,7 @@ class Agent:
         if self.mode not in (Mode.GOTO, Mode.EXPLORE) or len(self.path_world) == 0:
             return Command(0.0, 0.0)
         pose = self.T_odom_robot
-        free = control.obstacle_ahead(*self._readings_now(pose), self.stages.control)
+        free, _ = control.points_ahead(pose, self.costmap.short_term.points, self.stages.control)
         to_goal = self.mode == Mode.GOTO  # a goal, or the standable cell nearest it: both to be reached
         unseen, unseen_cell = self._unseen_ahead(pose)
         command = control.follow(pose, self.path_world, self.stages.control, free, to_goal, unseen)
@@ -412,26 +412,10 @@ class Agent:
         rows, cols = rows + r0, cols + c0
         res, (ox, oy) = self.costmap.resolution, self.costmap.origin
         centres = np.column_stack([ox + (cols + 0.5) * res, oy + (rows + 0.5) * res])
-        free = control.points_ahead(pose, centres, cfg)
-        if not math.isfinite(free):
+        free, nearest = control.points_ahead(pose, centres, cfg)
+        if nearest is None:
             return math.inf, None
-        nearest = int(np.argmin(np.hypot(centres[:, 0] - pose.x, centres[:, 1] - pose.y)))
-        local = pose.inverse().apply(centres)
-        inside = (local[:, 0] > 0) & (np.abs(local[:, 1]) <= cfg.robot_radius + cfg.corridor_margin)
-        if inside.any():
-            k = np.flatnonzero(inside)
-            nearest = int(k[np.argmin(local[k, 0])])
         return free, (int(rows[nearest]), int(cols[nearest]))
-
-    def _readings_now(self, pose: Pose2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The costmap's short-term readings seen from the robot's current (odometry) pose: bearing
-        (rad), range (m), valid."""
-        points = pose.inverse().apply(self.costmap.short_term.points)
-        return (
-            np.arctan2(points[:, 1], points[:, 0]),
-            np.hypot(points[:, 0], points[:, 1]),
-            np.ones(len(points), dtype=bool),
-        )
 
     def _distance_remaining(self) -> float:
         if len(self.path_world) == 0:

@@ -77,8 +77,8 @@ def test_unseen_space_in_the_corridor_stops_the_robot_without_slowing_it_before(
     pose = Pose2(1.0, 2.0, math.pi / 2)  # facing +y
     # unknown cell centres: one 0.35 m ahead (0.15 m before the front), one 0.5 m to the side
     points = np.array([[1.0, 2.35], [1.5, 2.2]])
-    unseen = control.points_ahead(pose, points, CONFIG)
-    assert unseen == pytest.approx(0.35 - CONFIG.robot_radius)
+    unseen, nearest = control.points_ahead(pose, points, CONFIG)
+    assert unseen == pytest.approx(0.35 - CONFIG.robot_radius) and nearest == 0
     path = np.array([[1.0, 2.0 + y] for y in np.arange(0.0, 3.01, 0.05)])
     held = control.follow(pose, path, CONFIG, unseen_ahead=unseen)
     assert held.blocked and held.unseen and held.v == 0.0
@@ -86,6 +86,6 @@ def test_unseen_space_in_the_corridor_stops_the_robot_without_slowing_it_before(
     both = control.follow(pose, path, CONFIG, free_ahead=0.1, unseen_ahead=unseen)
     assert both.blocked and not both.unseen
     # unseen space 0.6 m ahead (inside slow_distance) does not slow the robot, a reading there does
-    far = control.points_ahead(pose, np.array([[1.0, 2.8]]), CONFIG)
+    far, _ = control.points_ahead(pose, np.array([[1.0, 2.8]]), CONFIG)
     assert control.follow(pose, path, CONFIG, unseen_ahead=far).v == pytest.approx(CONFIG.max_speed)
     assert control.follow(pose, path, CONFIG, free_ahead=far).v < CONFIG.max_speed

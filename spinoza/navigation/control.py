@@ -71,25 +71,34 @@ def obstacle_ahead(
 ) -> float:
     """Free distance (m) ahead of the robot's front inside its swept corridor, from planar-map
     readings (bearing rad and horizontal range m in the robot frame); inf when nothing is there."""
-    ok = valid & np.isfinite(distance)
-    forward = distance[ok] * np.cos(bearing[ok])
-    lateral = distance[ok] * np.sin(bearing[ok])
-    inside = (forward > 0) & (np.abs(lateral) <= config.robot_radius + config.corridor_margin)
-    if not np.any(inside):
-        return math.inf
-    return float(forward[inside].min() - config.robot_radius)
+    return _nearest_in_corridor(bearing, distance, valid, config)[0]
 
 
-def points_ahead(pose: Pose2, points: np.ndarray, config: ControlConfig) -> float:
+def points_ahead(pose: Pose2, points: np.ndarray, config: ControlConfig) -> tuple[float, int | None]:
     """Free distance (m) ahead of the robot's front inside its swept corridor before any of
-    ``points`` (float[N, 2], world m, e.g. the centres of unknown cells); inf when none is there."""
+    ``points`` (float[N, 2], world m: short-term readings, the centres of unknown cells), and the
+    index of the point that bounds it; (inf, None) when none is there."""
     local = pose.inverse().apply(points)
-    return obstacle_ahead(
+    return _nearest_in_corridor(
         np.arctan2(local[:, 1], local[:, 0]),
         np.hypot(local[:, 0], local[:, 1]),
         np.ones(len(local), bool),
         config,
     )
+
+
+def _nearest_in_corridor(
+    bearing: np.ndarray, distance: np.ndarray, valid: np.ndarray, config: ControlConfig
+) -> tuple[float, int | None]:
+    """:func:`obstacle_ahead` and the index (into the inputs) of the reading that bounds it."""
+    ok = np.flatnonzero(valid & np.isfinite(distance))
+    forward = distance[ok] * np.cos(bearing[ok])
+    lateral = distance[ok] * np.sin(bearing[ok])
+    inside = np.flatnonzero((forward > 0) & (np.abs(lateral) <= config.robot_radius + config.corridor_margin))
+    if inside.size == 0:
+        return math.inf, None
+    nearest = inside[np.argmin(forward[inside])]
+    return float(forward[nearest] - config.robot_radius), int(ok[nearest])
 
 
 def follow(

@@ -178,14 +178,13 @@ class GoalNavigator:
         self.excluded: np.ndarray | None = None  # bool[R, C]: unseen space that held the robot
         self.held_at: Cell | None = None  # the unseen cell that held the robot since the last frame
         self.held_frames = 0  # frames in a row in which unseen space held the robot
-        self.resolution = 0.0  # m per cell of the last costmap
 
-    def _unseen_near_goal(self) -> bool:
+    def _unseen_near_goal(self, resolution: float) -> bool:
         """Whether the goal's cell or a cell within the robot's body of it is unseen space that held
         the robot (then the goal is blocked by what the robot could not see, not by what it saw)."""
         if self.excluded is None or not self.excluded.any():
             return False
-        cells = math.ceil(self.config.body_radius / self.resolution) if self.resolution else 0
+        cells = math.ceil(self.config.body_radius / resolution)
         return bool(self.excluded[disc_mask(self.excluded.shape, self.goal, cells)].any())
 
     def held_by_unseen(self, cell: Cell | None) -> None:
@@ -197,16 +196,17 @@ class GoalNavigator:
         """The plan from the robot's cell ``start`` on this frame's costmap; a failure counts towards
         the patience only on a ``new_frame`` (not when the goal was just set on the same map)."""
         unknown = costmap.unknown
-        self.resolution = costmap.resolution
         if self.excluded is None or self.excluded.shape != unknown.shape:
             self.excluded = np.zeros(unknown.shape, dtype=bool)
         if new_frame:
-            held = self.held_at is not None and bool(unknown[self.held_at])
-            self.held_frames = self.held_frames + 1 if held else 0
-            if held and self.held_frames >= self.config.unseen_patience_frames and self.held_at is not None:
-                self.excluded |= unknown & disc_mask(unknown.shape, self.held_at, LOOK_EXCLUDE_CELLS)
+            held_at, self.held_at = self.held_at, None
+            if held_at is not None and unknown[held_at]:
+                self.held_frames += 1
+                if self.held_frames >= self.config.unseen_patience_frames:
+                    self.excluded |= unknown & disc_mask(unknown.shape, held_at, LOOK_EXCLUDE_CELLS)
+                    self.held_frames = 0
+            else:
                 self.held_frames = 0
-            self.held_at = None
         unobservable = self.excluded & unknown
         if unobservable.any():  # the goto's own obstacles: unseen space that held the robot
             costmap = costmap.with_blocked(unobservable)
@@ -236,6 +236,6 @@ class GoalNavigator:
         reason = None
         if self.failures >= self.config.patience_frames:
             reason = why_unreachable(costmap, mult, start, self.goal, self.config.body_radius)
-            if reason == Unreachable.GOAL_BLOCKED and self._unseen_near_goal():
+            if reason == Unreachable.GOAL_BLOCKED and self._unseen_near_goal(costmap.resolution):
                 reason = Unreachable.GOAL_UNSEEN
         return GotoStep(nearer, self.failures, reason, approaching=nearer is not None)
