@@ -4,7 +4,8 @@ download: ``executable_path`` is /usr/bin/chromium, which ``.ci/run`` installs w
 Loads the dashboard of a live server (uvicorn on a free loopback port, simulation at 20x, viser on
 another free port), clicks the map to set a goal and sees the robot reach it, draws a box by dragging
 and finds it in ``GET /api/obstacles``; then loads the viser page and finds the occupancy grid's
-colours on its canvas. Then the true world on the map: ``maze``'s walls where the scenario has them,
+colours on its canvas, and sees the dashboard make viser's frame only once its panel is in view.
+Then the true world on the map: ``maze``'s walls where the scenario has them,
 ``people``'s walkers where ``GET /api/world/movers`` has them (and again after they walked on), the
 status line's wording of each outcome, and the map's scale bar. Screenshots go to
 ``test-artifacts/``; those of ``maze`` and ``people`` also to ``web/`` for the README.
@@ -158,14 +159,19 @@ def test_the_viser_view_loads_shows_the_grid_and_is_embedded_in_the_dashboard(se
 
         assert wait_for(grid_seen, 120), f"no occupancy grid on the viser canvas (see {shot})"
 
-        # the same view, embedded in the dashboard: the frame holds viser's client and its canvas
-        # (no screenshot of it: software WebGL in a frame makes page screenshots take minutes)
+        # the same view, embedded in the dashboard once its panel is in view. The frame is made only
+        # then (none before), and it loads viser's page; what that page draws is checked above: once
+        # the frame is in view, software WebGL holds the page's thread for minutes, so nothing here
+        # waits on the frame's content (Playwright's list of frames is kept by the browser).
         page.goto(server + "/")
+        page.wait_for_function("document.getElementById('map').width > 0")
+        assert page.locator("#viser-frame").count() == 0
+        page.locator("#viser").scroll_into_view_if_needed()
         frame = page.locator("#viser-frame")
         frame.wait_for(timeout=20_000)
         assert frame.get_attribute("src") == viser_url
-        frame.scroll_into_view_if_needed()
-        page.frame_locator("#viser-frame").locator("canvas").first.wait_for(timeout=60_000)
+        loaded = wait_for(lambda: any(f.url == viser_url for f in page.frames), 60)
+        assert loaded, "the frame did not load viser"
         browser.close()
 
 

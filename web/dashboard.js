@@ -798,6 +798,21 @@
 
   // -- the viser view ------------------------------------------------------------------------------
   // The server says on which port viser listens (GET /api/viewer); it is on this same host.
+  // The frame is made when its panel first comes into view: viser's WebGL is the page's heaviest
+  // part (on a machine without a GPU its software rendering can hold the page for seconds), and a
+  // user who only drives from the map should not pay for it.
+  function embedViewerWhenSeen() {
+    const holder = document.getElementById("viser");
+    if (!("IntersectionObserver" in window)) { embedViewer(); return; }
+    const observer = new IntersectionObserver((entries) => {
+      if (entries.some((entry) => entry.isIntersecting)) {
+        observer.disconnect();
+        embedViewer();
+      }
+    });
+    observer.observe(holder);
+  }
+
   async function embedViewer() {
     const holder = document.getElementById("viser");
     try {
@@ -831,7 +846,7 @@
   pollMovers();
   connect();
   refreshImages();
-  embedViewer();
+  embedViewerWhenSeen();
   window.setInterval(refreshMap, MAP_MS);
   window.setInterval(refreshObstacles, OBSTACLES_MS);
   window.setInterval(refreshImages, IMAGES_MS);
