@@ -162,7 +162,7 @@ def unknown_regions(unknown: np.ndarray, min_cells: int) -> np.ndarray:
     _, labels, stats, _ = cv2.connectedComponentsWithStats(unknown.astype(np.uint8), connectivity=8)
     big = stats[:, cv2.CC_STAT_AREA] >= min_cells
     big[0] = False  # label 0: the known cells
-    return big[labels]
+    return big[np.asarray(labels, dtype=np.intp)]
 
 
 class GoalNavigator:
