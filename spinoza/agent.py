@@ -310,6 +310,7 @@ class Agent:
             planar.range_far,
             planar.valid,
             self.stages.grid,
+            planar.floor_range,
         )
         ok = planar.valid & np.isfinite(planar.range)
         heading = pose.theta + planar.bearing[ok]

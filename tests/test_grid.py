@@ -257,9 +257,9 @@ def test_beyond_range_guards_only_rays_that_only_clear_and_all_guards_every_ray(
 
 
 def test_the_paper_rule_ignores_the_guarded_fields() -> None:
-    odd = dataclasses.replace(PAPER, guard="all", miss_step=7, clear_margin=2.0)
+    odd = dataclasses.replace(PAPER, guard="all", miss_step=7, clear_margin=2.0, floor_bound="all")
     for config in (PAPER, odd):
-        out = grid.update(marked_three_times(config), Pose2(2.5, 5.5, 0.0), *THROUGH, config)
+        out = grid.update(marked_three_times(config), Pose2(2.5, 5.5, 0.0), *THROUGH, config, np.ones(1))
         assert out.values[5].tolist() == [128, 128, 8, 8, 8, 8, 188, 98, 128, 128]
 
 
@@ -274,6 +274,33 @@ def test_an_asymmetric_miss_step_clears_by_less() -> None:
     config = dataclasses.replace(CFG, update="guarded", miss_step=10)
     out = grid.update(empty10(config), Pose2(2.5, 5.5, 0.0), *EAST, config)
     assert out.values[5, 2:9].tolist() == [118] * 4 + [158] * 3
+
+
+# the floor bound: a ray clears no cell beyond where its column sees the floor
+FLOOR = dataclasses.replace(GUARDED, guard="off", floor_bound="beyond_range")
+
+
+def test_a_reading_beyond_range_clears_only_as_far_as_its_column_sees_the_floor() -> None:
+    floor = np.array([2.6])
+    out = grid.update(empty10(FLOOR), Pose2(2.5, 5.5, 0.0), *THROUGH, FLOOR, floor)
+    # the cells left by 2.6 m (cols 2..4, left at 0.5, 1.5, 2.5); col 5 (left at 3.5) is untouched
+    assert out.values[5].tolist() == [128, 128, 98, 98, 98, 128, 128, 128, 128, 128]
+    paper = grid.update(empty10(PAPER), Pose2(2.5, 5.5, 0.0), *THROUGH, PAPER, floor)
+    assert paper.values[5].tolist() == [128, 128, 98, 98, 98, 98, 98, 98, 128, 128]  # to 6 m
+    # a column that sees no floor (0) clears nothing; a range sensor's (inf) clears to max_range
+    none = grid.update(empty10(FLOOR), Pose2(2.5, 5.5, 0.0), *THROUGH, FLOOR, np.zeros(1))
+    assert none.values[5].tolist() == [128] * 10
+    laser = grid.update(empty10(FLOOR), Pose2(2.5, 5.5, 0.0), *THROUGH, FLOOR, np.full(1, np.inf))
+    np.testing.assert_array_equal(laser.values, paper.values)
+
+
+def test_beyond_range_bounds_only_rays_that_only_clear_and_all_bounds_every_ray() -> None:
+    floor = np.array([2.6])
+    out = grid.update(empty10(FLOOR), Pose2(2.5, 5.5, 0.0), *FRONT, FLOOR, floor)
+    assert out.values[5, 2:7].tolist() == [98, 98, 98, 98, 158]  # near 3.6: as the paper's rule
+    every = dataclasses.replace(FLOOR, floor_bound="all")
+    out = grid.update(empty10(every), Pose2(2.5, 5.5, 0.0), *FRONT, every, floor)
+    assert out.values[5, 2:7].tolist() == [98, 98, 98, 128, 158]  # col 5 is left at 3.5 > 2.6
 
 
 # -- grids and classes -----------------------------------------------------------------------------
@@ -429,11 +456,18 @@ def test_bad_readings_are_refused_naming_the_field(reading: tuple[float, float, 
         ({"miss_step": 0}, "miss_step"),
         ({"clear_margin": -0.1}, "clear_margin"),
         ({"guard": "some"}, "guard"),
+        ({"floor_bound": "some"}, "floor_bound"),
     ],
 )
 def test_bad_config_is_refused_naming_the_field(kwargs: dict[str, float], field: str) -> None:
     with pytest.raises(ValueError, match=field):
         grid.GridConfig(**kwargs)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("floor", [[-1.0], [math.nan], [1.0, 2.0]])
+def test_a_bad_floor_range_is_refused_naming_it(floor: list[float]) -> None:
+    with pytest.raises(ValueError, match="floor_range"):
+        grid.update(empty10(FLOOR), Pose2(2.5, 5.5, 0.0), *THROUGH, FLOOR, np.array(floor))
 
 
 def test_a_grid_of_the_wrong_type_is_refused() -> None:

@@ -527,6 +527,37 @@ def test_planar_map_of_a_matched_wall_gives_its_distance() -> None:
     np.testing.assert_allclose(pm.range[cols], expected, rtol=1e-9)
 
 
+def test_floor_range_is_the_third_farthest_floor_consistent_pixel_or_the_lowest_row() -> None:
+    # a level camera 0.1 m up, horizon at row 1.5: the floor's disparity at row y is
+    # fx b (y - cy) / (fy h) = y - 1.5 px; row 9 is the image's lowest
+    geometry = RigGeometry(fx=50.0, fy=50.0, cx=1.0, cy=1.5, baseline=0.1, camera_height=0.1)
+    rows = np.arange(10, dtype=np.float32)[:, None]
+    winner = np.repeat(rows - 1.5, 4, axis=1)
+    reason = np.full((10, 4), Reason.FLOOR, dtype=np.uint8)
+    reason[:4] = Reason.LOW_CONFIDENCE  # above row 4: nothing seen (rows 0, 1 look up at the sky)
+    reason[0, :] = Reason.FLOOR  # above the horizon: never floor evidence, whatever the winner
+    winner[:, 1] += 1.0  # column 1: matches 1 px nearer than the floor (an obstacle's foot): none count
+    winner[4, 1] = 2.5  # ... but one, and one stray pixel is not enough
+    reason[6:, 2] = Reason.LOW_CONFIDENCE  # column 2: only two floor pixels (rows 4, 5)
+    reason[:, 3] = Reason.BORDER  # column 3: nothing judged
+    result = StereoResult(np.full((10, 4), np.nan, np.float32), winner, np.ones((10, 4), np.float32), reason)
+    floor = stereo.floor_range(result, geometry)
+
+    def on_floor(col: int, row: int) -> float:
+        point = robot_point(geometry, col, row, row - 1.5)
+        assert point[2] == pytest.approx(0.0, abs=1e-12)
+        return math.hypot(point[0], point[1])
+
+    # column 0: rows 4, 5, 6 are its three farthest floor pixels: the floor at row 6 (d = 4.5);
+    # the others have no three: the floor at the lowest row, 9 (d = 7.5), as nearer is out of view
+    for col, row in ((0, 6), (1, 9), (2, 9), (3, 9)):
+        assert floor[col] == pytest.approx(on_floor(col, row), rel=1e-12)
+    np.testing.assert_array_equal(planar_map(result, geometry).floor_range, floor)
+    # a camera whose lowest row looks level or up sees no floor: nothing bounds its rays
+    up = dataclasses.replace(geometry, cy=12.0)
+    assert stereo.floor_range(result, up).tolist() == [math.inf] * 4
+
+
 # --- LoG and bad input ----------------------------------------------------------------------------
 
 

@@ -124,7 +124,8 @@ def run(
                     events[cell].append((frames, int(previous[cell]), int(now[cell]), causes[k]))
         previous = now.copy()
     summary = monitor.summary(sim)
-    summary["grid"] = {k: getattr(cfg, k) for k in ("update", "guard", "miss_step", "clear_margin")}
+    fields = ("update", "guard", "miss_step", "clear_margin", "floor_bound")
+    summary["grid"] = {k: getattr(cfg, k) for k in fields}
     if attribute:
         summary["attribution"] = _report(agent.classes(), truth, events, cfg.clear_threshold)
     return summary

@@ -48,6 +48,14 @@ as one over-long ray through an obstacle whose pixels were rejected is the main 
 behind the first one that was blocked before the frame. ``update="paper"`` (the default) is the rule
 above exactly.
 
+With ``update="guarded"`` a ``floor_bound`` also bounds each ray by its column's ``floor_range`` (the
+planar map's: how far the column sees the floor, and never less than where the floor enters the
+image; see :func:`spinoza.perception.stereo.floor_range`): the ray clears no cell it leaves beyond
+that range. An obstacle that stands between the robot and the floor it sees would have hidden that
+floor, even when its own pixels were all rejected, so a ray no longer clears through it.
+``"beyond_range"`` bounds the rays of readings beyond ``max_range`` (the main cause), ``"all"`` every
+ray. Marking is never bounded. A range sensor's planar map has ``floor_range = inf``: no bound.
+
 The maximum mapping range (:data:`MAX_RANGE`, 2 m), like Nav2's ``obstacle_max_range``: a stereo range
 is ``Z = f b / d``, so a disparity error of ``dd`` px is a range error of ``Z^2 dd / (f b)``. On
 Spinoza's rig (128 px across an 80 deg field, ``f = 64 / tan 40 deg = 76.3 px``, ``b = 0.10 m``,
@@ -119,6 +127,8 @@ UpdateRule = Literal["paper", "guarded"]
 UPDATE_RULES: Final = ("paper", "guarded")
 Guard = Literal["off", "beyond_range", "all"]
 GUARDS: Final = ("off", "beyond_range", "all")
+FloorBound = Literal["off", "beyond_range", "all"]
+FLOOR_BOUNDS: Final = ("off", "beyond_range", "all")
 _NO_GUARD: Final = VALUE_MAX + 1  # a guard value no cell reaches: rays clear through everything
 
 
@@ -152,12 +162,14 @@ class GridConfig:
             edge lies beyond ``max_range`` (which only clear), ``"all"`` every ray, ``"off"`` none.
         miss_step: (``guarded``) how far a cleared cell steps down (``step``: symmetric).
         clear_margin: (``guarded``) m before a reading's near point within which its ray clears nothing.
+        floor_bound: (``guarded``) which rays clear no cell beyond their column's ``floor_range``
+            (module docstring): ``"off"``, ``"beyond_range"`` or ``"all"``.
 
     Raises:
         ValueError: naming the field, when a value is out of range (``0 <= clear_threshold < initial <
             blocked_threshold <= 255``, ``1 <= step, miss_step <= 255``, positive finite lengths, a
             finite ``clear_margin >= 0``, an ``update`` in :data:`UPDATE_RULES`, a ``guard`` in
-            :data:`GUARDS`).
+            :data:`GUARDS`, a ``floor_bound`` in :data:`FLOOR_BOUNDS`).
     """
 
     resolution: float = RESOLUTION
@@ -171,8 +183,13 @@ class GridConfig:
     guard: Guard = "beyond_range"
     miss_step: int = GUARDED_MISS_STEP
     clear_margin: float = 0.0
+    floor_bound: FloorBound = "off"
 
     def __post_init__(self) -> None:
+        if self.floor_bound not in FLOOR_BOUNDS:
+            raise ValueError(
+                f"GridConfig.floor_bound must be one of {FLOOR_BOUNDS}, not {self.floor_bound!r}"
+            )
         if self.update not in UPDATE_RULES:
             raise ValueError(f"GridConfig.update must be one of {UPDATE_RULES}, not {self.update!r}")
         if self.guard not in GUARDS:
@@ -433,8 +450,8 @@ def _trace(
 
 @numba.njit(cache=True, nogil=True)
 def _update_kernel(
-    values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, max_range, step, miss_step, margin, guard,
-    guard_gap,
+    values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, bound, max_range, step, miss_step,
+    margin, guard, guard_gap,
 ):  # fmt: skip # pragma: no cover - compiled
     """Trace every valid reading, then step each flagged cell once: uint8[rows, cols] in, a new one out.
 
@@ -465,7 +482,7 @@ def _update_kernel(
             continue
         marking = near[i] <= max_range
         t_mark = min(far[i], max_range)
-        t_clear = near[i] - margin if marking else max_range
+        t_clear = min(near[i] - margin if marking else max_range, bound[i])
         n = _trace(
             values,
             flags,
@@ -544,6 +561,7 @@ def update(
     range_far: np.ndarray,
     valid: np.ndarray,
     config: GridConfig | None = None,
+    floor_range: np.ndarray | None = None,
 ) -> OccupancyGrid:
     """One frame's update of the grid from a planar map (rules in the module docstring).
 
@@ -556,6 +574,9 @@ def update(
         range_far: float64[N] (m), the far edge (d - 0.5); may be ``inf``.
         valid: bool[N]; invalid entries are ignored, whatever the other arrays hold there.
         config: step, max_range and footprint_radius are used; the grid's own resolution is.
+        floor_range: float64[N] (m), how far each column is seen free along the floor
+            (:attr:`spinoza.perception.stereo.PlanarMap.floor_range`; ``inf``: no bound); read only by
+            the guarded rule with a ``floor_bound``, and ignored when None.
 
     Returns:
         A new grid with the same shape, resolution and origin.
@@ -595,6 +616,19 @@ def update(
         if index.size:
             i = int(index[0])
             raise ValueError(f"{name}[{i}] = {float(shown[name][i])!r} {reason} (valid readings only)")
+    bound = np.full(b.shape, np.inf)  # m along each ray beyond which it clears nothing
+    if cfg.update == "guarded" and cfg.floor_bound != "off" and floor_range is not None:
+        floor = np.asarray(floor_range, dtype=np.float64)
+        if floor.shape != b.shape:
+            raise ValueError(f"floor_range must have the readings' shape {b.shape}, got {floor.shape}")
+        index = np.flatnonzero(ok & ~(floor >= 0))
+        if index.size:
+            i = int(index[0])
+            raise ValueError(
+                f"floor_range[{i}] = {float(floor[i])!r} is negative or NaN (valid readings only)"
+            )
+        applies = ok if cfg.floor_bound == "all" else ok & (near > cfg.max_range)
+        bound = np.where(applies, floor, np.inf)
     values = _update_kernel(
         grid.values,
         float(pose.x),
@@ -607,6 +641,7 @@ def update(
         near,
         far,
         ok,
+        np.ascontiguousarray(bound),
         float(cfg.max_range),
         *_rule(cfg),
     )

@@ -126,4 +126,5 @@ def planar_from_scan(scan: RangeScan, geometry: RigGeometry) -> PlanarMap:
         range_near=rng,
         range_far=rng + scan.resolution / 2,
         valid=valid,
+        floor_range=np.full(len(valid), np.inf),  # a range sensor's ray is its own free-space evidence
     )

@@ -255,6 +255,13 @@ class PlanarMap:
       at d + 0.5 and ``range_far`` at d - 0.5 (``inf`` when d - 0.5 <= 0): the interval the quantised
       disparity allows. NaN when none.
     * ``valid`` bool: the column has a valid pixel.
+    * ``floor_range`` float64 (m): how far the column's view is free along the floor (:func:`floor_range`):
+      the horizontal range of the floor at the row of its :data:`FLOOR_SUPPORT`-th farthest
+      *floor-consistent* pixel (one rejected as floor whose winning disparity is within
+      :data:`FLOOR_TOLERANCE` of the floor's own at its row), and never less than the floor's range at
+      the column's lowest row in view (the floor nearer than that is out of view); ``inf`` for a range
+      sensor, whose ray is its own evidence. An obstacle standing between the robot and that floor
+      would have hidden it, whatever its own pixels did.
     """
 
     disparity: np.ndarray
@@ -264,7 +271,14 @@ class PlanarMap:
     range_near: np.ndarray
     range_far: np.ndarray
     valid: np.ndarray
+    floor_range: np.ndarray
 
+
+# A floor-consistent pixel's winner lies within this of the floor's disparity at its row (px): the floor
+# rule's own slack (StereoConfig.floor_slack), so that a mismatch on an obstacle's face rarely passes.
+FLOOR_TOLERANCE = 0.5
+# the floor range is that of the third farthest floor-consistent pixel: two stray ones move nothing
+FLOOR_SUPPORT = 3
 
 # Kernel layout. The reference LoG is zero-padded on the right to a width ``wp`` (a multiple of
 # VECTOR_ALIGN) and every view's LoG is zero-padded by (pad_x, pad_y) on all sides, so that every row
@@ -1159,6 +1173,7 @@ def planar_map(
         if has.any():
             d[has] = np.nanmedian(np.where(member, disparity, np.nan)[:, has], axis=0)
     xs, ys = cols.astype(np.float64), row.astype(np.float64)
+    floor = floor_range(result, geometry)
     rng, bearing = _range_bearing(geometry, xs, ys, d)
     near, _ = _range_bearing(geometry, xs, ys, d + 0.5)
     far, _ = _range_bearing(geometry, xs, ys, d - 0.5)
@@ -1170,4 +1185,44 @@ def planar_map(
         range_near=np.where(valid, near, np.nan),
         range_far=np.where(valid, far, np.nan),
         valid=valid,
+        floor_range=floor,
     )
+
+
+def floor_range(
+    result: StereoResult,
+    geometry: RigGeometry,
+    tolerance: float = FLOOR_TOLERANCE,
+    support: int = FLOOR_SUPPORT,
+) -> np.ndarray:
+    """Per column, the horizontal range (m, float64[W]) up to which the column's view is free along
+    the floor (see :class:`PlanarMap`).
+
+    It is the larger of two ranges: the floor's at the row of the ``support``-th topmost pixel that was
+    rejected as floor with a winner within ``tolerance`` px of the floor's disparity at its row, and
+    the floor's at the image's lowest row: the floor nearer than that is out of the camera's view, so
+    it is no evidence either way (a column whose lowest rows the matcher could not judge, as
+    :attr:`Reason.BORDER`, still has them in view). ``inf`` when the lowest row does
+    not look down to the floor.
+    """
+    height, width = result.reason.shape
+    ys = np.arange(height, dtype=np.float64)
+    drop = math.cos(geometry.tilt) * (ys - geometry.cy) / geometry.fy + math.sin(geometry.tilt)
+    # a floor point h = camera_height - (f b / d) drop = 0: d = f b drop / camera_height
+    d_floor = np.where(drop > 0, geometry.fx * geometry.baseline * drop / geometry.camera_height, np.nan)
+    cols = np.arange(width, dtype=np.float64)
+    if drop[-1] > 0:
+        out, _ = _range_bearing(geometry, cols, np.full(width, height - 1.0), np.full(width, d_floor[-1]))
+    else:
+        out = np.full(width, np.inf)
+    with np.errstate(invalid="ignore"):
+        consistent = (result.reason == REASON_FLOOR) & (
+            np.abs(result.winner - d_floor[:, None].astype(np.float32)) <= tolerance
+        )
+    counts = np.cumsum(consistent, axis=0)  # from the top row: the farthest floor first
+    found = np.flatnonzero(counts[-1] >= support)
+    if found.size:
+        rows = np.argmax(counts[:, found] >= support, axis=0)
+        rng, _ = _range_bearing(geometry, cols[found], rows.astype(np.float64), d_floor[rows])
+        out[found] = np.maximum(out[found], rng)
+    return out
