@@ -256,6 +256,19 @@ def test_beyond_range_guards_only_rays_that_only_clear_and_all_guards_every_ray(
     assert out.values[5, 6:9].tolist() == [188, 98, 128]
 
 
+def test_with_guard_frames_2_a_cell_blocked_by_one_frame_stops_no_ray() -> None:
+    two = dataclasses.replace(GUARDED, guard_frames=2)
+    once = grid.update(empty10(two), Pose2(2.5, 5.5, 0.0), *FRONT, two)  # col 6 marked once: 158
+    out = grid.update(once, Pose2(2.5, 5.5, 0.0), *THROUGH, two)
+    assert out.values[5, 6:8].tolist() == [128, 98]  # the ray clears col 6 and goes on to col 7
+    out = grid.update(once, Pose2(2.5, 5.5, 0.0), *THROUGH, GUARDED)
+    assert out.values[5, 6:8].tolist() == [128, 128]  # guard_frames 1: col 6 stops it
+    # marked three times (218): both stop the ray
+    for config in (two, GUARDED):
+        out = grid.update(marked_three_times(config), Pose2(2.5, 5.5, 0.0), *THROUGH, config)
+        assert out.values[5, 6:8].tolist() == [188, 128]
+
+
 def test_the_paper_rule_ignores_the_guarded_fields() -> None:
     odd = dataclasses.replace(PAPER, guard="all", miss_step=7, clear_margin=2.0, floor_bound="all")
     for config in (PAPER, odd):
@@ -457,6 +470,7 @@ def test_bad_readings_are_refused_naming_the_field(reading: tuple[float, float, 
         ({"clear_margin": -0.1}, "clear_margin"),
         ({"guard": "some"}, "guard"),
         ({"floor_bound": "some"}, "floor_bound"),
+        ({"guard_frames": 0}, "guard_frames"),
     ],
 )
 def test_bad_config_is_refused_naming_the_field(kwargs: dict[str, float], field: str) -> None:

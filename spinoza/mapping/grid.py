@@ -164,6 +164,9 @@ class GridConfig:
         clear_margin: (``guarded``) m before a reading's near point within which its ray clears nothing.
         floor_bound: (``guarded``) which rays clear no cell beyond their column's ``floor_range``
             (module docstring): ``"off"``, ``"beyond_range"`` or ``"all"``.
+        guard_frames: (``guarded``) a cell stops a guarded ray once its value before the frame is at
+            least ``blocked_threshold + (guard_frames - 1) * step``: 1, once it is blocked; 2, once
+            marked by one frame more than that (a phantom of one frame stops nothing).
 
     Raises:
         ValueError: naming the field, when a value is out of range (``0 <= clear_threshold < initial <
@@ -184,6 +187,7 @@ class GridConfig:
     miss_step: int = GUARDED_MISS_STEP
     clear_margin: float = 0.0
     floor_bound: FloorBound = "off"
+    guard_frames: int = 1
 
     def __post_init__(self) -> None:
         if self.floor_bound not in FLOOR_BOUNDS:
@@ -210,6 +214,8 @@ class GridConfig:
             value = getattr(self, name)
             if not _is_int(value) or not VALUE_MIN <= value <= VALUE_MAX:
                 raise ValueError(f"GridConfig.{name} must be an integer in 0..255, not {value!r}")
+        if not _is_int(self.guard_frames) or self.guard_frames < 1:
+            raise ValueError(f"GridConfig.guard_frames must be an integer >= 1, not {self.guard_frames!r}")
         for name in ("step", "miss_step"):
             if getattr(self, name) < 1:
                 raise ValueError(f"GridConfig.{name} must be at least 1, not {getattr(self, name)}")
@@ -547,7 +553,12 @@ def _rule(cfg: GridConfig) -> tuple[int, int, float, int, float]:
     """The kernel's (step, miss_step, margin, guard, guard_gap) for a config's update rule."""
     if cfg.update == "paper":
         return int(cfg.step), int(cfg.step), 0.0, _NO_GUARD, 0.0
-    guard = _NO_GUARD if cfg.guard == "off" else int(cfg.blocked_threshold)
+    # a cell guards once it is blocked by guard_frames more marking frames than clearing ones
+    guard = (
+        _NO_GUARD
+        if cfg.guard == "off"
+        else min(int(cfg.blocked_threshold) + (int(cfg.guard_frames) - 1) * int(cfg.step), VALUE_MAX)
+    )
     # a marking ray is guarded only when its near point lies more than guard_gap beyond the cell
     guard_gap = 0.0 if cfg.guard == "all" else math.inf
     return int(cfg.step), int(cfg.miss_step), float(cfg.clear_margin), guard, guard_gap
