@@ -311,6 +311,8 @@ class Agent:
             planar.valid,
             self.stages.grid,
             planar.floor_range,
+            planar.floor_seen,
+            planar.floor_bearing,
         )
         ok = planar.valid & np.isfinite(planar.range)
         heading = pose.theta + planar.bearing[ok]

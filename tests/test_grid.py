@@ -316,6 +316,22 @@ def test_beyond_range_bounds_only_rays_that_only_clear_and_all_bounds_every_ray(
     assert out.values[5, 2:7].tolist() == [98, 98, 98, 128, 158]  # col 5 is left at 3.5 > 2.6
 
 
+def test_a_column_without_a_reading_clears_the_floor_it_sees_only_with_floor_clears() -> None:
+    blank = (np.array([np.nan]), np.array([np.nan]), np.array([np.nan]), np.zeros(1, dtype=bool))
+    seen, bearing = np.array([3.0]), np.array([0.0])
+    for config in (PAPER, FLOOR):  # by default an invalid column changes nothing, whatever it sees
+        out = grid.update(empty10(config), Pose2(2.5, 5.5, 0.0), *blank, config, None, seen, bearing)
+        assert (out.values == 128).all()
+    clears = dataclasses.replace(PAPER, floor_clears=True)
+    out = grid.update(empty10(clears), Pose2(2.5, 5.5, 0.0), *blank, clears, None, seen, bearing)
+    assert out.values[5].tolist() == [128, 128, 98, 98, 98, 128, 128, 128, 128, 128]  # left by 3.0 m
+    assert (out.values[np.arange(10) != 5] == 128).all()
+    # no floor seen (0), or no bearing: nothing
+    for s, b in ((np.zeros(1), bearing), (seen, np.array([np.nan]))):
+        out = grid.update(empty10(clears), Pose2(2.5, 5.5, 0.0), *blank, clears, None, s, b)
+        assert (out.values == 128).all()
+
+
 # -- grids and classes -----------------------------------------------------------------------------
 
 
@@ -471,6 +487,7 @@ def test_bad_readings_are_refused_naming_the_field(reading: tuple[float, float, 
         ({"guard": "some"}, "guard"),
         ({"floor_bound": "some"}, "floor_bound"),
         ({"guard_frames": 0}, "guard_frames"),
+        ({"floor_clears": 1}, "floor_clears"),
     ],
 )
 def test_bad_config_is_refused_naming_the_field(kwargs: dict[str, float], field: str) -> None:
@@ -482,6 +499,12 @@ def test_bad_config_is_refused_naming_the_field(kwargs: dict[str, float], field:
 def test_a_bad_floor_range_is_refused_naming_it(floor: list[float]) -> None:
     with pytest.raises(ValueError, match="floor_range"):
         grid.update(empty10(FLOOR), Pose2(2.5, 5.5, 0.0), *THROUGH, FLOOR, np.array(floor))
+
+
+def test_floor_seen_of_another_shape_is_refused_naming_it() -> None:
+    clears = dataclasses.replace(PAPER, floor_clears=True)
+    with pytest.raises(ValueError, match="floor_seen"):
+        grid.update(empty10(clears), Pose2(2.5, 5.5, 0.0), *THROUGH, clears, None, np.ones(2), np.zeros(2))
 
 
 def test_a_grid_of_the_wrong_type_is_refused() -> None:

@@ -541,21 +541,29 @@ def test_floor_range_is_the_third_farthest_floor_consistent_pixel_or_the_lowest_
     reason[6:, 2] = Reason.LOW_CONFIDENCE  # column 2: only two floor pixels (rows 4, 5)
     reason[:, 3] = Reason.BORDER  # column 3: nothing judged
     result = StereoResult(np.full((10, 4), np.nan, np.float32), winner, np.ones((10, 4), np.float32), reason)
-    floor = stereo.floor_range(result, geometry)
+    seen, bearing = stereo.floor_seen(result, geometry)
+    floor = stereo.floor_range(seen, geometry, 10)
 
-    def on_floor(col: int, row: int) -> float:
+    def on_floor(col: int, row: int) -> tuple[float, float]:
         point = robot_point(geometry, col, row, row - 1.5)
         assert point[2] == pytest.approx(0.0, abs=1e-12)
-        return math.hypot(point[0], point[1])
+        return math.hypot(point[0], point[1]), math.atan2(point[1], point[0])
 
-    # column 0: rows 4, 5, 6 are its three farthest floor pixels: the floor at row 6 (d = 4.5);
-    # the others have no three: the floor at the lowest row, 9 (d = 7.5), as nearer is out of view
+    # column 0: rows 4, 5, 6 are its three farthest floor pixels: the floor at row 6 (d = 4.5)
+    rng, ray = on_floor(0, 6)
+    assert seen[0] == pytest.approx(rng, rel=1e-12) and bearing[0] == pytest.approx(ray, abs=1e-12)
+    assert seen[1:].tolist() == [0.0] * 3 and np.isnan(bearing[1:]).all()
+    # the floor range: the others have no three: the floor at the lowest row, 9 (d = 7.5), since
+    # the floor nearer than that is out of view
     for col, row in ((0, 6), (1, 9), (2, 9), (3, 9)):
-        assert floor[col] == pytest.approx(on_floor(col, row), rel=1e-12)
-    np.testing.assert_array_equal(planar_map(result, geometry).floor_range, floor)
+        assert floor[col] == pytest.approx(on_floor(col, row)[0], rel=1e-12)
+    pm = planar_map(result, geometry)
+    np.testing.assert_array_equal(pm.floor_range, floor)
+    np.testing.assert_array_equal(pm.floor_seen, seen)
+    np.testing.assert_array_equal(pm.floor_bearing, bearing)
     # a camera whose lowest row looks level or up sees no floor: nothing bounds its rays
     up = dataclasses.replace(geometry, cy=12.0)
-    assert stereo.floor_range(result, up).tolist() == [math.inf] * 4
+    assert stereo.floor_range(stereo.floor_seen(result, up)[0], up, 10).tolist() == [math.inf] * 4
 
 
 # --- LoG and bad input ----------------------------------------------------------------------------

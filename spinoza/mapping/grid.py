@@ -164,6 +164,10 @@ class GridConfig:
         clear_margin: (``guarded``) m before a reading's near point within which its ray clears nothing.
         floor_bound: (``guarded``) which rays clear no cell beyond their column's ``floor_range``
             (module docstring): ``"off"``, ``"beyond_range"`` or ``"all"``.
+        floor_clears: (either rule) a column without a valid reading that sees the floor
+            (``floor_seen > 0`` with a bearing) casts a ray that only clears, up to ``floor_seen``
+            (and ``max_range``); off, the paper's rule: an invalid column changes nothing. Measured in
+            the README (Known limits, "Goals past a blank wall"): off by default.
         guard_frames: (``guarded``) a cell stops a guarded ray once its value before the frame is at
             least ``blocked_threshold + (guard_frames - 1) * step``: 1, once it is blocked; 2, once
             marked by one frame more than that (a phantom of one frame stops nothing).
@@ -188,6 +192,7 @@ class GridConfig:
     clear_margin: float = 0.0
     floor_bound: FloorBound = "off"
     guard_frames: int = 1
+    floor_clears: bool = False
 
     def __post_init__(self) -> None:
         if self.floor_bound not in FLOOR_BOUNDS:
@@ -214,6 +219,8 @@ class GridConfig:
             value = getattr(self, name)
             if not _is_int(value) or not VALUE_MIN <= value <= VALUE_MAX:
                 raise ValueError(f"GridConfig.{name} must be an integer in 0..255, not {value!r}")
+        if not isinstance(self.floor_clears, bool):
+            raise ValueError(f"GridConfig.floor_clears must be true or false, not {self.floor_clears!r}")
         if not _is_int(self.guard_frames) or self.guard_frames < 1:
             raise ValueError(f"GridConfig.guard_frames must be an integer >= 1, not {self.guard_frames!r}")
         for name in ("step", "miss_step"):
@@ -573,6 +580,8 @@ def update(
     valid: np.ndarray,
     config: GridConfig | None = None,
     floor_range: np.ndarray | None = None,
+    floor_seen: np.ndarray | None = None,
+    floor_bearing: np.ndarray | None = None,
 ) -> OccupancyGrid:
     """One frame's update of the grid from a planar map (rules in the module docstring).
 
@@ -588,6 +597,8 @@ def update(
         floor_range: float64[N] (m), how far each column is seen free along the floor
             (:attr:`spinoza.perception.stereo.PlanarMap.floor_range`; ``inf``: no bound); read only by
             the guarded rule with a ``floor_bound``, and ignored when None.
+        floor_seen, floor_bearing: float64[N] (m, rad), the range and bearing at which each column
+            sees the floor (0 and NaN: it does not); read only with ``floor_clears``.
 
     Returns:
         A new grid with the same shape, resolution and origin.
@@ -640,6 +651,22 @@ def update(
             )
         applies = ok if cfg.floor_bound == "all" else ok & (near > cfg.max_range)
         bound = np.where(applies, floor, np.inf)
+    if cfg.floor_clears and floor_seen is not None and floor_bearing is not None:
+        # a column without a reading that sees the floor: a ray that only clears, as far as it does
+        seen = np.asarray(floor_seen, dtype=np.float64)
+        seen_bearing = np.asarray(floor_bearing, dtype=np.float64)
+        if seen.shape != b.shape or seen_bearing.shape != b.shape:
+            raise ValueError(
+                f"floor_seen and floor_bearing must have the readings' shape {b.shape}, got "
+                f"{seen.shape} and {seen_bearing.shape}"
+            )
+        blank = ~ok & (seen > 0) & np.isfinite(seen_bearing)
+        if blank.any():
+            b = np.where(blank, seen_bearing, b)
+            near = np.where(blank, np.inf, near)
+            far = np.where(blank, np.inf, far)
+            bound = np.where(blank, seen, bound)
+            ok = ok | blank
     values = _update_kernel(
         grid.values,
         float(pose.x),

@@ -262,6 +262,9 @@ class PlanarMap:
       the column's lowest row in view (the floor nearer than that is out of view); ``inf`` for a range
       sensor, whose ray is its own evidence. An obstacle standing between the robot and that floor
       would have hidden it, whatever its own pixels did.
+    * ``floor_seen`` float64 (m) and ``floor_bearing`` float64 (rad): the range and bearing of the
+      floor-consistent pixel alone (:func:`floor_seen`); 0 and NaN where the column has none; for a
+      range sensor ``inf`` and its bearing.
     """
 
     disparity: np.ndarray
@@ -272,6 +275,8 @@ class PlanarMap:
     range_far: np.ndarray
     valid: np.ndarray
     floor_range: np.ndarray
+    floor_seen: np.ndarray
+    floor_bearing: np.ndarray
 
 
 # A floor-consistent pixel's winner lies within this of the floor's disparity at its row (px): the floor
@@ -1173,7 +1178,7 @@ def planar_map(
         if has.any():
             d[has] = np.nanmedian(np.where(member, disparity, np.nan)[:, has], axis=0)
     xs, ys = cols.astype(np.float64), row.astype(np.float64)
-    floor = floor_range(result, geometry)
+    seen, seen_bearing = floor_seen(result, geometry)
     rng, bearing = _range_bearing(geometry, xs, ys, d)
     near, _ = _range_bearing(geometry, xs, ys, d + 0.5)
     far, _ = _range_bearing(geometry, xs, ys, d - 0.5)
@@ -1185,44 +1190,58 @@ def planar_map(
         range_near=np.where(valid, near, np.nan),
         range_far=np.where(valid, far, np.nan),
         valid=valid,
-        floor_range=floor,
+        floor_range=floor_range(seen, geometry, disparity.shape[0]),
+        floor_seen=seen,
+        floor_bearing=seen_bearing,
     )
 
 
-def floor_range(
+def floor_seen(
     result: StereoResult,
     geometry: RigGeometry,
     tolerance: float = FLOOR_TOLERANCE,
     support: int = FLOOR_SUPPORT,
-) -> np.ndarray:
-    """Per column, the horizontal range (m, float64[W]) up to which the column's view is free along
-    the floor (see :class:`PlanarMap`).
-
-    It is the larger of two ranges: the floor's at the row of the ``support``-th topmost pixel that was
-    rejected as floor with a winner within ``tolerance`` px of the floor's disparity at its row, and
-    the floor's at the image's lowest row: the floor nearer than that is out of the camera's view, so
-    it is no evidence either way (a column whose lowest rows the matcher could not judge, as
-    :attr:`Reason.BORDER`, still has them in view). ``inf`` when the lowest row does
-    not look down to the floor.
-    """
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per column, how far it sees the floor: the horizontal range (m, float64[W]) and bearing (rad,
+    robot frame, float64[W]) of the floor at the row of the ``support``-th topmost pixel that was
+    rejected as floor with a winner within ``tolerance`` px of the floor's disparity at its row; 0 and
+    NaN where the column has fewer. Rows whose rays do not fall to the floor never count."""
     height, width = result.reason.shape
-    ys = np.arange(height, dtype=np.float64)
-    drop = math.cos(geometry.tilt) * (ys - geometry.cy) / geometry.fy + math.sin(geometry.tilt)
-    # a floor point h = camera_height - (f b / d) drop = 0: d = f b drop / camera_height
-    d_floor = np.where(drop > 0, geometry.fx * geometry.baseline * drop / geometry.camera_height, np.nan)
-    cols = np.arange(width, dtype=np.float64)
-    if drop[-1] > 0:
-        out, _ = _range_bearing(geometry, cols, np.full(width, height - 1.0), np.full(width, d_floor[-1]))
-    else:
-        out = np.full(width, np.inf)
+    d_floor = _floor_disparity(geometry, height)
     with np.errstate(invalid="ignore"):
         consistent = (result.reason == REASON_FLOOR) & (
             np.abs(result.winner - d_floor[:, None].astype(np.float32)) <= tolerance
         )
     counts = np.cumsum(consistent, axis=0)  # from the top row: the farthest floor first
     found = np.flatnonzero(counts[-1] >= support)
+    seen, bearing = np.zeros(width, dtype=np.float64), np.full(width, np.nan)
     if found.size:
         rows = np.argmax(counts[:, found] >= support, axis=0)
-        rng, _ = _range_bearing(geometry, cols[found], rows.astype(np.float64), d_floor[rows])
-        out[found] = np.maximum(out[found], rng)
-    return out
+        seen[found], bearing[found] = _range_bearing(
+            geometry, found.astype(np.float64), rows.astype(np.float64), d_floor[rows]
+        )
+    return seen, bearing
+
+
+def _floor_disparity(geometry: RigGeometry, height: int) -> np.ndarray:
+    """float64[height]: the floor's disparity (px) at each image row, NaN where the row's rays do not
+    fall to the floor (h = camera_height - (f b / d) drop = 0 gives d = f b drop / camera_height)."""
+    ys = np.arange(height, dtype=np.float64)
+    drop = math.cos(geometry.tilt) * (ys - geometry.cy) / geometry.fy + math.sin(geometry.tilt)
+    return np.where(drop > 0, geometry.fx * geometry.baseline * drop / geometry.camera_height, np.nan)
+
+
+def floor_range(seen: np.ndarray, geometry: RigGeometry, height: int) -> np.ndarray:
+    """Per column (float64[W]), the range (m) up to which its view is free along the floor (see
+    :class:`PlanarMap`): the larger of the range it sees the floor at (``seen``, from
+    :func:`floor_seen`) and the floor's range at the image's lowest row (``height - 1``): the floor
+    nearer than that is out of the camera's view, so it is no evidence either way (a column whose
+    lowest rows the matcher could not judge, as :attr:`Reason.BORDER`, still has them in view).
+    ``inf`` when the lowest row does not look down to the floor."""
+    width = seen.shape[0]
+    d_lowest = _floor_disparity(geometry, height)[-1]
+    if not np.isfinite(d_lowest):
+        return np.full(width, np.inf)
+    cols = np.arange(width, dtype=np.float64)
+    entry, _ = _range_bearing(geometry, cols, np.full(width, height - 1.0), np.full(width, d_lowest))
+    return np.maximum(entry, seen)
