@@ -269,6 +269,18 @@ def test_with_guard_frames_2_a_cell_blocked_by_one_frame_stops_no_ray() -> None:
         assert out.values[5, 6:8].tolist() == [188, 128]
 
 
+def test_a_guard_margin_lets_a_ray_clear_its_own_band_in_front_of_its_near_point() -> None:
+    every = dataclasses.replace(GUARDED, guard="all")
+    long_ = readings((0.0, 5.6, 5.8))  # within max_range: a marking ray through col 6 (left at 4.5)
+    out = grid.update(marked_three_times(every), Pose2(2.5, 5.5, 0.0), *long_, every)
+    assert out.values[5, 6:9].tolist() == [188, 128, 158]  # col 6 stops it: col 7 not cleared
+    # col 6 lies 1.1 m before the near point: a margin of 1.0 m still guards it, 1.2 m does not
+    for margin, col7 in ((1.0, 128), (1.2, 98)):
+        config = dataclasses.replace(every, guard_margin=margin)
+        out = grid.update(marked_three_times(config), Pose2(2.5, 5.5, 0.0), *long_, config)
+        assert out.values[5, 6:9].tolist() == [188, col7, 158]
+
+
 def test_the_paper_rule_ignores_the_guarded_fields() -> None:
     odd = dataclasses.replace(PAPER, guard="all", miss_step=7, clear_margin=2.0, floor_bound="all")
     for config in (PAPER, odd):
@@ -487,6 +499,7 @@ def test_bad_readings_are_refused_naming_the_field(reading: tuple[float, float, 
         ({"guard": "some"}, "guard"),
         ({"floor_bound": "some"}, "floor_bound"),
         ({"guard_frames": 0}, "guard_frames"),
+        ({"guard_margin": -0.1}, "guard_margin"),
         ({"floor_clears": 1}, "floor_clears"),
     ],
 )

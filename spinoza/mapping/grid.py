@@ -168,6 +168,10 @@ class GridConfig:
             (``floor_seen > 0`` with a bearing) casts a ray that only clears, up to ``floor_seen``
             (and ``max_range``); off, the paper's rule: an invalid column changes nothing. Measured in
             the README (Known limits, "Goals past a blank wall"): off by default.
+        guard_margin: (``guarded``, ``guard="all"``) m before a reading's near point within which a
+            blocked cell never stops its ray: the reading's own range interval reaches that far in
+            front of its surface (0.25 m at 2 m), so the band an earlier, farther reading of the same
+            surface marked there is cleared by the nearer one instead of stopping it.
         guard_frames: (``guarded``) a cell stops a guarded ray once its value before the frame is at
             least ``blocked_threshold + (guard_frames - 1) * step``: 1, once it is blocked; 2, once
             marked by one frame more than that (a phantom of one frame stops nothing).
@@ -192,6 +196,7 @@ class GridConfig:
     clear_margin: float = 0.0
     floor_bound: FloorBound = "off"
     guard_frames: int = 1
+    guard_margin: float = 0.0
     floor_clears: bool = False
 
     def __post_init__(self) -> None:
@@ -203,9 +208,10 @@ class GridConfig:
             raise ValueError(f"GridConfig.update must be one of {UPDATE_RULES}, not {self.update!r}")
         if self.guard not in GUARDS:
             raise ValueError(f"GridConfig.guard must be one of {GUARDS}, not {self.guard!r}")
-        margin = self.clear_margin
-        if not _is_real(margin) or not math.isfinite(margin) or margin < 0:
-            raise ValueError(f"GridConfig.clear_margin must be a finite number >= 0 m, not {margin!r}")
+        for name in ("clear_margin", "guard_margin"):
+            margin = getattr(self, name)
+            if not _is_real(margin) or not math.isfinite(margin) or margin < 0:
+                raise ValueError(f"GridConfig.{name} must be a finite number >= 0 m, not {margin!r}")
         for name in ("resolution", "max_range"):
             value = getattr(self, name)
             if not _is_real(value) or not math.isfinite(value) or value <= 0:
@@ -567,7 +573,7 @@ def _rule(cfg: GridConfig) -> tuple[int, int, float, int, float]:
         else min(int(cfg.blocked_threshold) + (int(cfg.guard_frames) - 1) * int(cfg.step), VALUE_MAX)
     )
     # a marking ray is guarded only when its near point lies more than guard_gap beyond the cell
-    guard_gap = 0.0 if cfg.guard == "all" else math.inf
+    guard_gap = float(cfg.guard_margin) if cfg.guard == "all" else math.inf
     return int(cfg.step), int(cfg.miss_step), float(cfg.clear_margin), guard, guard_gap
 
 
