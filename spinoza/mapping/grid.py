@@ -164,23 +164,24 @@ class GridConfig:
         clear_margin: (``guarded``) m before a reading's near point within which its ray clears nothing.
         floor_bound: (``guarded``) which rays clear no cell beyond their column's ``floor_range``
             (module docstring): ``"off"``, ``"beyond_range"`` or ``"all"``.
-        floor_clears: (either rule) a column without a valid reading that sees the floor
-            (``floor_seen > 0`` with a bearing) casts a ray that only clears, up to ``floor_seen``
-            (and ``max_range``); off, the paper's rule: an invalid column changes nothing. Measured in
-            the README (Known limits, "Goals past a blank wall"): off by default.
+        guard_frames: (``guarded``) a cell stops a guarded ray once its value before the frame is at
+            least ``blocked_threshold + (guard_frames - 1) * step``: 1, once it is blocked; 2, once
+            marked by one frame more than that (a phantom of one frame stops nothing).
         guard_margin: (``guarded``, ``guard="all"``) m before a reading's near point within which a
             blocked cell never stops its ray: the reading's own range interval reaches that far in
             front of its surface (0.25 m at 2 m), so the band an earlier, farther reading of the same
             surface marked there is cleared by the nearer one instead of stopping it.
-        guard_frames: (``guarded``) a cell stops a guarded ray once its value before the frame is at
-            least ``blocked_threshold + (guard_frames - 1) * step``: 1, once it is blocked; 2, once
-            marked by one frame more than that (a phantom of one frame stops nothing).
+        floor_clears: (either rule) a column without a valid reading that sees the floor
+            (``floor_seen > 0`` with a bearing) casts a ray that only clears, up to ``floor_seen``
+            (and ``max_range``); off, the paper's rule: an invalid column changes nothing. Measured in
+            the README (Known limits, "Goals past a blank wall"): off by default.
 
     Raises:
         ValueError: naming the field, when a value is out of range (``0 <= clear_threshold < initial <
             blocked_threshold <= 255``, ``1 <= step, miss_step <= 255``, positive finite lengths, a
-            finite ``clear_margin >= 0``, an ``update`` in :data:`UPDATE_RULES`, a ``guard`` in
-            :data:`GUARDS`, a ``floor_bound`` in :data:`FLOOR_BOUNDS`).
+            finite ``clear_margin, guard_margin >= 0``, an ``update`` in :data:`UPDATE_RULES`, a
+            ``guard`` in :data:`GUARDS`, a ``floor_bound`` in :data:`FLOOR_BOUNDS`, an integer
+            ``guard_frames >= 1``, a bool ``floor_clears``).
     """
 
     resolution: float = RESOLUTION
@@ -475,9 +476,10 @@ def _update_kernel(
     """Trace every valid reading, then step each flagged cell once: uint8[rows, cols] in, a new one out.
 
     Marked cells step up by ``step``, cleared ones down by ``miss_step``; a marking ray clears only the
-    cells it leaves ``margin`` m before its near point, and ``guard`` (a value; 256 never) stops a ray's
-    clearing at the first cell at least that high lying more than ``guard_gap`` m before the near point
-    (:func:`_trace`). The paper's rule is ``miss_step = step``, ``margin = 0``, ``guard = 256``.
+    cells it leaves ``margin`` m before its near point, no ray clears a cell it leaves beyond its
+    ``bound`` (m; ``inf`` none), and ``guard`` (a value; 256 never) stops a ray's clearing at the first
+    cell at least that high lying more than ``guard_gap`` m before the near point (:func:`_trace`).
+    The paper's rule is ``miss_step = step``, ``margin = 0``, ``bound = inf``, ``guard = 256``.
 
     Every ray ends within ``max_range`` of the robot, so the per-frame flags cover only the cells within
     ``max_range`` (plus a cell against rounding) of it: the cost does not grow with the grid, beyond the

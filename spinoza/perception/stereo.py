@@ -259,9 +259,9 @@ class PlanarMap:
       the horizontal range of the floor at the row of its :data:`FLOOR_SUPPORT`-th farthest
       *floor-consistent* pixel (one rejected as floor whose winning disparity is within
       :data:`FLOOR_TOLERANCE` of the floor's own at its row), and never less than the floor's range at
-      the column's lowest row in view (the floor nearer than that is out of view); ``inf`` for a range
-      sensor, whose ray is its own evidence. An obstacle standing between the robot and that floor
-      would have hidden it, whatever its own pixels did.
+      the image's lowest row (the floor nearer than that is out of view); ``inf`` when that row does
+      not look down to the floor, and for a range sensor, whose ray is its own evidence. An obstacle
+      standing between the robot and that floor would have hidden it, whatever its own pixels did.
     * ``floor_seen`` float64 (m) and ``floor_bearing`` float64 (rad): the range and bearing of the
       floor-consistent pixel alone (:func:`floor_seen`); 0 and NaN where the column has none; for a
       range sensor ``inf`` and its bearing.
@@ -279,8 +279,10 @@ class PlanarMap:
     floor_bearing: np.ndarray
 
 
-# A floor-consistent pixel's winner lies within this of the floor's disparity at its row (px): the floor
-# rule's own slack (StereoConfig.floor_slack), so that a mismatch on an obstacle's face rarely passes.
+# A floor-consistent pixel's winner lies within this of the floor's disparity at its row (px): half the
+# floor rule's slack (StereoConfig.floor_slack), so that an obstacle's foot, matched nearer than the
+# floor behind it, rarely passes (at 1.7 m, 0.5 px is 0.19 m of range). Bounding every ray by the floor
+# seen, lab seed 1 kept 8 false free cells at 0.5 px and 17 at 1 px.
 FLOOR_TOLERANCE = 0.5
 # the floor range is that of the third farthest floor-consistent pixel: two stray ones move nothing
 FLOOR_SUPPORT = 3
