@@ -313,6 +313,7 @@ class Agent:
             planar.floor_range,
             planar.floor_seen,
             planar.floor_bearing,
+            planar.floor_edge,
         )
         ok = planar.valid & np.isfinite(planar.range)
         heading = pose.theta + planar.bearing[ok]

@@ -344,6 +344,30 @@ def test_a_column_without_a_reading_clears_the_floor_it_sees_only_with_floor_cle
         assert (out.values == 128).all()
 
 
+def test_where_the_floor_ends_at_something_unseen_the_column_marks_it_only_with_floor_clears() -> None:
+    blank = (np.array([np.nan]), np.array([np.nan]), np.array([np.nan]), np.zeros(1, dtype=bool))
+    seen, bearing, edge = np.array([2.6]), np.array([0.0]), np.array([3.6])
+    clears = dataclasses.replace(PAPER, floor_clears=True)
+    out = grid.update(empty10(clears), Pose2(2.5, 5.5, 0.0), *blank, clears, None, seen, bearing, edge)
+    # a reading [2.6, 3.6]: cols 2..4 (left by 2.6) cleared, cols 5 and 6 (meeting the interval) marked
+    assert out.values[5].tolist() == [128, 128, 98, 98, 98, 158, 158, 128, 128, 128]
+    assert (out.values[np.arange(10) != 5] == 128).all()
+    # no edge (NaN), one at infinity, or one nearer than the floor seen: the ray only clears, to 2.6
+    for e in (np.nan, np.inf, 2.0):
+        out = grid.update(empty10(clears), Pose2(2.5, 5.5, 0.0), *blank, clears, None, seen, bearing, [e])
+        assert out.values[5].tolist() == [128, 128, 98, 98, 98, 128, 128, 128, 128, 128]
+    # the paper's rule (floor_clears off): an invalid column changes nothing, edge or not
+    out = grid.update(empty10(PAPER), Pose2(2.5, 5.5, 0.0), *blank, PAPER, None, seen, bearing, edge)
+    assert (out.values == 128).all()
+    # a valid reading in the column is what the column says: its edge is not read
+    valid = readings((0.0, 3.6, 4.4))
+    with_edge = grid.update(empty10(clears), Pose2(2.5, 5.5, 0.0), *valid, clears, None, seen, bearing, [1.0])
+    plain = grid.update(empty10(clears), Pose2(2.5, 5.5, 0.0), *valid, clears)
+    np.testing.assert_array_equal(with_edge.values, plain.values)
+    with pytest.raises(ValueError, match="floor_edge"):
+        grid.update(empty10(clears), Pose2(2.5, 5.5, 0.0), *blank, clears, None, seen, bearing, np.ones(2))
+
+
 # -- grids and classes -----------------------------------------------------------------------------
 
 

@@ -541,7 +541,7 @@ def test_floor_range_is_the_third_farthest_floor_consistent_pixel_or_the_lowest_
     reason[6:, 2] = Reason.LOW_CONFIDENCE  # column 2: only two floor pixels (rows 4, 5)
     reason[:, 3] = Reason.BORDER  # column 3: nothing judged
     result = StereoResult(np.full((10, 4), np.nan, np.float32), winner, np.ones((10, 4), np.float32), reason)
-    seen, bearing = stereo.floor_seen(result, geometry)
+    seen, bearing = stereo.floor_farthest(result, geometry)
     floor = stereo.floor_range(seen, geometry, 10)
 
     def on_floor(col: int, row: int) -> tuple[float, float]:
@@ -559,11 +559,51 @@ def test_floor_range_is_the_third_farthest_floor_consistent_pixel_or_the_lowest_
         assert floor[col] == pytest.approx(on_floor(col, row)[0], rel=1e-12)
     pm = planar_map(result, geometry)
     np.testing.assert_array_equal(pm.floor_range, floor)
-    np.testing.assert_array_equal(pm.floor_seen, seen)
-    np.testing.assert_array_equal(pm.floor_bearing, bearing)
     # a camera whose lowest row looks level or up sees no floor: nothing bounds its rays
     up = dataclasses.replace(geometry, cy=12.0)
-    assert stereo.floor_range(stereo.floor_seen(result, up)[0], up, 10).tolist() == [math.inf] * 4
+    assert stereo.floor_range(stereo.floor_farthest(result, up)[0], up, 10).tolist() == [math.inf] * 4
+
+
+def test_the_floor_run_goes_up_from_the_lowest_row_and_says_what_ends_it() -> None:
+    # a level camera 0.1 m up, horizon at row 1.5: the floor's disparity at row y is y - 1.5 px;
+    # rows 2..11 look down, row 11 is the lowest. Gap 2: three rows in a row without floor end a run.
+    geometry = RigGeometry(fx=50.0, fy=50.0, cx=1.0, cy=1.5, baseline=0.1, camera_height=0.1)
+    rows = np.arange(12, dtype=np.float32)[:, None]
+    winner = np.repeat(rows - 1.5, 6, axis=1)
+    reason = np.full((12, 6), Reason.FLOOR, dtype=np.uint8)
+    reason[:2] = Reason.LOW_CONFIDENCE  # rows 0, 1 look up
+    # column 0: floor from the lowest row to the horizon
+    reason[5:8, 1] = Reason.VALID  # column 1: a low obstacle (rows 5..7), the floor seen over it (2..4)
+    reason[5:8, 2] = Reason.LOW_CONFIDENCE  # column 2: the same, its pixels unjudged: 3 floor pixels above
+    reason[2:8, 3] = Reason.LOW_CONFIDENCE  # column 3: a blank wall from row 7 up, hiding all floor beyond
+    winner[8, 3] = 6.875  # ... whose foot, 0.375 px nearer than the floor at row 8, still passes as floor
+    reason[10:, 4] = Reason.BORDER  # column 4: lowest rows unjudged (passed over), a gap of two bridged
+    reason[5:7, 4] = Reason.LOW_CONFIDENCE
+    reason[9:, 5] = Reason.LOW_CONFIDENCE  # column 5: its lowest three rows show no floor: no run
+    result = StereoResult(np.full((12, 6), np.nan, np.float32), winner, np.ones((12, 6), np.float32), reason)
+    seen, bearing, edge = stereo.floor_run(result, geometry, gap=2)
+
+    def at(col: int, row: int, d: float) -> tuple[float, float]:
+        point = robot_point(geometry, col, row, d)
+        return math.hypot(point[0], point[1]), math.atan2(point[1], point[0])
+
+    # the run's last pixel at its winner + 0.5 px (never beyond the floor at its row)
+    expected = {0: (2, 1.0), 1: (8, 7.0), 2: (8, 7.0), 3: (8, 7.375), 4: (2, 1.0)}
+    for col, (row, d) in expected.items():
+        rng, ray = at(col, row, d)
+        assert seen[col] == pytest.approx(rng, rel=1e-12), col
+        assert bearing[col] == pytest.approx(ray, abs=1e-12), col
+    assert seen[5] == 0.0 and np.isnan(bearing[5])
+    # only column 3 ends at something that hides the floor: its interval's far end, winner - 0.5 px
+    assert edge[3] == pytest.approx(at(3, 8, 6.375)[0], rel=1e-12)
+    assert np.isnan(edge[[0, 1, 2, 4, 5]]).all()
+    # the farthest floor pixel sees over the low obstacle; the run does not
+    farthest, _ = stereo.floor_farthest(result, geometry)
+    assert farthest[1] == pytest.approx(at(1, 4, 2.5)[0], rel=1e-12) and farthest[1] > 2 * seen[1]
+    pm = planar_map(result, geometry)  # with the default gap (FLOOR_GAP)
+    run = stereo.floor_run(result, geometry)
+    for got, want in zip((pm.floor_seen, pm.floor_bearing, pm.floor_edge), run, strict=True):
+        np.testing.assert_array_equal(got, want)
 
 
 # --- LoG and bad input ----------------------------------------------------------------------------

@@ -172,9 +172,12 @@ class GridConfig:
             front of its surface (0.25 m at 2 m), so the band an earlier, farther reading of the same
             surface marked there is cleared by the nearer one instead of stopping it.
         floor_clears: (either rule) a column without a valid reading that sees the floor
-            (``floor_seen > 0`` with a bearing) casts a ray that only clears, up to ``floor_seen``
-            (and ``max_range``); off, the paper's rule: an invalid column changes nothing. Measured in
-            the README (Known limits, "Goals past a blank wall"): off by default.
+            (``floor_seen > 0`` with a bearing) casts a ray that clears up to ``floor_seen`` (and
+            ``max_range``) and, where the floor ends at something that hides it (a finite
+            ``floor_edge``), marks ``[floor_seen, floor_edge]`` as a reading's interval; off, the
+            paper's rule (a column with no valid pixel carries no information): an invalid
+            column changes nothing. Measured in the README (Known limits, "Goals past a blank
+            wall"): off by default.
 
     Raises:
         ValueError: naming the field, when a value is out of range (``0 <= clear_threshold < initial <
@@ -590,6 +593,7 @@ def update(
     floor_range: np.ndarray | None = None,
     floor_seen: np.ndarray | None = None,
     floor_bearing: np.ndarray | None = None,
+    floor_edge: np.ndarray | None = None,
 ) -> OccupancyGrid:
     """One frame's update of the grid from a planar map (rules in the module docstring).
 
@@ -605,8 +609,11 @@ def update(
         floor_range: float64[N] (m), how far each column is seen free along the floor
             (:attr:`spinoza.perception.stereo.PlanarMap.floor_range`; ``inf``: no bound); read only by
             the guarded rule with a ``floor_bound``, and ignored when None.
-        floor_seen, floor_bearing: float64[N] (m, rad), the range and bearing at which each column
-            sees the floor (0 and NaN: it does not); read only with ``floor_clears``.
+        floor_seen, floor_bearing: float64[N] (m, rad), how far each column sees the floor without a
+            break and the bearing there (0 and NaN: it does not); read only with ``floor_clears``.
+        floor_edge: float64[N] (m), where that floor ends at something that hides the floor behind
+            it (:attr:`spinoza.perception.stereo.PlanarMap.floor_edge`; NaN or ``inf``: nothing);
+            read only with ``floor_clears``, and None is all NaN.
 
     Returns:
         A new grid with the same shape, resolution and origin.
@@ -668,12 +675,18 @@ def update(
                 f"floor_seen and floor_bearing must have the readings' shape {b.shape}, got "
                 f"{seen.shape} and {seen_bearing.shape}"
             )
+        edge = np.full(b.shape, np.nan) if floor_edge is None else np.asarray(floor_edge, dtype=np.float64)
+        if edge.shape != b.shape:
+            raise ValueError(f"floor_edge must have the readings' shape {b.shape}, got {edge.shape}")
         blank = ~ok & (seen > 0) & np.isfinite(seen_bearing)
+        with np.errstate(invalid="ignore"):
+            hidden = blank & np.isfinite(edge) & (edge >= seen)
         if blank.any():
+            # where the floor ends at something unseen, a reading [floor_seen, floor_edge] as any other
             b = np.where(blank, seen_bearing, b)
-            near = np.where(blank, np.inf, near)
-            far = np.where(blank, np.inf, far)
-            bound = np.where(blank, seen, bound)
+            near = np.where(hidden, seen, np.where(blank, np.inf, near))
+            far = np.where(hidden, edge, np.where(blank, np.inf, far))
+            bound = np.where(blank & ~hidden, seen, bound)
             ok = ok | blank
     values = _update_kernel(
         grid.values,

@@ -129,4 +129,5 @@ def planar_from_scan(scan: RangeScan, geometry: RigGeometry) -> PlanarMap:
         floor_range=np.full(len(valid), np.inf),  # a range sensor's ray is its own free-space evidence
         floor_seen=np.where(valid, np.inf, 0.0),
         floor_bearing=np.where(valid, scan.bearing, np.nan),
+        floor_edge=np.full(len(valid), np.nan),  # a valid ray marks its own end; an invalid one sees nothing
     )

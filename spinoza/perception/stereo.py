@@ -262,9 +262,13 @@ class PlanarMap:
       the image's lowest row (the floor nearer than that is out of view); ``inf`` when that row does
       not look down to the floor, and for a range sensor, whose ray is its own evidence. An obstacle
       standing between the robot and that floor would have hidden it, whatever its own pixels did.
-    * ``floor_seen`` float64 (m) and ``floor_bearing`` float64 (rad): the range and bearing of the
-      floor-consistent pixel alone (:func:`floor_seen`); 0 and NaN where the column has none; for a
-      range sensor ``inf`` and its bearing.
+    * ``floor_seen`` float64 (m) and ``floor_bearing`` float64 (rad): how far the floor is seen without
+      a break from the image's lowest rows up (:func:`floor_run`), and the bearing there; 0 and NaN
+      where the column's lowest rows do not show the floor; for a range sensor ``inf`` and its
+      bearing.
+    * ``floor_edge`` float64 (m): where that run ends at something that hides the floor behind it
+      (:func:`floor_run`), the far end of the range interval whose near end is ``floor_seen``; NaN
+      where the run does not end so (and for a range sensor).
     """
 
     disparity: np.ndarray
@@ -277,6 +281,7 @@ class PlanarMap:
     floor_range: np.ndarray
     floor_seen: np.ndarray
     floor_bearing: np.ndarray
+    floor_edge: np.ndarray
 
 
 # A floor-consistent pixel's winner lies within this of the floor's disparity at its row (px): half the
@@ -286,6 +291,10 @@ class PlanarMap:
 FLOOR_TOLERANCE = 0.5
 # the floor range is that of the third farthest floor-consistent pixel: two stray ones move nothing
 FLOOR_SUPPORT = 3
+# A floor run (floor_run) goes on over at most this many rows in a row that are not floor-consistent (a
+# floor pixel the matcher could not judge); more end it. The floor's disparity falls by
+# baseline / camera_height = 0.125 px per row on Spinoza's rig, so 4 rows are 0.5 px: 0.2 m at 2 m.
+FLOOR_GAP = 4
 
 # Kernel layout. The reference LoG is zero-padded on the right to a width ``wp`` (a multiple of
 # VECTOR_ALIGN) and every view's LoG is zero-padded by (pad_x, pad_y) on all sides, so that every row
@@ -1180,7 +1189,8 @@ def planar_map(
         if has.any():
             d[has] = np.nanmedian(np.where(member, disparity, np.nan)[:, has], axis=0)
     xs, ys = cols.astype(np.float64), row.astype(np.float64)
-    seen, seen_bearing = floor_seen(result, geometry)
+    farthest, _ = floor_farthest(result, geometry)
+    seen, seen_bearing, edge = floor_run(result, geometry)
     rng, bearing = _range_bearing(geometry, xs, ys, d)
     near, _ = _range_bearing(geometry, xs, ys, d + 0.5)
     far, _ = _range_bearing(geometry, xs, ys, d - 0.5)
@@ -1192,13 +1202,23 @@ def planar_map(
         range_near=np.where(valid, near, np.nan),
         range_far=np.where(valid, far, np.nan),
         valid=valid,
-        floor_range=floor_range(seen, geometry, disparity.shape[0]),
+        floor_range=floor_range(farthest, geometry, disparity.shape[0]),
         floor_seen=seen,
         floor_bearing=seen_bearing,
+        floor_edge=edge,
     )
 
 
-def floor_seen(
+def _floor_consistent(result: StereoResult, d_floor: np.ndarray, tolerance: float) -> np.ndarray:
+    """bool[H, W]: pixels rejected as floor whose winner lies within ``tolerance`` px of the floor's
+    disparity at their row (``d_floor`` float64[H], NaN where a row does not look down)."""
+    with np.errstate(invalid="ignore"):
+        return (result.reason == REASON_FLOOR) & (
+            np.abs(result.winner - d_floor[:, None].astype(np.float32)) <= tolerance
+        )
+
+
+def floor_farthest(
     result: StereoResult,
     geometry: RigGeometry,
     tolerance: float = FLOOR_TOLERANCE,
@@ -1210,10 +1230,7 @@ def floor_seen(
     NaN where the column has fewer. Rows whose rays do not fall to the floor never count."""
     height, width = result.reason.shape
     d_floor = _floor_disparity(geometry, height)
-    with np.errstate(invalid="ignore"):
-        consistent = (result.reason == REASON_FLOOR) & (
-            np.abs(result.winner - d_floor[:, None].astype(np.float32)) <= tolerance
-        )
+    consistent = _floor_consistent(result, d_floor, tolerance)
     counts = np.cumsum(consistent, axis=0)  # from the top row: the farthest floor first
     found = np.flatnonzero(counts[-1] >= support)
     seen, bearing = np.zeros(width, dtype=np.float64), np.full(width, np.nan)
@@ -1223,6 +1240,70 @@ def floor_seen(
             geometry, found.astype(np.float64), rows.astype(np.float64), d_floor[rows]
         )
     return seen, bearing
+
+
+def floor_run(
+    result: StereoResult,
+    geometry: RigGeometry,
+    tolerance: float = FLOOR_TOLERANCE,
+    gap: int = FLOOR_GAP,
+    support: int = FLOOR_SUPPORT,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per column, the floor seen without a break from the bottom of the image up, and what ends it.
+
+    Going up a column from its lowest row that looks down to the floor (:attr:`Reason.BORDER` rows,
+    which the matcher could not judge, are passed over), the run takes every floor-consistent pixel
+    (:func:`floor_farthest`'s rule) until more than ``gap`` rows in a row are not, a valid or
+    :attr:`Reason.HIGH` pixel (something above the floor) is met, or the rows stop looking down.
+    Unlike the farthest floor-consistent pixel, floor seen in a run is floor nothing stands on
+    between it and the camera: the floor seen over a low obstacle is not part of it.
+
+    Returns, all float64[W]:
+
+    * ``seen`` (m): the range of the run's last pixel at its winner + 0.5 px, the near end of the
+      integer winner's interval. An obstacle's foot stands on the floor, so the pixels just above it
+      match the foot's disparity and pass as floor up to ``tolerance`` px beyond it (0.2 m at 2 m);
+      the winner's near end never lies beyond the foot. 0 where the run has no pixel.
+    * ``bearing`` (rad, robot frame): of that pixel; NaN where ``seen`` is 0.
+    * ``edge`` (m): where the run ended by the gap rule and the column shows fewer than ``support``
+      floor-consistent pixels above its end, the range of the last pixel at its winner - 0.5 px: the
+      far end of that interval. Something there hides all the floor behind it, a surface the matcher
+      could not see (a blank wall) standing at the run's end. NaN elsewhere (and ``inf`` when the
+      winner is under 1 px).
+    """
+    height, width = result.reason.shape
+    d_floor = _floor_disparity(geometry, height)
+    consistent = _floor_consistent(result, d_floor, tolerance)
+    reason = result.reason
+    above_floor = (reason == REASON_VALID) | (reason == REASON_HIGH)
+    alive = np.ones(width, dtype=bool)
+    misses = np.zeros(width, dtype=np.int64)  # rows in a row that were not floor-consistent
+    last = np.full(width, -1, dtype=np.int64)  # the run's last (topmost) pixel
+    gapped = np.zeros(width, dtype=bool)  # the run ended by the gap rule
+    for r in range(height - 1, -1, -1):
+        if not np.isfinite(d_floor[r]) or not alive.any():
+            break
+        alive &= ~above_floor[r]
+        hit = alive & consistent[r]
+        last[hit], misses[hit] = r, 0
+        misses[alive & ~consistent[r] & (reason[r] != REASON_BORDER)] += 1
+        ended = alive & (misses > gap)
+        gapped |= ended & (last >= 0)
+        alive &= ~ended
+    found = np.flatnonzero(last >= 0)
+    seen, bearing = np.zeros(width, dtype=np.float64), np.full(width, np.nan)
+    edge = np.full(width, np.nan)
+    if found.size:
+        rows = last[found]
+        xs, ys = found.astype(np.float64), rows.astype(np.float64)
+        winner = result.winner[rows, found].astype(np.float64)
+        near_end = np.maximum(winner + 0.5, d_floor[rows])
+        seen[found], bearing[found] = _range_bearing(geometry, xs, ys, near_end)
+        counts = np.cumsum(consistent, axis=0)  # from the top row
+        above = np.where(rows > 0, counts[np.maximum(rows - 1, 0), found], 0)
+        hidden = gapped[found] & (above < support)
+        edge[found[hidden]], _ = _range_bearing(geometry, xs[hidden], ys[hidden], winner[hidden] - 0.5)
+    return seen, bearing, edge
 
 
 def _floor_disparity(geometry: RigGeometry, height: int) -> np.ndarray:
@@ -1236,7 +1317,7 @@ def _floor_disparity(geometry: RigGeometry, height: int) -> np.ndarray:
 def floor_range(seen: np.ndarray, geometry: RigGeometry, height: int) -> np.ndarray:
     """Per column (float64[W]), the range (m) up to which its view is free along the floor (see
     :class:`PlanarMap`): the larger of the range it sees the floor at (``seen``, from
-    :func:`floor_seen`) and the floor's range at the image's lowest row (``height - 1``): the floor
+    :func:`floor_farthest`) and the floor's range at the image's lowest row (``height - 1``): the floor
     nearer than that is out of the camera's view, so it is no evidence either way (a column whose
     lowest rows the matcher could not judge, as :attr:`Reason.BORDER`, still has them in view).
     ``inf`` when the lowest row does not look down to the floor."""
