@@ -1180,14 +1180,7 @@ def planar_map(
     cols = np.arange(width)
     d = np.where(valid, chosen, 1.0).astype(np.float64)
     if surface_spread is not None:
-        member = (
-            np.isfinite(disparity)
-            & (disparity <= d[None, :] + 1e-6)
-            & (disparity >= d[None, :] - surface_spread)
-        )
-        has = valid & member.any(axis=0)
-        if has.any():
-            d[has] = np.nanmedian(np.where(member, disparity, np.nan)[:, has], axis=0)
+        _surface_medians(disparity, d, float(surface_spread), valid)
     xs, ys = cols.astype(np.float64), row.astype(np.float64)
     farthest, _ = floor_farthest(result, geometry)
     seen, seen_bearing, edge = floor_run(result, geometry)
@@ -1274,22 +1267,11 @@ def floor_run(
     height, width = result.reason.shape
     d_floor = _floor_disparity(geometry, height)
     consistent = _floor_consistent(result, d_floor, tolerance)
-    reason = result.reason
-    above_floor = (reason == REASON_VALID) | (reason == REASON_HIGH)
-    alive = np.ones(width, dtype=bool)
-    misses = np.zeros(width, dtype=np.int64)  # rows in a row that were not floor-consistent
     last = np.full(width, -1, dtype=np.int64)  # the run's last (topmost) pixel
     gapped = np.zeros(width, dtype=bool)  # the run ended by the gap rule
-    for r in range(height - 1, -1, -1):
-        if not np.isfinite(d_floor[r]) or not alive.any():
-            break
-        alive &= ~above_floor[r]
-        hit = alive & consistent[r]
-        last[hit], misses[hit] = r, 0
-        misses[alive & ~consistent[r] & (reason[r] != REASON_BORDER)] += 1
-        ended = alive & (misses > gap)
-        gapped |= ended & (last >= 0)
-        alive &= ~ended
+    _floor_run_kernel(
+        np.ascontiguousarray(result.reason), consistent, np.isfinite(d_floor), int(gap), last, gapped
+    )
     found = np.flatnonzero(last >= 0)
     seen, bearing = np.zeros(width, dtype=np.float64), np.full(width, np.nan)
     edge = np.full(width, np.nan)
@@ -1304,6 +1286,53 @@ def floor_run(
         hidden = gapped[found] & (above < support)
         edge[found[hidden]], _ = _range_bearing(geometry, xs[hidden], ys[hidden], winner[hidden] - 0.5)
     return seen, bearing, edge
+
+
+@numba.njit(cache=True)
+def _surface_medians(disparity, chosen, spread, valid):
+    """In place, for every ``valid`` column of disparity float32[H, W] (NaN invalid): ``chosen[col]``
+    (float64[W], px) becomes the median of the column's values within ``[chosen - spread, chosen]``
+    (as ``np.nanmedian`` computes it in float32: the mean of the two middle values)."""
+    height, width = disparity.shape
+    values = np.empty(height, dtype=np.float32)
+    for col in range(width):
+        if not valid[col]:
+            continue
+        hi, lo = chosen[col] + 1e-6, chosen[col] - spread
+        n = 0
+        for row in range(height):
+            v = disparity[row, col]
+            if np.isfinite(v) and v <= hi and v >= lo:
+                values[n] = v
+                n += 1
+        if n > 0:
+            ordered = np.sort(values[:n])
+            chosen[col] = (ordered[(n - 1) // 2] + ordered[n // 2]) / np.float32(2.0)
+
+
+@numba.njit(cache=True)
+def _floor_run_kernel(reason, consistent, looks_down, gap, last, gapped):
+    """Per column of reason uint8[H, W] and consistent bool[H, W], from the lowest row up while
+    ``looks_down[row]``: writes the run's last floor-consistent row into ``last`` (int64[W], -1 for
+    none) and whether it ended by more than ``gap`` rows in a row without one into ``gapped``
+    (bool[W]); a VALID or HIGH pixel ends it, BORDER rows are passed over (:func:`floor_run`)."""
+    height, width = reason.shape
+    for col in range(width):
+        misses = 0
+        for row in range(height - 1, -1, -1):
+            if not looks_down[row]:
+                break
+            why = reason[row, col]
+            if why in (REASON_VALID, REASON_HIGH):
+                break
+            if consistent[row, col]:
+                last[col] = row
+                misses = 0
+            elif why != REASON_BORDER:
+                misses += 1
+                if misses > gap:
+                    gapped[col] = last[col] >= 0
+                    break
 
 
 def _floor_disparity(geometry: RigGeometry, height: int) -> np.ndarray:
