@@ -112,9 +112,16 @@ class AgentConfig:
     views: Views = "trinocular"
     # sub-pixel disparities: the planar map's range needs them (see spinoza.perception.stereo.planar_map);
     # edge columns: readings in the four columns the 5x5 window cannot otherwise reach (0.957 of the
-    # columns that see an obstacle within 4 m are bracketed with them, 0.932 without)
-    stereo: StereoConfig = field(default_factory=lambda: StereoConfig(subpixel=True, edge_columns=True))
-    grid: GridConfig = field(default_factory=GridConfig)
+    # columns that see an obstacle within 4 m are bracketed with them, 0.932 without); uniqueness 0.3:
+    # a texture periodic along the baseline (stripes_v, a poster) matches at one period's shift as well
+    # as at the true disparity, and those phantoms, coming and going from frame to frame, made a goal
+    # 0.3 m from a box in `stripes` unreachable (README, "Goals past a blank wall")
+    stereo: StereoConfig = field(
+        default_factory=lambda: StereoConfig(subpixel=True, edge_columns=True, uniqueness_ratio=0.3)
+    )
+    # the floor a column without a valid reading sees clears it, and where that floor ends at
+    # something unseen (a blank wall), that is marked (GridConfig.floor_clears; README)
+    grid: GridConfig = field(default_factory=lambda: GridConfig(floor_clears=True))
     control: ControlConfig = field(default_factory=ControlConfig)
     goto: GotoConfig = field(default_factory=GotoConfig)
     alpha_max: float = 8.0

@@ -69,6 +69,26 @@ def test_a_goal_beyond_a_wall_is_approached_then_given_up_after_the_patience() -
     assert step.unreachable == Unreachable.GOAL_ENCLOSED
 
 
+def test_a_robot_that_moves_is_not_stuck_and_one_that_stands_short_of_the_goal_is() -> None:
+    blocked = np.zeros((40, 60), dtype=bool)
+    blocked[10:30, 30] = True
+    blocked[10, 30:50] = blocked[30, 30:50] = True
+    blocked[10:31, 50] = True  # the goal is enclosed: every frame is an approach
+    cm = costmap(blocked)
+    goal, far, other = (20, 40), (20, 5), (20, 17)  # other: 0.6 m east of far, no nearer by the way
+    config = dataclasses.replace(GOTO, progress_frames=4, progress=10.0)  # never "nearer" after frame 1
+    navigator = GoalNavigator(goal, config)
+    for frame in range(12):  # back and forth 0.6 m (>= movement 0.5 m) every frame: progress
+        step = navigator.replan(cm, other if frame % 2 else far)
+        assert step.approaching and step.failures == 0 and navigator.since_progress == 0
+    # standing still 1.2 m short of the goal's box: stuck once progress_frames frames went by
+    standing = GoalNavigator(goal, config)
+    failures = [standing.replan(cm, far).failures for _ in range(8)]
+    assert failures == [0, 0, 0, 0, 1, 2, 3, 4]
+    moved_less = GoalNavigator(goal, dataclasses.replace(config, movement=0.7))  # 0.6 m is too little
+    assert [moved_less.replan(cm, other if f % 2 else far).failures for f in range(6)] == [0, 0, 0, 0, 1, 2]
+
+
 def test_the_reasons_goal_blocked_and_robot_enclosed() -> None:
     blocked = np.zeros((40, 60), dtype=bool)
     blocked[5:16, 5] = blocked[5:16, 15] = blocked[5, 5:16] = blocked[15, 5:16] = True  # a small pen
@@ -92,6 +112,9 @@ def test_approach_goes_to_the_reachable_cell_nearest_the_goal() -> None:
 def test_bad_patience_is_refused() -> None:
     with pytest.raises(ValueError, match="patience_frames"):
         GotoConfig(patience_frames=0)
+    for name, value in (("movement", -0.5), ("progress", float("nan")), ("body_radius", True)):
+        with pytest.raises(ValueError, match=name):
+            GotoConfig(**{name: value})
 
 
 def spurious_cell_beside_the_robot() -> Simulation:

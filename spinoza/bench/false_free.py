@@ -27,6 +27,7 @@ each cause splits a cell evenly between that frame's clearing rays).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 from collections import Counter, defaultdict
@@ -73,7 +74,7 @@ def _exit(cell: tuple[int, int], res: float, x0: float, y0: float, heading: floa
 
 
 def _grid_config(settings: list[str]) -> GridConfig:
-    """A GridConfig from ``name=value`` settings (ints, floats, bools or words)."""
+    """The agent's default GridConfig with ``name=value`` settings (ints, floats, bools or words)."""
     fields: dict[str, object] = {}
     for setting in settings:
         name, _, text = setting.partition("=")
@@ -88,7 +89,7 @@ def _grid_config(settings: list[str]) -> GridConfig:
                 except ValueError:
                     pass
         fields[name] = value
-    return GridConfig(**fields)  # type: ignore[arg-type]
+    return dataclasses.replace(AgentConfig().grid, **fields)  # type: ignore[arg-type]
 
 
 def run(
@@ -124,7 +125,7 @@ def run(
                     events[cell].append((frames, int(previous[cell]), int(now[cell]), causes[k]))
         previous = now.copy()
     summary = monitor.summary(sim)
-    fields = ("update", "guard", "miss_step", "clear_margin", "floor_bound")
+    fields = ("update", "guard", "miss_step", "clear_margin", "floor_bound", "floor_clears")
     summary["grid"] = {k: getattr(cfg, k) for k in fields}
     if attribute:
         summary["attribution"] = _report(agent.classes(), truth, events, cfg.clear_threshold)

@@ -7,10 +7,13 @@ towards the robot), so when no path reaches the goal the robot *approaches* it: 
 reachable cell nearest the goal (:func:`approach`), looking at it on the way, and the map near the
 goal sharpens as the intervals narrow. The goal is reported unreachable only when
 :attr:`GotoConfig.patience_frames` frames in a row have had no path to the goal while the robot
-stood as near it as the map lets it, or made no progress towards it for
-:attr:`GotoConfig.progress_frames` (by :attr:`GotoConfig.progress`, as Nav2's progress checker;
-nearer by the way it can go: the approach's length plus the straight line from its end), and with
-the reason (:class:`Unreachable`):
+stood as near it as the map lets it, or made no progress for :attr:`GotoConfig.progress_frames`
+frames, and with the reason (:class:`Unreachable`). Progress is either coming
+:attr:`GotoConfig.progress` nearer the goal by the way the robot can go (the approach's length plus
+the straight line from its end) or moving :attr:`GotoConfig.movement` from where the robot last made
+progress (Nav2's SimpleProgressChecker: 0.5 m in 10 s). The second keeps a robot on a detour that
+grows as the map reveals it (``office``: the way round a desk is longer at every frame for 10 s)
+from being called stuck while it drives.
 
 * ``goal_blocked``: the goal's cell is blocked, or closer to a blocked cell than the robot's body;
 * ``goal_enclosed``: the goal is free, but walled off from the robot;
@@ -66,8 +69,9 @@ class GotoConfig:
     """``patience_frames``: frames in a row without a path to the goal, standing as near it as the
     map lets the robot (within ``approach_tolerance``, m) or making no progress, before the goal is
     unreachable (>= 1); ``body_radius`` (m): the robot's own radius, how close to a blocked cell a
-    goal may lie; ``progress`` (m) how much nearer the robot must come within ``progress_frames``
-    frames (Nav2's progress checker: 0.5 m in 10 s) not to count as stuck; ``unknown_region_cells``
+    goal may lie; ``progress`` (m) how much nearer the robot must come, or ``movement`` (m) how far
+    it must move, within ``progress_frames`` frames not to count as stuck (module docstring);
+    ``unknown_region_cells``
     the fewest cells of an unknown region that stops the robot (about its footprint), and
     ``unseen_patience_frames`` the frames unseen space may hold it before it becomes an obstacle
     (module docstring)."""
@@ -76,6 +80,7 @@ class GotoConfig:
     body_radius: float = 0.20
     approach_tolerance: float = 0.15
     progress: float = 0.10
+    movement: float = 0.5
     progress_frames: int = 20
     unknown_region_cells: int = 50
     unseen_patience_frames: int = 2
@@ -83,8 +88,10 @@ class GotoConfig:
     def __post_init__(self) -> None:
         if not (isinstance(self.patience_frames, int) and self.patience_frames >= 1):
             raise ValueError(f"patience_frames must be an integer >= 1, not {self.patience_frames!r}")
-        if not (isinstance(self.body_radius, int | float) and self.body_radius >= 0):
-            raise ValueError(f"body_radius must be a number of metres >= 0, not {self.body_radius!r}")
+        for name in ("body_radius", "progress", "movement"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, int | float) and value >= 0):
+                raise ValueError(f"{name} must be a number of metres >= 0, not {value!r}")
 
 
 @dataclass(frozen=True)
@@ -173,7 +180,8 @@ class GoalNavigator:
         self.config = config
         self.failures = 0
         self.nearest = math.inf  # m: the least distance to the goal by the way (module docstring)
-        self.since_progress = 0  # frames since the robot last came nearer by `progress`
+        self.since_progress = 0  # frames since the robot last made progress (module docstring)
+        self.progress_at: Cell | None = None  # the robot's cell when it last made progress
         self.unseen: np.ndarray | None = None  # bool[R, C]: the unknown space that stops the robot
         self.excluded: np.ndarray | None = None  # bool[R, C]: unseen space that held the robot
         self.held_at: Cell | None = None  # the unseen cell that held the robot since the last frame
@@ -216,7 +224,7 @@ class GoalNavigator:
         if not costmap.blocked[self.goal]:
             plan = planning.plan_on(costmap.clearance, mult, start, self.goal, costmap.resolution)
         if plan is not None:
-            self.failures, self.nearest, self.since_progress = 0, math.inf, 0
+            self.failures, self.nearest, self.since_progress, self.progress_at = 0, math.inf, 0, None
             return GotoStep(plan, 0, None)
         nearer = approach(mult, start, self.goal, costmap.resolution)
         # how far the robot is from the goal by the way it can go: along the approach, then straight
@@ -224,8 +232,10 @@ class GoalNavigator:
         distance = (0.0 if nearer is None else nearer.length) + costmap.resolution * math.hypot(
             end[0] - self.goal[0], end[1] - self.goal[1]
         )
-        if distance < self.nearest - self.config.progress:
-            self.nearest, self.since_progress = distance, 0
+        anchor = start if self.progress_at is None else self.progress_at
+        moved = costmap.resolution * math.hypot(start[0] - anchor[0], start[1] - anchor[1])
+        if distance < self.nearest - self.config.progress or moved >= self.config.movement:
+            self.nearest, self.since_progress, self.progress_at = min(distance, self.nearest), 0, start
         elif new_frame:
             self.since_progress += 1
         there = nearer is None or nearer.length <= self.config.approach_tolerance
