@@ -176,8 +176,8 @@ class GridConfig:
             ``max_range``) and, where the floor ends at something that hides it (a finite
             ``floor_edge``), marks ``[floor_seen, floor_edge]`` as a reading's interval; off, the
             paper's rule (a column with no valid pixel carries no information): an invalid
-            column changes nothing. Measured in the README (Known limits, "Goals past a blank
-            wall"): off by default.
+            column changes nothing. Off here; the loop turns it on (``AgentConfig.grid``), measured
+            in the README ("Goals past a blank wall").
 
     Raises:
         ValueError: naming the field, when a value is out of range (``0 <= clear_threshold < initial <
