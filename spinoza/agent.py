@@ -115,7 +115,7 @@ class AgentConfig:
     # columns that see an obstacle within 4 m are bracketed with them, 0.932 without); uniqueness 0.3:
     # a texture periodic along the baseline (stripes_v, a poster) matches at one period's shift as well
     # as at the true disparity, and those phantoms, coming and going from frame to frame, made a goal
-    # 0.3 m from a box in `stripes` unreachable (README, "Goals past a blank wall")
+    # 0.3 m from a box in `stripes` unreachable (README, "Goal sets")
     stereo: StereoConfig = field(
         default_factory=lambda: StereoConfig(subpixel=True, edge_columns=True, uniqueness_ratio=0.3)
     )

@@ -128,7 +128,7 @@ def test_people_is_explored_without_driving_into_anything_static(
 @pytest.mark.xfail(
     reason="known weakness (README, 'Known limits'): walkers that walk into the robot stay beside it, "
     "outside the 80 deg view or nearer than the largest disparity's range, and the robot then drives "
-    "on into them; 0-7 robot-caused contacts per run over seeds 6, 1, 2, 3",
+    "on into them; 2-4 robot-caused contacts per run over seeds 6, 1, 2, 3",
     strict=False,
 )
 def test_in_people_the_robot_causes_no_collision(
