@@ -546,6 +546,14 @@ def _reading(name: str, array: object) -> np.ndarray:
     return a
 
 
+def _column_array(name: str, array: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``array`` as float64, refused (naming it) unless it has the readings' ``shape``."""
+    a = np.asarray(array, dtype=np.float64)
+    if a.shape != shape:
+        raise ValueError(f"{name} must have the readings' shape {shape}, got {a.shape}")
+    return a
+
+
 def _footprint(values: np.ndarray, grid: OccupancyGrid, x: float, y: float, radius: float) -> None:
     """Set to :data:`VALUE_MIN`, in place, the cells wholly inside the disc and the cell holding (x, y)."""
     rows, cols = values.shape
@@ -655,9 +663,7 @@ def update(
             raise ValueError(f"{name}[{i}] = {float(shown[name][i])!r} {reason} (valid readings only)")
     bound = np.full(b.shape, np.inf)  # m along each ray beyond which it clears nothing
     if cfg.update == "guarded" and cfg.floor_bound != "off" and floor_range is not None:
-        floor = np.asarray(floor_range, dtype=np.float64)
-        if floor.shape != b.shape:
-            raise ValueError(f"floor_range must have the readings' shape {b.shape}, got {floor.shape}")
+        floor = _column_array("floor_range", floor_range, b.shape)
         index = np.flatnonzero(ok & ~(floor >= 0))
         if index.size:
             i = int(index[0])
@@ -667,22 +673,18 @@ def update(
         applies = ok if cfg.floor_bound == "all" else ok & (near > cfg.max_range)
         bound = np.where(applies, floor, np.inf)
     if cfg.floor_clears and floor_seen is not None and floor_bearing is not None:
-        # a column without a reading that sees the floor: a ray that only clears, as far as it does
-        seen = np.asarray(floor_seen, dtype=np.float64)
-        seen_bearing = np.asarray(floor_bearing, dtype=np.float64)
-        if seen.shape != b.shape or seen_bearing.shape != b.shape:
-            raise ValueError(
-                f"floor_seen and floor_bearing must have the readings' shape {b.shape}, got "
-                f"{seen.shape} and {seen_bearing.shape}"
-            )
-        edge = np.full(b.shape, np.nan) if floor_edge is None else np.asarray(floor_edge, dtype=np.float64)
-        if edge.shape != b.shape:
-            raise ValueError(f"floor_edge must have the readings' shape {b.shape}, got {edge.shape}")
+        # a column without a reading that sees the floor: a ray that clears as far as it does, and
+        # marks where that floor ends at something unseen
+        seen = _column_array("floor_seen", floor_seen, b.shape)
+        seen_bearing = _column_array("floor_bearing", floor_bearing, b.shape)
+        edge = np.full(b.shape, np.nan)
+        if floor_edge is not None:
+            edge = _column_array("floor_edge", floor_edge, b.shape)
         blank = ~ok & (seen > 0) & np.isfinite(seen_bearing)
         with np.errstate(invalid="ignore"):
             hidden = blank & np.isfinite(edge) & (edge >= seen)
         if blank.any():
-            # where the floor ends at something unseen, a reading [floor_seen, floor_edge] as any other
+            # a hidden column's end is a reading [floor_seen, floor_edge] as any other
             b = np.where(blank, seen_bearing, b)
             near = np.where(hidden, seen, np.where(blank, np.inf, near))
             far = np.where(hidden, edge, np.where(blank, np.inf, far))

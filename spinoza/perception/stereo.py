@@ -1182,8 +1182,9 @@ def planar_map(
     if surface_spread is not None:
         _surface_medians(disparity, d, float(surface_spread), valid)
     xs, ys = cols.astype(np.float64), row.astype(np.float64)
-    farthest, _ = floor_farthest(result, geometry)
-    seen, seen_bearing, edge = floor_run(result, geometry)
+    evidence = _floor_evidence(result, geometry, FLOOR_TOLERANCE)  # shared by both floor readings
+    farthest, _ = _floor_farthest(geometry, *evidence, FLOOR_SUPPORT)
+    seen, seen_bearing, edge = _floor_run(result, geometry, *evidence, FLOOR_GAP, FLOOR_SUPPORT)
     rng, bearing = _range_bearing(geometry, xs, ys, d)
     near, _ = _range_bearing(geometry, xs, ys, d + 0.5)
     far, _ = _range_bearing(geometry, xs, ys, d - 0.5)
@@ -1202,13 +1203,18 @@ def planar_map(
     )
 
 
-def _floor_consistent(result: StereoResult, d_floor: np.ndarray, tolerance: float) -> np.ndarray:
-    """bool[H, W]: pixels rejected as floor whose winner lies within ``tolerance`` px of the floor's
-    disparity at their row (``d_floor`` float64[H], NaN where a row does not look down)."""
+def _floor_evidence(
+    result: StereoResult, geometry: RigGeometry, tolerance: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The floor's disparity per row (float64[H], px, NaN where a row does not look down), the
+    floor-consistent pixels (bool[H, W]: rejected as floor, winner within ``tolerance`` px of the
+    floor's disparity at their row) and their running count from the top row (int[H, W])."""
+    d_floor = _floor_disparity(geometry, result.reason.shape[0])
     with np.errstate(invalid="ignore"):
-        return (result.reason == REASON_FLOOR) & (
+        consistent = (result.reason == REASON_FLOOR) & (
             np.abs(result.winner - d_floor[:, None].astype(np.float32)) <= tolerance
         )
+    return d_floor, consistent, np.cumsum(consistent, axis=0)
 
 
 def floor_farthest(
@@ -1221,11 +1227,15 @@ def floor_farthest(
     robot frame, float64[W]) of the floor at the row of the ``support``-th topmost pixel that was
     rejected as floor with a winner within ``tolerance`` px of the floor's disparity at its row; 0 and
     NaN where the column has fewer. Rows whose rays do not fall to the floor never count."""
-    height, width = result.reason.shape
-    d_floor = _floor_disparity(geometry, height)
-    consistent = _floor_consistent(result, d_floor, tolerance)
-    counts = np.cumsum(consistent, axis=0)  # from the top row: the farthest floor first
-    found = np.flatnonzero(counts[-1] >= support)
+    return _floor_farthest(geometry, *_floor_evidence(result, geometry, tolerance), support)
+
+
+def _floor_farthest(
+    geometry: RigGeometry, d_floor: np.ndarray, consistent: np.ndarray, counts: np.ndarray, support: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`floor_farthest` on the :func:`_floor_evidence` of a result."""
+    width = consistent.shape[1]
+    found = np.flatnonzero(counts[-1] >= support)  # counts run from the top row: the farthest first
     seen, bearing = np.zeros(width, dtype=np.float64), np.full(width, np.nan)
     if found.size:
         rows = np.argmax(counts[:, found] >= support, axis=0)
@@ -1264,9 +1274,20 @@ def floor_run(
       could not see (a blank wall) standing at the run's end. NaN elsewhere (and ``inf`` when the
       winner is under 1 px).
     """
-    height, width = result.reason.shape
-    d_floor = _floor_disparity(geometry, height)
-    consistent = _floor_consistent(result, d_floor, tolerance)
+    return _floor_run(result, geometry, *_floor_evidence(result, geometry, tolerance), gap, support)
+
+
+def _floor_run(
+    result: StereoResult,
+    geometry: RigGeometry,
+    d_floor: np.ndarray,
+    consistent: np.ndarray,
+    counts: np.ndarray,
+    gap: int,
+    support: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`floor_run` on the :func:`_floor_evidence` of a result."""
+    width = consistent.shape[1]
     last = np.full(width, -1, dtype=np.int64)  # the run's last (topmost) pixel
     gapped = np.zeros(width, dtype=bool)  # the run ended by the gap rule
     _floor_run_kernel(
@@ -1281,7 +1302,6 @@ def floor_run(
         winner = result.winner[rows, found].astype(np.float64)
         near_end = np.maximum(winner + 0.5, d_floor[rows])
         seen[found], bearing[found] = _range_bearing(geometry, xs, ys, near_end)
-        counts = np.cumsum(consistent, axis=0)  # from the top row
         above = np.where(rows > 0, counts[np.maximum(rows - 1, 0), found], 0)
         hidden = gapped[found] & (above < support)
         edge[found[hidden]], _ = _range_bearing(geometry, xs[hidden], ys[hidden], winner[hidden] - 0.5)
