@@ -61,12 +61,18 @@ def server() -> Iterator[str]:
         yield base
 
 
-def wait_for(predicate, timeout: float) -> bool:  # type: ignore[no-untyped-def]
+def wait_for(predicate, timeout: float, page=None) -> bool:  # type: ignore[no-untyped-def]
+    """Poll ``predicate`` for ``timeout`` s. With a ``page``, pause through Playwright: its sync API
+    takes in the browser's events (new frames, their URLs) only during its own calls, so a predicate
+    that reads ``page.frames`` would otherwise see the same list for ever."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if predicate():
             return True
-        time.sleep(0.2)
+        if page is None:
+            time.sleep(0.2)
+        else:
+            page.wait_for_timeout(200)
     return False
 
 
@@ -170,7 +176,7 @@ def test_the_viser_view_loads_shows_the_grid_and_is_embedded_in_the_dashboard(se
         frame = page.locator("#viser-frame")
         frame.wait_for(timeout=20_000)
         assert frame.get_attribute("src") == viser_url
-        loaded = wait_for(lambda: any(f.url == viser_url for f in page.frames), 60)
+        loaded = wait_for(lambda: any(f.url == viser_url for f in page.frames), 60, page)
         assert loaded, "the frame did not load viser"
         browser.close()
 
