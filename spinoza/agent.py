@@ -31,13 +31,15 @@ import numpy as np
 
 from spinoza.geometry import Pose2, wrap_angle
 from spinoza.mapping import costmap as costmaps
-from spinoza.mapping import grid
+from spinoza.mapping import grid, tracking
 from spinoza.mapping.costmap import CostmapConfig, ShortTermLayer
 from spinoza.mapping.grid import GridConfig, OccupancyGrid
-from spinoza.navigation import control, planning
+from spinoza.mapping.tracking import TrackerConfig, Tracks
+from spinoza.navigation import control, planning, yielding
 from spinoza.navigation.control import Command, ControlConfig
 from spinoza.navigation.explore import LOOK_HEADING_TOLERANCE, ExplorationStep, Explorer
 from spinoza.navigation.goto import GoalNavigator, GotoConfig, Unreachable, travel_multiplier
+from spinoza.navigation.yielding import YieldConfig
 from spinoza.perception.frames import CameraRig, Perceiver, Perception, RangeScan, Views, planar_from_scan
 from spinoza.perception.stereo import StereoConfig
 
@@ -75,13 +77,16 @@ class Observation:
     ``time`` (s) the robot's clock; ``odometry`` the wheel odometry's motion increment since the last
     observation, in the robot's frame then (``T_prev_now``); ``images`` the rig's uint8 images by
     camera name (raw when the rig has a calibration, else rectified), present once per stereo frame;
-    ``scan`` a range sensor's reading instead of images (the ideal reference sensor).
+    ``scan`` a range sensor's reading instead of images (the ideal reference sensor); ``bumps`` the
+    bump ring's reading: the bearings (rad, robot frame, counter-clockwise from forward) at which
+    something touches the robot now (a ring of contact switches, as on many indoor bases).
     """
 
     time: float
     odometry: Pose2
     images: Mapping[str, np.ndarray] | None = None
     scan: RangeScan | None = None
+    bumps: tuple[float, ...] = ()
 
     @property
     def is_frame(self) -> bool:
@@ -132,6 +137,11 @@ class AgentConfig:
     # readings inside it stops the robot for good)
     clearance_margin: float = 0.05
     short_term_keep: float = 0.0  # s the short-term layer keeps a reading after the newest frame
+    # moving things: tracked from readings where the map was clear, and the follower's speed cut to
+    # what their predicted motion allows (None: off, the default until `stripes` explores with them
+    # and `maze` is not slowed by them: README, "Moving things")
+    tracker: TrackerConfig | None = None
+    yielding: YieldConfig | None = None
 
 
 @dataclass(frozen=True)
@@ -205,6 +215,10 @@ class Agent:
         self.path_world = np.zeros((0, 2))
         self.last: Perception | None = None
         self.frames = 0
+        self.tracks = Tracks()
+        self.ever_clear = np.zeros(self.grid.shape, dtype=bool)  # cells the map has called clear
+        self.yielding_time = 0.0  # s spent yielding to a track
+        self._yielded_at: float | None = None  # the time of the last command, if it yielded
 
     def act(self, observation: Observation) -> Command:
         """One control period: :meth:`observe`, then :meth:`command`."""
@@ -216,6 +230,15 @@ class Agent:
         self._require_spec()
         self.time = observation.time
         self.T_odom_robot = self.T_odom_robot.compose(observation.odometry)
+        if observation.bumps and self.config.tracker is not None:
+            self.tracks = tracking.bumped(
+                self.tracks,
+                self.T_odom_robot,
+                observation.bumps,
+                observation.time,
+                self.stages.control.robot_radius,
+                self.config.tracker,
+            )
         if observation.is_frame:
             self._perceive(observation)
             if self.mode in (Mode.GOTO, Mode.EXPLORE):
@@ -309,6 +332,19 @@ class Agent:
             assert observation.images is not None
             self.last = self.perceiver.perceive(observation.images, pose)
         planar = self.last.planar
+        ok = planar.valid & np.isfinite(planar.range)
+        heading = pose.theta + np.where(ok, planar.bearing, 0.0)
+        rng = np.where(ok, planar.range, 0.0)
+        points = np.column_stack([pose.x + rng * np.cos(heading), pose.y + rng * np.sin(heading)])
+        held = None
+        tracker = self.config.tracker
+        if tracker is not None:
+            candidate = tracking.candidates(
+                points, rng, ok, self.ever_clear, self.grid.resolution, self.grid.origin, tracker
+            )
+            detections = tracking.cluster(points, rng, candidate, pose, tracker)
+            self.tracks = tracking.update(self.tracks, detections, observation.time, pose, len(ok), tracker)
+            held = self.tracks.readings_held
         self.grid = grid.update(
             self.grid,
             pose,
@@ -321,12 +357,11 @@ class Agent:
             planar.floor_seen,
             planar.floor_bearing,
             planar.floor_edge,
+            held,
         )
-        ok = planar.valid & np.isfinite(planar.range)
-        heading = pose.theta + planar.bearing[ok]
-        readings = np.column_stack(
-            [pose.x + planar.range[ok] * np.cos(heading), pose.y + planar.range[ok] * np.sin(heading)]
-        )
+        if tracker is not None:
+            self.ever_clear = tracking.seen_clear(self.ever_clear, self.grid, self.stages.grid)
+        readings = points[ok]
         keep = self.stages.costmap.short_term_keep
         short_term = self.costmap.short_term.add(readings, observation.time, keep)
         self.costmap = costmaps.build(self.grid, self.stages.grid, short_term, self.stages.costmap)
@@ -378,6 +413,20 @@ class Agent:
         command = control.follow(pose, self.path_world, self.stages.control, free, to_goal, unseen)
         if command.unseen and self.navigator is not None:
             self.navigator.held_by_unseen(unseen_cell)
+        if self.config.yielding is not None and not command.arrived:
+            verdict = yielding.guard(
+                command,
+                pose,
+                self.tracks,
+                self.time,
+                self.stages.control.robot_radius,
+                self.config.yielding,
+                self.costmap,
+            )
+            if self._yielded_at is not None:
+                self.yielding_time += self.time - self._yielded_at
+            self._yielded_at = self.time if verdict.yielding else None
+            command = verdict.command
         if command.arrived:
             if self.mode == Mode.GOTO and self.approaching and self.goal is not None:
                 return self._turn_towards(self.goal)  # as near as the map lets it: look at the goal

@@ -246,6 +246,8 @@ class Monitor:
             "wall_time": round(sim.wall_time, 3),
             "real_time_factor": round(world.time / sim.wall_time, 2) if sim.wall_time > 0 else None,
             "min_clearance": round(sim.min_clearance, 4),
+            "min_walker_clearance": round(sim.min_mover_clearance, 4) if scenario.movers else None,
+            "yielding_time": round(agent.yielding_time, 2),
             "frames": agent.frames,
             "unknown_left": report.as_dict() if report is not None else None,
         }

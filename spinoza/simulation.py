@@ -2,10 +2,11 @@
 
 :class:`Simulation` owns everything that knows the truth: the pymunk world, the renderer of the rig
 (the ideal rectified rig, or raw distorted cameras seen through a rig file), the wheel odometry
-sensor, the reference range sensor, and the run's truth counters (distance travelled, least
-clearance, wall time). Each control period (:meth:`Simulation.step`) it asks its agent for a
-command, applies it to the physics for ``dt``, and hands the agent the :class:`~spinoza.agent.Observation`
-of the new state: the odometry increment and, every ``frame_every`` periods (2 Hz), the rig's
+sensor, the bump ring, the reference range sensor, and the run's truth counters (distance
+travelled, least clearance to anything and to the walkers, wall time). Each control period
+(:meth:`Simulation.step`) it asks its agent for a command, applies it to the physics for ``dt``,
+and hands the agent the :class:`~spinoza.agent.Observation` of the new state: the odometry
+increment, the bump ring's contacts and, every ``frame_every`` periods (2 Hz), the rig's
 images rendered at the true pose (or the reference sensor's scan). The order is the paper's loop:
 the map update and re-plan follow each frame at once, and the next command follows the new plan.
 
@@ -28,7 +29,7 @@ import numpy as np
 from spinoza import calibrate
 from spinoza.agent import Agent, AgentConfig, AgentState, Command, Observation, RobotSpec
 from spinoza.conventions import VIEW_OFFSETS
-from spinoza.geometry import Pose2
+from spinoza.geometry import Pose2, wrap_angle
 from spinoza.perception import calibration
 from spinoza.perception.frames import CameraRig, RangeScan
 from spinoza.perception.stereo import RigGeometry
@@ -163,6 +164,7 @@ class Simulation:
         self.steps = 0
         self.distance_travelled = 0.0
         self.min_clearance = math.inf
+        self.min_mover_clearance = math.inf  # m between the robot's disc and the nearest walker's outline
         self.wall_time = 0.0
         self.truth: FrameTruth | None = None
         self._pending_truth: FrameTruth | None = None
@@ -192,6 +194,9 @@ class Simulation:
         self._T_prev = true_pose
         self.min_clearance = min(
             self.min_clearance, world.clearance((true_pose.x, true_pose.y)) - world.robot_radius
+        )
+        self.min_mover_clearance = min(
+            self.min_mover_clearance, world.mover_clearance((true_pose.x, true_pose.y)) - world.robot_radius
         )
         self.steps += 1
         observation = self._observe(increment, frame=self.steps % self.config.frame_every == 0)
@@ -233,8 +238,10 @@ class Simulation:
 
     def _observe(self, increment: Pose2, frame: bool) -> Observation:
         world = self._require_world()
+        theta = world.robot_pose().theta
+        bumps = tuple(wrap_angle(b - theta) for b in world.contact_bearings())
         if not frame:
-            return Observation(world.time, increment)
+            return Observation(world.time, increment, bumps=bumps)
         rendered = self.renderer.render(world.snapshot(), self.rng)
         if self.tables is not None and self.calibration is not None:
             depth, disparity = calibrate.rectified_truth(rendered, self.tables, self.calibration)
@@ -243,5 +250,5 @@ class Simulation:
         self._pending_truth = FrameTruth(depth, disparity, rendered.T_world_robot, rendered)
         if self.config.truth_sensor:
             scan = ideal_scan(world, self.rig, rendered.T_world_robot, self.spec.resolution)
-            return Observation(world.time, increment, scan=scan)
-        return Observation(world.time, increment, images=dict(rendered.images))
+            return Observation(world.time, increment, scan=scan, bumps=bumps)
+        return Observation(world.time, increment, images=dict(rendered.images), bumps=bumps)

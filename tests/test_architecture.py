@@ -62,7 +62,8 @@ def test_a_forbidden_import_of_pymunk_is_caught_even_through_another_module(tmp_
 
 def test_the_observation_holds_no_truth() -> None:
     names = {f.name for f in dataclasses.fields(Observation)}
-    assert names == {"time", "odometry", "images", "scan"}
+    # the bump ring is the robot's own touch sense: bearings of contacts, nothing of what touches it
+    assert names == {"time", "odometry", "images", "scan", "bumps"}
     sim = Simulation.with_agent()
     observation = sim.reset(load_scenario("lab"))
     assert observation.images is not None and set(observation.images) == {"ref", "left", "top"}

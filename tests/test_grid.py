@@ -551,3 +551,13 @@ def test_a_grid_of_the_wrong_type_is_refused() -> None:
         grid.OccupancyGrid(values=np.zeros(4, dtype=np.uint8), resolution=0.05)
     with pytest.raises(ValueError, match="resolution"):
         grid.OccupancyGrid(values=np.zeros((2, 2), dtype=np.uint8), resolution=-1.0)
+
+
+def test_a_held_reading_of_a_mover_clears_up_to_its_near_cell_and_marks_nothing() -> None:
+    held = grid.update(empty10(), Pose2(2.5, 5.5, 0.0), *EAST, CFG, held=np.array([True]))
+    # the same cells left before the near point 4.2 as an ordinary reading clears; no interval marked
+    np.testing.assert_array_equal(held.values, expected_row5(range(2, 6), range(0)))
+    not_held = grid.update(empty10(), Pose2(2.5, 5.5, 0.0), *EAST, CFG, held=np.array([False]))
+    np.testing.assert_array_equal(not_held.values, expected_row5(range(2, 6), range(6, 9)))
+    with pytest.raises(ValueError, match="held must have the readings' shape"):
+        grid.update(empty10(), Pose2(2.5, 5.5, 0.0), *EAST, CFG, held=np.array([True, False]))

@@ -11,7 +11,9 @@ import pytest
 from spinoza import metrics
 from spinoza.agent import Agent, AgentConfig, Mode
 from spinoza.mapping import grid
+from spinoza.mapping.tracking import TrackerConfig
 from spinoza.navigation import planning
+from spinoza.navigation.yielding import YieldConfig
 from spinoza.sim.scenario import load_scenario, shipped_scenarios
 from spinoza.simulation import Simulation, SimulationConfig
 
@@ -126,9 +128,9 @@ def test_people_is_explored_without_driving_into_anything_static(
 
 
 @pytest.mark.xfail(
-    reason="known weakness (README, 'Known limits'): walkers that walk into the robot stay beside it, "
-    "outside the 80 deg view or nearer than the largest disparity's range, and the robot then drives "
-    "on into them; 2-4 robot-caused contacts per run over seeds 6, 1, 2, 3",
+    reason="known weakness (README, 'Known limits'): the loop runs without tracks by default, 2-4 "
+    "robot-caused contacts per run over seeds 6, 1, 2, 3; with AgentConfig.tracker and yielding on, "
+    "0/1/0/0/1/0 over seeds 1-6 (README, 'Moving things')",
     strict=False,
 )
 def test_in_people_the_robot_causes_no_collision(
@@ -137,6 +139,30 @@ def test_in_people_the_robot_causes_no_collision(
     _, summary = people_exploration
     # people walk their loops blindly and may walk into the robot; the robot itself drives into nothing
     assert summary["collisions_caused_by_robot"] == 0
+
+
+def test_the_agents_tracks_follow_the_walkers_it_sees() -> None:
+    # the agent tracks from its stereo alone; the walkers' true positions are read here, by the test
+    sim, agent = new_sim(tracker=TrackerConfig(), yielding=YieldConfig())
+    sim.reset(load_scenario("people"))
+    agent.start_exploring()
+    world = sim.world
+    assert world is not None
+    errors, far = [], 0
+    while world.time < 90.0:
+        if sim.step().is_frame:
+            walkers = np.array([m.center for m in world.mover_solids()])
+            for track in agent.tracks.tracks:
+                if track.confirmed and not track.settled and track.last_seen == agent.time:
+                    error = float(np.min(np.hypot(*(walkers - np.array(track.position)).T)))
+                    if error <= 1.0:
+                        errors.append(error)
+                    else:
+                        far += 1
+    # measured on the scenario's seed: 29 sightings within 1 m of a walker, median 0.24 m, 6 farther
+    assert len(errors) >= 15
+    assert float(np.median(errors)) <= 0.3
+    assert far <= len(errors) / 2
 
 
 def goto(goal: tuple[float, float], limit: float = 300.0) -> Simulation:

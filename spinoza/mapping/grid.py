@@ -602,6 +602,7 @@ def update(
     floor_seen: np.ndarray | None = None,
     floor_bearing: np.ndarray | None = None,
     floor_edge: np.ndarray | None = None,
+    held: np.ndarray | None = None,
 ) -> OccupancyGrid:
     """One frame's update of the grid from a planar map (rules in the module docstring).
 
@@ -622,6 +623,9 @@ def update(
         floor_edge: float64[N] (m), where that floor ends at something that hides the floor behind
             it (:attr:`spinoza.perception.stereo.PlanarMap.floor_edge`; NaN or ``inf``: nothing);
             read only with ``floor_clears``, and None is all NaN.
+        held: bool[N], valid readings of something that moves
+            (:attr:`spinoza.mapping.tracking.Tracks.readings_held`): their rays clear up to
+            ``range_near`` and mark nothing; None holds none.
 
     Returns:
         A new grid with the same shape, resolution and origin.
@@ -672,6 +676,13 @@ def update(
             )
         applies = ok if cfg.floor_bound == "all" else ok & (near > cfg.max_range)
         bound = np.where(applies, floor, np.inf)
+    if held is not None:
+        hold = _column_array("held", held, b.shape).astype(bool) & ok
+        if hold.any():
+            # a reading of a mover is evidence of free space in front of it, none of an obstacle
+            bound = np.where(hold, np.minimum(bound, near), bound)
+            near = np.where(hold, np.inf, near)
+            far = np.where(hold, np.inf, far)
     if cfg.floor_clears and floor_seen is not None and floor_bearing is not None:
         # a column without a reading that sees the floor: a ray that clears as far as it does, and
         # marks where that floor ends at something unseen

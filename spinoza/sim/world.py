@@ -248,6 +248,22 @@ class World:
             if robot_closing > ROBOT_CAUSED_SPEED and robot_closing > mover_closing:
                 self.collisions_caused_by_robot += 1
 
+    def contact_bearings(self) -> list[float]:
+        """The robot's bump ring: the directions (rad, world frame, from the robot's centre) of every
+        contact it has now, with anything."""
+        out: list[float] = []
+        robot = self._robot
+
+        def visit(arbiter: pymunk.Arbiter) -> None:
+            for point in arbiter.contact_point_set.points:
+                d = point.point_a - robot.position
+                if d.length < 1e-9:
+                    d = point.point_b - robot.position
+                out.append(math.atan2(d.y, d.x))
+
+        robot.each_arbiter(visit)
+        return out
+
     @property
     def collisions(self) -> int:
         """Contacts begun between the robot and anything (static geometry or movers)."""
@@ -401,6 +417,19 @@ class World:
         """Distance (m) from a point to the nearest wall, obstacle or mover (``inf`` beyond max_distance)."""
         hit = self._space.point_query_nearest(point, max_distance, self._world_filter)
         return math.inf if hit is None else float(hit.distance)
+
+    def mover_clearance(self, point: tuple[float, float]) -> float:
+        """Distance (m) from a point to the nearest mover's outline (``inf`` without movers)."""
+        best = math.inf
+        for solid in self.mover_solids():
+            if solid.outline is None:
+                best = min(
+                    best, math.hypot(point[0] - solid.center[0], point[1] - solid.center[1]) - solid.radius
+                )
+            else:
+                inside = geometry.point_in_polygon(point, solid.outline)
+                best = min(best, 0.0 if inside else geometry.distance_to_segments(point, solid.outline))
+        return best
 
     def solids(self) -> list[Solid]:
         """Walls and obstacles as plain solids (movers excluded)."""

@@ -1,0 +1,175 @@
+"""Safety among moving things: time to collision from the tracks, and yielding (issue "A dynamic world").
+
+Every control period, :func:`guard` takes the follower's command and the tracks
+(:mod:`spinoza.mapping.tracking`) and keeps the fastest forward speed among ``v``, ``v/2`` and 0 whose
+motion over :attr:`YieldConfig.horizon` keeps the robot's disc clear of every track's predicted
+disc. A disc's radius is the track's body radius plus :attr:`YieldConfig.margin` plus
+:attr:`YieldConfig.sigmas` of its predicted position's standard deviation, so a track not seen for
+a while (outside the view) takes more room. The turn rate is kept: a disc turning in place closes
+in on nothing. When even standing still conflicts, a walker is closing in on the robot: it yields,
+by the escape (forward or backward at up to :attr:`YieldConfig.escape_speed`, straight or turning)
+that puts the first conflict farthest off and keeps to cells the map has seen and the robot may
+stand on, or by standing still when none does better.
+
+The robot's predicted motion is the unicycle at the command's ``(v, w)``; a track's, its constant
+velocity (a settled one stands). Units: metres, seconds, radians; points in the odometry frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from spinoza.geometry import Pose2
+from spinoza.mapping.costmap import Costmap
+from spinoza.mapping.tracking import Tracks
+from spinoza.navigation.control import Command
+
+
+@dataclass(frozen=True)
+class YieldConfig:
+    """``horizon`` (s) and ``step`` (s) of the prediction; ``margin`` (m) kept between the discs;
+    ``sigmas``: how many standard deviations of a track's predicted position widen its disc;
+    ``max_sigma`` (m): the most a disc is widened by; ``escape_speed`` (m/s, 0 off): the fastest
+    escape when yielding."""
+
+    horizon: float = 2.0
+    step: float = 0.1
+    margin: float = 0.15
+    sigmas: float = 1.0
+    max_sigma: float = 0.25
+    escape_speed: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name, value in {"horizon": self.horizon, "step": self.step}.items():
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive finite number of seconds, not {value!r}")
+        others = {
+            "margin": self.margin,
+            "sigmas": self.sigmas,
+            "max_sigma": self.max_sigma,
+            "escape_speed": self.escape_speed,
+        }
+        for name, value in others.items():
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, not {value!r}")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What :func:`guard` decided: the ``command`` to send; ``yielding`` when standing still (or
+    escaping) because a track closes in; ``conflict_in`` (s) the time to the first conflict of the
+    follower's own command (inf: none within the horizon)."""
+
+    command: Command
+    yielding: bool
+    conflict_in: float
+
+
+def robot_trajectory(pose: Pose2, v: float, w: float, times: np.ndarray) -> np.ndarray:
+    """float64[T, 2]: the robot's centre at ``times`` (s from now) under the unicycle ``(v, w)``."""
+    if abs(w) < 1e-9:
+        heading = np.full(times.shape, pose.theta)
+        return np.column_stack([pose.x + v * times * np.cos(heading), pose.y + v * times * np.sin(heading)])
+    heading = pose.theta + w * times
+    return np.column_stack(
+        [
+            pose.x + v / w * (np.sin(heading) - math.sin(pose.theta)),
+            pose.y - v / w * (np.cos(heading) - math.cos(pose.theta)),
+        ]
+    )
+
+
+def time_to_conflict(
+    pose: Pose2, v: float, w: float, tracks: Tracks, now: float, robot_radius: float, config: YieldConfig
+) -> float:
+    """s until the robot's disc under ``(v, w)`` first overlaps a track's widened disc while the two
+    close in (module docstring); 0 when they do now, inf when not within the horizon."""
+    if not tracks.tracks:
+        return math.inf
+    times = np.arange(0.0, config.horizon + 1e-9, config.step)
+    robot = robot_trajectory(pose, v, w, times)
+    first = math.inf
+    for track in tracks.tracks:
+        if track.settled:
+            centres = np.tile(np.array(track.position), (len(times), 1))
+        else:
+            dt = now - track.stamp + times
+            centres = track.mean[:2] + dt[:, None] * track.mean[2:]
+        widening = min(config.sigmas * track.position_sigma(now), config.max_sigma)
+        reach = robot_radius + track.radius + config.margin + widening
+        separation = np.hypot(*(robot - centres).T)
+        # a conflict: the discs overlap and close in (moving apart from a touching body is no conflict)
+        closing = np.append(np.diff(separation) < -1e-6, False)
+        overlap = np.flatnonzero((separation < reach) & closing)
+        if overlap.size:
+            first = min(first, float(times[overlap[0]]))
+    return first
+
+
+def _statically_free(trajectory: np.ndarray, costmap: Costmap) -> bool:
+    """Every point of ``trajectory`` (float[T, 2], m) is a cell the robot may stand on and the map has
+    seen."""
+    ok = costmap.standable & ~costmap.unknown
+    return all(ok[costmap.world_to_cell(float(x), float(y))] for x, y in trajectory)
+
+
+def guard(
+    command: Command,
+    pose: Pose2,
+    tracks: Tracks,
+    now: float,
+    robot_radius: float,
+    config: YieldConfig,
+    costmap: Costmap | None = None,
+) -> Verdict:
+    """The command with its forward speed cut to what the tracks allow, or an escape (module
+    docstring). Only confirmed tracks that are not settled count (a settled one is in the map). Counting only
+    those known to move saves `maze` the 30 s it yields to static surfaces taken for tracks, but
+    left 3 and 1 robot-caused contacts on `people` seeds 1 and 2 (0 and 1 this way).
+
+    ``costmap``: where the escapes may go (cells the robot may stand on that the map has seen); None
+    allows no escape."""
+    moving = Tracks(tuple(t for t in tracks.tracks if t.confirmed and not t.settled))
+    return _yield(command, pose, moving, now, robot_radius, config, costmap)
+
+
+def _yield(
+    command: Command,
+    pose: Pose2,
+    moving: Tracks,
+    now: float,
+    robot_radius: float,
+    config: YieldConfig,
+    costmap: Costmap | None,
+) -> Verdict:
+
+    def conflict(v: float, w: float) -> float:
+        return time_to_conflict(pose, v, w, moving, now, robot_radius, config)
+
+    own = conflict(command.v, command.w)
+    if math.isinf(own):
+        return Verdict(command, False, own)
+    for v in (command.v / 2.0, 0.0) if command.v > 0 else (0.0,):
+        if math.isinf(conflict(v, command.w)):
+            return Verdict(replace(command, v=v, blocked=command.blocked or v == 0.0), False, own)
+    # even standing still a track reaches the robot within the horizon: it closes in; yield, by the
+    # escape that puts the conflict farthest off (standing still when none does better)
+    best_time, best = conflict(0.0, command.w), replace(command, v=0.0, blocked=True)
+    if costmap is not None and config.escape_speed > 0:
+        times = np.arange(0.0, config.horizon + 1e-9, config.step)
+        for v, w in _escapes(config.escape_speed):
+            t = conflict(v, w)
+            if t > best_time + config.step / 2 and _statically_free(
+                robot_trajectory(pose, v, w, times), costmap
+            ):
+                best_time, best = t, Command(v, w, blocked=True)
+    return Verdict(best, True, own)
+
+
+def _escapes(speed: float) -> list[tuple[float, float]]:
+    """The escape motions, the preferred first: forward before backward, straight before turning."""
+    turns = (0.0, 0.5, -0.5, 1.0, -1.0)
+    return [(v, w) for v in (speed, speed / 2, -speed / 2, -speed) for w in turns]
