@@ -1,9 +1,36 @@
 """Pydantic validation errors as one line per problem, shared by every file format we read
-(scenarios, rig files): ``source: field.path: reason``."""
+(scenarios, rig files): ``source: field.path: reason``; and the range checks of the stages' frozen
+configs (:func:`require_positive`, :func:`require_non_negative`, :func:`require_count`)."""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
+
 from pydantic import ValidationError
+
+
+def require_positive(values: Mapping[str, float], unit: str = "number") -> None:
+    """ValueError naming the first of ``values`` (name -> value) that is not a positive finite
+    number (``unit``, e.g. "number of seconds", words the message)."""
+    for name, value in values.items():
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive finite {unit}, not {value!r}")
+
+
+def require_non_negative(values: Mapping[str, float]) -> None:
+    """ValueError naming the first of ``values`` that is not a finite number >= 0."""
+    for name, value in values.items():
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0, not {value!r}")
+
+
+def require_count(values: Mapping[str, int]) -> None:
+    """ValueError naming the first of ``values`` that is not an integer >= 1."""
+    for name, count in values.items():
+        if not (isinstance(count, int) and count >= 1):
+            raise ValueError(f"{name} must be an integer >= 1, not {count!r}")
+
 
 # pydantic puts a tagged union's tag in the path; these are the scenario format's obstacle tags
 _UNION_TAGS = frozenset({"box", "circle", "polygon"})

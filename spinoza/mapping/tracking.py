@@ -41,6 +41,11 @@ import numpy as np
 
 from spinoza.geometry import Pose2, wrap_angle
 from spinoza.mapping import grid
+from spinoza.validation import require_count, require_non_negative, require_positive
+
+# m from the robot: a body nearer than this is not seen even inside the view (closer than stereo's
+# largest disparity reaches, it fills the window), so a track there is not missed when unseen
+VIEW_NEAREST = 0.6
 
 
 @dataclass(frozen=True)
@@ -84,33 +89,33 @@ class TrackerConfig:
     body_radius: float = 0.15
 
     def __post_init__(self) -> None:
-        lengths = {
-            "max_range": self.max_range,
-            "join_distance": self.join_distance,
-            "gate": self.gate,
-            "memory": self.memory,
-            "view_half_angle": self.view_half_angle,
-            "accel_sigma": self.accel_sigma,
-            "initial_speed_sigma": self.initial_speed_sigma,
-            "measure_sigma": self.measure_sigma,
-            "moving_distance": self.moving_distance,
-            "moving_speed": self.moving_speed,
-        }
-        for name, value in lengths.items():
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive finite number, not {value!r}")
-        for name, value in {"clear_margin": self.clear_margin, "body_radius": self.body_radius}.items():
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, not {value!r}")
-        counts = {
-            "min_columns": self.min_columns,
-            "misses_in_view": self.misses_in_view,
-            "window": self.window,
-            "settle_frames": self.settle_frames,
-        }
-        for name, count in counts.items():
-            if not (isinstance(count, int) and count >= 1):
-                raise ValueError(f"{name} must be an integer >= 1, not {count!r}")
+        require_positive(
+            {
+                "max_range": self.max_range,
+                "join_distance": self.join_distance,
+                "gate": self.gate,
+                "memory": self.memory,
+                "view_half_angle": self.view_half_angle,
+                "accel_sigma": self.accel_sigma,
+                "initial_speed_sigma": self.initial_speed_sigma,
+                "measure_sigma": self.measure_sigma,
+                "moving_distance": self.moving_distance,
+                "moving_speed": self.moving_speed,
+            }
+        )
+        require_non_negative({"clear_margin": self.clear_margin, "body_radius": self.body_radius})
+        require_count(
+            {
+                "min_columns": self.min_columns,
+                "misses_in_view": self.misses_in_view,
+                "window": self.window,
+                "settle_frames": self.settle_frames,
+            }
+        )
+
+    def measurement_sigma(self, distance: float) -> float:
+        """m, a detection's position noise at ``distance`` (m) from the robot (at least 1 m's)."""
+        return self.measure_sigma * max(distance, 1.0) ** 2
 
 
 @dataclass(frozen=True)
@@ -161,13 +166,16 @@ class Track:
     def velocity(self) -> tuple[float, float]:
         return float(self.mean[2]), float(self.mean[3])
 
-    def predicted(self, time: float) -> tuple[float, float]:
-        """Where the track will be at ``time`` (s) at its velocity."""
-        dt = time - self.stamp
-        return float(self.mean[0] + dt * self.mean[2]), float(self.mean[1] + dt * self.mean[3])
+    def predicted_path(self, now: float, times: np.ndarray) -> np.ndarray:
+        """float64[T, 2]: its centre ``times`` (float[T], s) after ``now`` (s) at its velocity; a
+        settled track stands."""
+        if self.settled:
+            return np.tile(self.mean[:2], (len(times), 1))
+        return self.mean[:2] + (now - self.stamp + np.asarray(times))[:, None] * self.mean[2:]
 
     def position_sigma(self, time: float) -> float:
-        """m, the larger standard deviation of its position predicted to ``time``."""
+        """m, the larger standard deviation of its position predicted to ``time`` (the process noise
+        is added frame by frame, in :func:`update`; between frames only the velocity's spreads it)."""
         _, covariance = _predict(self.mean, self.covariance, max(time - self.stamp, 0.0), 0.0)
         return float(math.sqrt(max(np.linalg.eigvalsh(covariance[:2, :2]).max(), 0.0)))
 
@@ -182,24 +190,12 @@ class Tracks:
     next_id: int = 1
     readings_held: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
 
-    def predicted_points(self, time: float, horizon: float, step: float) -> np.ndarray:
-        """float64[K, 2]: every track's predicted centre from ``time`` to ``time + horizon`` every
-        ``step`` s (a settled track's stays where it is)."""
-        if not self.tracks:
-            return np.zeros((0, 2))
-        times = time + np.arange(0.0, horizon + 1e-9, step)
-        out = [
-            np.array([t.predicted(s) if not t.settled else t.position for s in times]) for t in self.tracks
-        ]
-        return np.concatenate(out).reshape(-1, 2)
-
 
 def seen_clear(
-    previous: np.ndarray | None, occupancy: grid.OccupancyGrid, grid_config: grid.GridConfig
+    previous: np.ndarray, occupancy: grid.OccupancyGrid, grid_config: grid.GridConfig
 ) -> np.ndarray:
-    """bool[R, C]: the cells the map has ever called clear, ``previous`` (None: none) and now."""
-    clear = grid.classify(occupancy.values, grid_config) == grid.CLEAR
-    return clear if previous is None else previous | clear
+    """bool[R, C]: the cells the map has ever called clear: ``previous`` (bool[R, C]) and now."""
+    return previous | (grid.classify(occupancy.values, grid_config) == grid.CLEAR)
 
 
 def candidates(
@@ -302,7 +298,7 @@ def _in_view(point: tuple[float, float], pose: Pose2, config: TrackerConfig) -> 
     dx, dy = point[0] - pose.x, point[1] - pose.y
     distance = math.hypot(dx, dy)
     bearing = wrap_angle(math.atan2(dy, dx) - pose.theta)
-    return 0.6 <= distance <= config.max_range and abs(bearing) <= config.view_half_angle
+    return VIEW_NEAREST <= distance <= config.max_range and abs(bearing) <= config.view_half_angle
 
 
 def update(
@@ -339,7 +335,7 @@ def update(
     for ti, track in enumerate(predicted):
         if ti in taken_tracks:
             detection = detections[taken_tracks[ti]]
-            sigma = config.measure_sigma * max(detection.range, 1.0) ** 2
+            sigma = config.measurement_sigma(detection.range)
             mean, covariance = _correct(track.mean, track.covariance, detection.center, sigma)
             history = np.vstack([track.history, mean[:2]])[-config.window :]
             moving = _moving(history, mean, config)
@@ -357,7 +353,7 @@ def update(
                 moving=moving,
                 settled=settled,
             )
-            if updated.moving and not updated.settled:
+            if moving:  # (a moving track is never settled)
                 held[detection.columns] = True
             out.append(updated)
             continue
@@ -369,7 +365,7 @@ def update(
     for di, detection in enumerate(detections):
         if di in taken_detections:
             continue
-        sigma = config.measure_sigma * max(detection.range, 1.0) ** 2
+        sigma = config.measurement_sigma(detection.range)
         speed = config.initial_speed_sigma
         covariance = np.diag([sigma**2, sigma**2, speed**2, speed**2])  # its speed is not known yet
         mean = np.array([detection.center[0], detection.center[1], 0.0, 0.0])

@@ -26,6 +26,7 @@ from spinoza.geometry import Pose2
 from spinoza.mapping.costmap import Costmap
 from spinoza.mapping.tracking import Tracks
 from spinoza.navigation.control import Command
+from spinoza.validation import require_non_negative, require_positive
 
 
 @dataclass(frozen=True)
@@ -43,29 +44,66 @@ class YieldConfig:
     escape_speed: float = 0.3
 
     def __post_init__(self) -> None:
-        for name, value in {"horizon": self.horizon, "step": self.step}.items():
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive finite number of seconds, not {value!r}")
-        others = {
-            "margin": self.margin,
-            "sigmas": self.sigmas,
-            "max_sigma": self.max_sigma,
-            "escape_speed": self.escape_speed,
-        }
-        for name, value in others.items():
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, not {value!r}")
+        require_positive({"horizon": self.horizon, "step": self.step}, "number of seconds")
+        require_non_negative(
+            {
+                "margin": self.margin,
+                "sigmas": self.sigmas,
+                "max_sigma": self.max_sigma,
+                "escape_speed": self.escape_speed,
+            }
+        )
+
+    def times(self) -> np.ndarray:
+        """float64[T]: the prediction's instants, s from now (0 to the horizon)."""
+        return np.arange(0.0, self.horizon + 1e-9, self.step)
 
 
 @dataclass(frozen=True)
 class Verdict:
     """What :func:`guard` decided: the ``command`` to send; ``yielding`` when standing still (or
-    escaping) because a track closes in; ``conflict_in`` (s) the time to the first conflict of the
-    follower's own command (inf: none within the horizon)."""
+    escaping) because a track closes in."""
 
     command: Command
     yielding: bool
-    conflict_in: float
+
+
+@dataclass(frozen=True)
+class _Discs:
+    """The tracks' predicted discs at the prediction's ``times`` (float64[T], s from now):
+    ``centres`` float64[K, T, 2] (m) and ``reach`` float64[K] (m, centre to centre at which a
+    track's disc touches the robot's, margin and widening included)."""
+
+    times: np.ndarray
+    centres: np.ndarray
+    reach: np.ndarray
+
+
+def _discs(tracks: Tracks, now: float, robot_radius: float, config: YieldConfig) -> _Discs:
+    times = config.times()
+    centres = [track.predicted_path(now, times) for track in tracks.tracks]
+    reach = [
+        robot_radius
+        + track.radius
+        + config.margin
+        + min(config.sigmas * track.position_sigma(now), config.max_sigma)
+        for track in tracks.tracks
+    ]
+    return _Discs(times, np.array(centres).reshape(-1, len(times), 2), np.array(reach, dtype=float))
+
+
+def _first_conflict(robot: np.ndarray, discs: _Discs) -> float:
+    """s until the robot's path (float[T, 2] at ``discs.times``) first overlaps a disc while the two
+    close in; inf when it never does."""
+    first = math.inf
+    for centres, reach in zip(discs.centres, discs.reach, strict=True):
+        separation = np.hypot(*(robot - centres).T)
+        # a conflict: the discs overlap and close in (moving apart from a touching body is no conflict)
+        closing = np.append(np.diff(separation) < -1e-6, False)
+        overlap = np.flatnonzero((separation < reach) & closing)
+        if overlap.size:
+            first = min(first, float(discs.times[overlap[0]]))
+    return first
 
 
 def robot_trajectory(pose: Pose2, v: float, w: float, times: np.ndarray) -> np.ndarray:
@@ -87,33 +125,18 @@ def time_to_conflict(
 ) -> float:
     """s until the robot's disc under ``(v, w)`` first overlaps a track's widened disc while the two
     close in (module docstring); 0 when they do now, inf when not within the horizon."""
-    if not tracks.tracks:
-        return math.inf
-    times = np.arange(0.0, config.horizon + 1e-9, config.step)
-    robot = robot_trajectory(pose, v, w, times)
-    first = math.inf
-    for track in tracks.tracks:
-        if track.settled:
-            centres = np.tile(np.array(track.position), (len(times), 1))
-        else:
-            dt = now - track.stamp + times
-            centres = track.mean[:2] + dt[:, None] * track.mean[2:]
-        widening = min(config.sigmas * track.position_sigma(now), config.max_sigma)
-        reach = robot_radius + track.radius + config.margin + widening
-        separation = np.hypot(*(robot - centres).T)
-        # a conflict: the discs overlap and close in (moving apart from a touching body is no conflict)
-        closing = np.append(np.diff(separation) < -1e-6, False)
-        overlap = np.flatnonzero((separation < reach) & closing)
-        if overlap.size:
-            first = min(first, float(times[overlap[0]]))
-    return first
+    discs = _discs(tracks, now, robot_radius, config)
+    return _first_conflict(robot_trajectory(pose, v, w, discs.times), discs)
 
 
 def _statically_free(trajectory: np.ndarray, costmap: Costmap) -> bool:
-    """Every point of ``trajectory`` (float[T, 2], m) is a cell the robot may stand on and the map has
-    seen."""
-    ok = costmap.standable & ~costmap.unknown
-    return all(ok[costmap.world_to_cell(float(x), float(y))] for x, y in trajectory)
+    """Every point of ``trajectory`` (float[T, 2], m) is a cell the robot may stand on (a finite
+    multiplier) and the map has seen."""
+    for x, y in trajectory:
+        cell = costmap.world_to_cell(float(x), float(y))
+        if not math.isfinite(costmap.multiplier[cell]) or costmap.unknown[cell]:
+            return False
+    return True
 
 
 def guard(
@@ -126,47 +149,33 @@ def guard(
     costmap: Costmap | None = None,
 ) -> Verdict:
     """The command with its forward speed cut to what the tracks allow, or an escape (module
-    docstring). Only confirmed tracks that are not settled count (a settled one is in the map). Counting only
-    those known to move saves `maze` the 30 s it yields to static surfaces taken for tracks, but
-    left 3 and 1 robot-caused contacts on `people` seeds 1 and 2 (0 and 1 this way).
+    docstring). Only confirmed tracks that are not settled count (a settled one is in the map).
+    Counting only those known to move saves `maze` the 30 s it yields to static surfaces taken for
+    tracks, but left 3 and 1 robot-caused contacts on `people` seeds 1 and 2 (0 and 1 this way).
 
     ``costmap``: where the escapes may go (cells the robot may stand on that the map has seen); None
     allows no escape."""
-    moving = Tracks(tuple(t for t in tracks.tracks if t.confirmed and not t.settled))
-    return _yield(command, pose, moving, now, robot_radius, config, costmap)
+    counted = Tracks(tuple(t for t in tracks.tracks if t.confirmed and not t.settled))
+    discs = _discs(counted, now, robot_radius, config)
 
+    def conflict(v: float, w: float) -> tuple[float, np.ndarray]:
+        path = robot_trajectory(pose, v, w, discs.times)
+        return _first_conflict(path, discs), path
 
-def _yield(
-    command: Command,
-    pose: Pose2,
-    moving: Tracks,
-    now: float,
-    robot_radius: float,
-    config: YieldConfig,
-    costmap: Costmap | None,
-) -> Verdict:
-
-    def conflict(v: float, w: float) -> float:
-        return time_to_conflict(pose, v, w, moving, now, robot_radius, config)
-
-    own = conflict(command.v, command.w)
-    if math.isinf(own):
-        return Verdict(command, False, own)
+    if math.isinf(conflict(command.v, command.w)[0]):
+        return Verdict(command, False)
     for v in (command.v / 2.0, 0.0) if command.v > 0 else (0.0,):
-        if math.isinf(conflict(v, command.w)):
-            return Verdict(replace(command, v=v, blocked=command.blocked or v == 0.0), False, own)
+        if math.isinf(conflict(v, command.w)[0]):
+            return Verdict(replace(command, v=v, blocked=command.blocked or v == 0.0), False)
     # even standing still a track reaches the robot within the horizon: it closes in; yield, by the
     # escape that puts the conflict farthest off (standing still when none does better)
-    best_time, best = conflict(0.0, command.w), replace(command, v=0.0, blocked=True)
+    best_time, best = conflict(0.0, command.w)[0], replace(command, v=0.0, blocked=True)
     if costmap is not None and config.escape_speed > 0:
-        times = np.arange(0.0, config.horizon + 1e-9, config.step)
         for v, w in _escapes(config.escape_speed):
-            t = conflict(v, w)
-            if t > best_time + config.step / 2 and _statically_free(
-                robot_trajectory(pose, v, w, times), costmap
-            ):
+            t, path = conflict(v, w)
+            if t > best_time + config.step / 2 and _statically_free(path, costmap):
                 best_time, best = t, Command(v, w, blocked=True)
-    return Verdict(best, True, own)
+    return Verdict(best, True)
 
 
 def _escapes(speed: float) -> list[tuple[float, float]]:
