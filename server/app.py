@@ -29,6 +29,7 @@ from server.idempotency import IdempotencyMiddleware
 from server.routes import router
 from server.runner import Runner
 from server.security import TOKEN_ENV, Policy, SecurityMiddleware, is_loopback
+from spinoza.agent import AgentConfig
 from spinoza.simulation import SimulationConfig
 
 if TYPE_CHECKING:
@@ -59,6 +60,7 @@ def create_app(
     viser_host: str = DEFAULT_HOST,
     policy: Policy | None = None,
     on_ready: Callable[[FastAPI], None] | None = None,
+    config: AgentConfig | None = None,
 ) -> FastAPI:
     """The app over a new runner on ``scenario`` (a shipped name or a file).
 
@@ -70,10 +72,11 @@ def create_app(
     loopback names and same origin only, no token, the default limits) guards every request and both
     WebSockets (:mod:`server.security`). ``on_ready`` is
     called with the app once the runner (and viser) have started, just before the server opens its
-    port.
+    port. ``config``: the robot's parameters (default: :class:`spinoza.agent.AgentConfig`'s).
     """
     policy = Policy() if policy is None else policy
-    runner = Runner(scenario, seed=seed, speed=speed, sim_config=SimulationConfig(rig_file=rig))
+    sim_config = SimulationConfig(rig_file=rig)
+    runner = Runner(scenario, seed=seed, speed=speed, config=config, sim_config=sim_config)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

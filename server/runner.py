@@ -32,7 +32,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from server import figures
+from server import figures, tracks
 from spinoza import imageio
 from spinoza.agent import AgentConfig, Mode
 from spinoza.mapping.costmap import Costmap
@@ -520,6 +520,8 @@ class Runner:
             "path": [[round(x, 3), round(y, 3)] for x, y in s.path],
             "collisions": world.collisions,
             "frames": s.frames,
+            # the robot's belief (its tracker's), not the truth: the true walkers are /api/world/movers
+            "tracks": tracks.tracks_json(agent.tracks, agent.time),
             "error": self.error,
         }
         geometry = sim.spec.rig.geometry

@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, RootModel, StrictBool
 
 from server.runner import PARAMS
+from server.tracks import PREDICTION_TIMES, TRACKS_DESCRIPTION
 from server.truth import TRUTH_DESCRIPTION
 from spinoza.sim.scenario import ObstacleSpec
 
@@ -99,6 +100,25 @@ class Velocity(BaseModel):
     w: float  # rad/s
 
 
+class TrackOut(BaseModel):
+    """One moving thing as the ROBOT believes it is (its tracker's estimate, not the truth; the true
+    walkers are ``GET /api/world/movers``). Odometry frame, as the map and the path."""
+
+    id: int = Field(description="unique in the run")
+    x: float = Field(description="m, its filtered centre at `stamp`")
+    y: float = Field(description="m, its filtered centre at `stamp`")
+    vx: float  # m/s
+    vy: float  # m/s
+    radius: float  # m
+    moving: bool = Field(description="it moved over its last frames (its readings mark no cell)")
+    settled: bool = Field(description="seen standing for a few frames (it is predicted to stay)")
+    stamp: float = Field(description="simulated s of the frame that last updated it")
+    predicted: list[tuple[float, float]] = Field(
+        description=f"m, its predicted centre {', '.join(f'{t:g}' for t in PREDICTION_TIMES)} s after the "
+        "state's `time`"
+    )
+
+
 class StateResponse(BaseModel):
     """The simulation as ``GET /api/state`` and ``WS /api/stream`` report it."""
 
@@ -118,6 +138,7 @@ class StateResponse(BaseModel):
     path: list[tuple[float, float]]
     collisions: int
     frames: int
+    tracks: list[TrackOut] = Field(description=TRACKS_DESCRIPTION)
     metrics: dict[str, Any]
     error: str | None
 
