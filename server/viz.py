@@ -14,7 +14,9 @@ Scene (world frame: x east, y north, z up, metres):
 * ``/robot`` at the true pose, with ``/robot/cameras/{ref,left,top}`` frustums showing each image;
 * ``/perception/cloud`` the stereo point cloud and ``/perception/planar`` the planar map, both placed
   at the *odometry* pose the grid was updated at (what the robot believes, not the truth);
-* ``/plan/path``, ``/plan/goal``; ``/edit/{id}`` a drag handle on every obstacle.
+* ``/plan/path``, ``/plan/goal``; ``/edit/{id}`` a drag handle on every obstacle;
+* ``/tracks/{id}`` each confirmed track of the robot's tracker (its belief, not the truth): its disc's
+  outline (cyan moving, violet standing) and its predicted path to 2 s ahead (toggle).
 
 A click on the floor sets a goal (or, with "click adds" set to box, adds a box there); dragging a
 handle moves its obstacle. Refusals are shown to the client as a notification and change nothing.
@@ -60,6 +62,9 @@ PATH_RGB = (20, 170, 60)
 GOAL_RGB = (220, 30, 30)
 PLANAR_RGB = (230, 40, 40)
 ROBOT_RGB = (240, 190, 40)
+TRACK_MOVING_RGB = (0, 190, 210)  # the robot's tracks: apart from the true walkers' blue
+TRACK_STANDING_RGB = (140, 60, 220)
+TRACK_Z = 0.05  # m: the tracks' outlines and predictions float just above the floor
 
 FLOOR_LAYERS = ("occupancy", "distance", "cost")
 FLOOR_Z = {"occupancy": 0.002, "distance": 0.004, "cost": 0.006}  # m: no z-fighting between layers
@@ -176,6 +181,21 @@ def floor_hit(
     return origin[0] + t * direction[0], origin[1] + t * direction[1]
 
 
+def track_segments(track: dict[str, Any], z: float = TRACK_Z) -> np.ndarray:
+    """The lines drawn for one track of the state (:func:`server.tracks.track_json`): its disc's
+    outline, a polygon of :data:`CIRCLE_SEGMENTS` sides round (x, y) at its radius, then its
+    predicted path from (x, y) through each predicted centre. float32[CIRCLE_SEGMENTS + P, 2, 3]
+    (m, world frame, all at height ``z``)."""
+    angles = np.linspace(0.0, 2 * math.pi, CIRCLE_SEGMENTS + 1)
+    ring = np.column_stack(
+        [track["x"] + track["radius"] * np.cos(angles), track["y"] + track["radius"] * np.sin(angles)]
+    )
+    path = np.asarray([[track["x"], track["y"]], *track["predicted"]], dtype=np.float64).reshape(-1, 2)
+    segments = [np.stack([line[:-1], line[1:]], axis=1) for line in (ring, path)]
+    xy = np.concatenate(segments)
+    return np.concatenate([xy, np.full((*xy.shape[:2], 1), z)], axis=2).astype(np.float32)
+
+
 def yaw_wxyz(theta: float) -> tuple[float, float, float, float]:
     """The quaternion (w, x, y, z) of a rotation by ``theta`` (rad) about +z."""
     return (math.cos(theta / 2), 0.0, 0.0, math.sin(theta / 2))
@@ -195,6 +215,37 @@ def on_client(handle: Any, callback: Callable[[Any], Any]) -> None:
 
 def _rgb(image: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(image, cv2.COLOR_GRAY2RGB) if image.ndim == 2 else image
+
+
+class TrackMarks:
+    """The robot's confirmed tracks in the scene, one ``/tracks/{id}`` line-segments node each
+    (:func:`track_segments`, coloured moving or standing); :meth:`draw` redraws them from the state's
+    ``tracks`` and removes the nodes of tracks no longer listed."""
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
+        self.handles: dict[int, viser.LineSegmentsHandle] = {}
+        self.visible = True
+
+    def draw(self, tracks: list[dict[str, Any]]) -> None:
+        listed = {int(track["id"]) for track in tracks}
+        for track_id in list(self.handles):
+            if track_id not in listed:
+                self.handles.pop(track_id).remove()
+        for track in tracks:
+            track_id = int(track["id"])
+            self.handles[track_id] = self.scene.add_line_segments(
+                f"/tracks/{track_id}",
+                track_segments(track),
+                TRACK_MOVING_RGB if track["moving"] else TRACK_STANDING_RGB,
+                thickness=0.03,
+                visible=self.visible,
+            )
+
+    def set_visible(self, visible: bool) -> None:
+        self.visible = visible
+        for handle in list(self.handles.values()):  # (viser's thread calls this; the view's draws)
+            handle.visible = visible
 
 
 # -- the view ---------------------------------------------------------------------------------------
@@ -274,6 +325,7 @@ class Viz:
         self._thread: threading.Thread | None = None
         self._drawn: dict[str, Any] = {}  # what each part was last drawn from, to skip unchanged parts
         self._handles: dict[int, viser.TransformControlsHandle] = {}
+        self.tracks = TrackMarks(self.server.scene)
         self._build_gui()
         self.server.scene.on_click()(self._on_floor_click)
 
@@ -382,9 +434,16 @@ class Viz:
         with gui.add_folder("View"):
             self._show_world = gui.add_checkbox("True world", initial_value=True)
             self._show_cloud = gui.add_checkbox("Point cloud", initial_value=True)
+            self._show_tracks = gui.add_checkbox(
+                "Tracks (robot's belief)",
+                initial_value=True,
+                hint="what the robot's tracker believes moves: outline cyan moving, violet standing, "
+                "and its predicted path to 2 s ahead",
+            )
             self._floor = gui.add_dropdown("Floor shows", FLOOR_LAYERS, initial_value="occupancy")
         self._show_world.on_update(lambda _: self._apply_visibility())
         self._show_cloud.on_update(lambda _: self._apply_visibility())
+        self._show_tracks.on_update(lambda _: self._apply_visibility())
         self._floor.on_update(lambda _: self._show_floor_layer())
         blank = np.zeros((120, 128, 3), dtype=np.uint8)
         with gui.add_folder("Images"):
@@ -417,6 +476,7 @@ class Viz:
             self._drawn["/perception/cloud"].visible = self._show_cloud.value
         for control in self._handles.values():
             control.visible = self._show_handles.value
+        self.tracks.set_visible(self._show_tracks.value)
         for layer in FLOOR_LAYERS:
             texture = self._drawn.get(f"/floor/{layer}")
             if texture is not None:
@@ -454,6 +514,10 @@ class Viz:
             if self._drawn.get("plan_key") != plan_key:
                 self._drawn["plan_key"] = plan_key
                 self._draw_plan(state)
+            tracks_key = (world.world_token, str(state.get("tracks")))
+            if self._drawn.get("tracks_key") != tracks_key:
+                self._drawn["tracks_key"] = tracks_key
+                self.tracks.draw(state.get("tracks") or [])
             gui_key = (state.get("scenario"), state.get("running"), state.get("speed"))
             if self._drawn.get("gui_state") != gui_key:
                 self._drawn["gui_state"] = gui_key

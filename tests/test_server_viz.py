@@ -21,10 +21,14 @@ from websockets.typing import Origin, Subprotocol
 from server import runner as commands
 from server.runner import Runner
 from server.security import TOKEN_COOKIE, Policy
+from server.tracks import track_json
 from server.viz import (
     BLOCKED_RGB,
     CIRCLE_SEGMENTS,
     CLEAR_RGB,
+    TRACK_MOVING_RGB,
+    TRACK_STANDING_RGB,
+    TRACK_Z,
     UNKNOWN_RGB,
     Viz,
     field_rgb,
@@ -34,10 +38,12 @@ from server.viz import (
     planar_points,
     solids_mesh,
     stereo_points,
+    track_segments,
     yaw_wxyz,
 )
 from spinoza.geometry import Pose2, box_corners
 from spinoza.mapping import grid
+from spinoza.mapping.tracking import Track
 from spinoza.sim.render import RigConfig, make_rig
 from spinoza.sim.scenario import TextureSpec
 from spinoza.sim.world import Solid
@@ -134,6 +140,23 @@ def test_floor_hit_meets_z0_ahead_and_never_behind_or_upwards() -> None:
 def test_yaw_quaternion_is_viser_s_rotation_about_z() -> None:
     for theta in (0.0, 0.4, -2.5, math.pi):
         assert np.asarray(yaw_wxyz(theta)) == pytest.approx(vtf.SO3.from_z_radians(theta).wxyz, abs=1e-12)
+
+
+def test_a_track_is_drawn_as_its_ring_and_its_predicted_path() -> None:
+    track = {"x": 2.0, "y": 3.0, "radius": 0.3, "predicted": [[2.5, 3.0], [3.0, 3.0], [3.5, 3.0], [4.0, 3.0]]}
+    segments = track_segments(track).astype(np.float64)
+    assert segments.shape == (CIRCLE_SEGMENTS + 4, 2, 3)
+    assert np.all(segments[:, :, 2] == np.float32(TRACK_Z))
+    ring, path = segments[:CIRCLE_SEGMENTS], segments[CIRCLE_SEGMENTS:]
+    radii = np.hypot(ring[:, :, 0] - 2.0, ring[:, :, 1] - 3.0)
+    assert radii == pytest.approx(np.full((CIRCLE_SEGMENTS, 2), 0.3))
+    assert np.array_equal(ring[1:, 0], ring[:-1, 1]) and ring[-1, 1] == pytest.approx(ring[0, 0])  # closed
+    assert path[:, :, :2].tolist() == [
+        [[2.0, 3.0], [2.5, 3.0]],
+        [[2.5, 3.0], [3.0, 3.0]],
+        [[3.0, 3.0], [3.5, 3.0]],
+        [[3.5, 3.0], [4.0, 3.0]],
+    ]
 
 
 @dataclass
@@ -261,6 +284,33 @@ def test_a_reset_made_elsewhere_shows_in_the_gui_without_a_command_back(
     viz._send(commands.Reset("lab", None))
     viz.refresh()
     assert viz._scenario.value == "lab"
+
+
+def test_a_listed_track_gets_its_node_which_goes_when_the_track_does(
+    viz: Viz, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    moving = Track(7, np.array([3.0, 2.0, 0.5, 0.0]), np.eye(4), 4.0, 0.25, 4.0, hits=3, moving=True)
+    standing = Track(9, np.array([6.0, 5.0, 0.0, 0.0]), np.eye(4), 4.0, 0.2, 4.0, hits=5, settled=True)
+    listed = [track_json(moving, 4.0), track_json(standing, 4.0)]
+    snapshot = viz.runner.snapshot
+    monkeypatch.setattr(viz.runner, "snapshot", lambda: {**snapshot(), "tracks": listed})
+    viz.refresh()
+    nodes = viz.server.scene._handle_from_node_name
+    assert set(viz.tracks.handles) == {7, 9} and {"/tracks/7", "/tracks/9"} <= set(nodes)
+    drawn = viz.tracks.handles[7]
+    assert np.array_equal(drawn.points, track_segments(listed[0]))
+    assert tuple(drawn.colors.reshape(-1, 3)[0]) == TRACK_MOVING_RGB
+    assert tuple(viz.tracks.handles[9].colors.reshape(-1, 3)[0]) == TRACK_STANDING_RGB
+    viz._show_tracks.value = False  # the toggle (viser calls its callback on assignment too)
+    assert not drawn.visible and not viz.tracks.handles[9].visible
+    viz._show_tracks.value = True
+    assert drawn.visible
+    listed.pop(0)  # track 7 is no longer listed
+    viz.refresh()
+    assert set(viz.tracks.handles) == {9} and "/tracks/7" not in nodes and "/tracks/9" in nodes
+    monkeypatch.undo()
+    viz.refresh()  # the lab's runner has no tracks
+    assert viz.tracks.handles == {} and "/tracks/9" not in nodes
 
 
 # -- viser's own server is guarded as REST is (issue 16, item 1) ------------------------------------------
