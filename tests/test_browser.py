@@ -7,7 +7,8 @@ and finds it in ``GET /api/obstacles``; then loads the viser page and finds the 
 colours on its canvas, and sees the dashboard make viser's frame only once its panel is in view.
 Then the true world on the map: ``maze``'s walls where the scenario has them,
 ``people``'s walkers where ``GET /api/world/movers`` has them (and again after they walked on), the
-status line's wording of each outcome, and the map's scale bar. Screenshots go to
+status line's wording of each outcome, the map's scale bar, and a state's tracks drawn (with their
+legend). Screenshots go to
 ``test-artifacts/``; those of ``maze`` and ``people`` also to ``web/`` for the README.
 """
 
@@ -34,6 +35,7 @@ ARTIFACTS = ROOT / "test-artifacts"
 WEB = ROOT / "web"
 WALL_RGB = (0x9C, 0x5B, 0x34)  # web/dashboard.js COLOURS.wall
 MOVER_RGB = (0x8E, 0x24, 0xAA)  # COLOURS.mover
+TRACK_RGB = (0x00, 0xAC, 0xC1)  # COLOURS.track
 COLOUR_TOLERANCE = 8  # per channel
 WALL_SAMPLE_STEP = 0.25  # m between samples along a wall's centre line
 VIEWPORT = {"width": 1400, "height": 1000}
@@ -389,9 +391,56 @@ def test_the_status_line_says_how_things_ended_and_that_a_pause_holds_everything
         browser.close()
 
 
-def test_the_map_has_a_scale_bar_of_its_scale(server: str) -> None:
+def draws_a_state_s_track(page: Any, size: tuple[float, float]) -> None:
+    """Shown a state with one moving track (:meth:`server.tracks.track_json`'s fields) in the middle of
+    the map, the page draws its ring and its predicted path in the tracks' colour, and nothing of that
+    colour 1 m off the track. The simulation must be paused (no newer state overwrites it)."""
+    centre, radius, end = (size[0] / 2, size[1] / 2), 0.5, (size[0] / 2 + 1.5, size[1] / 2)
+    track = {
+        "id": 1,
+        "x": centre[0],
+        "y": centre[1],
+        "vx": 0.75,
+        "vy": 0.0,
+        "radius": radius,
+        "moving": True,
+        "settled": False,
+        "stamp": 0.0,
+        "predicted": [[centre[0] + 0.375 * k, centre[1]] for k in (1, 2, 3)] + [list(end)],
+    }
+    page.wait_for_function("window.spinozaDashboard.state() !== null")
+    page.evaluate(
+        "(t) => { const d = window.spinozaDashboard;"
+        " d.showState(Object.assign({}, d.state(), {tracks: [t]})); }",
+        track,
+    )
+    page.wait_for_timeout(300)  # the next animation frame has drawn it
+    shot = ARTIFACTS / "dashboard_tracks.png"
+    page.screenshot(path=str(shot))
+    image = cv2.imread(str(shot))
+    pixel = map_pixel(page, size)
+
+    def near(x: float, y: float) -> bool:  # the line is 2-3 px wide: any pixel of 3x3 around the point
+        column, row = pixel(x, y)
+        return any(
+            is_colour(image, (column + dc, row + dr), TRACK_RGB) for dc in (-1, 0, 1) for dr in (-1, 0, 1)
+        )
+
+    ring = [
+        (centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a))
+        for a in (1.0, 2.0, 3.0, 4.0, 5.0)
+    ]
+    assert all(near(x, y) for x, y in ring), f"the track's ring is missing (see {shot})"
+    assert near(centre[0] + 1.0, centre[1]) and near(*end), f"the predicted path is missing (see {shot})"
+    assert not near(centre[0], centre[1] + 1.0), f"track colour away from the track (see {shot})"
+
+
+def test_the_map_has_a_scale_bar_of_its_scale_and_draws_the_tracks_of_its_legend(server: str) -> None:
+    """One page for both (a browser's start costs seconds): the scale bar, then the tracks."""
     from playwright.sync_api import sync_playwright
 
+    ARTIFACTS.mkdir(exist_ok=True)
+    assert httpx.post(f"{server}/api/sim", json={"running": False}).status_code == 200
     size = httpx.get(f"{server}/api/world").json()["size"]
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
@@ -405,4 +454,7 @@ def test_the_map_has_a_scale_bar_of_its_scale(server: str) -> None:
         px_per_m = canvas["width"] / size[0]
         assert line["width"] == pytest.approx(metres * px_per_m, abs=1.5)
         assert line["width"] >= 60
+        assert page.locator("#legend-track-moving .sw-track").count() == 1
+        assert page.locator("#legend-track-standing .sw-track-standing").count() == 1
+        draws_a_state_s_track(page, (size[0], size[1]))
         browser.close()

@@ -27,6 +27,7 @@
     goal: "#d81b60",
     robot: "rgba(46, 125, 50, 0.85)",
     robotHeading: "#1b5e20",
+    track: "#00acc1",             // the robot's tracks (its belief): cyan rings, dashed when standing
   };
 
   const $ = (id) => document.getElementById(id);
@@ -307,6 +308,32 @@
     });
   }
 
+  // The robot's tracks (state.tracks: its belief, not the truth): a ring at the track's centre and
+  // radius (dashed when it stands), and a line through its predicted centres to 2 s ahead.
+  function drawTracks(tracks) {
+    tracks.forEach((t) => {
+      const [px, py] = toCanvas(t.x, t.y);
+      mapCtx.beginPath();
+      mapCtx.arc(px, py, Math.max(3, t.radius * view.scale), 0, 2 * Math.PI);
+      mapCtx.setLineDash(t.moving ? [] : [4, 3]);
+      mapCtx.lineWidth = 2.5;
+      mapCtx.strokeStyle = COLOURS.track;
+      mapCtx.stroke();
+      mapCtx.setLineDash([]);
+      if (!t.predicted || !t.predicted.length) return;
+      mapCtx.beginPath();
+      mapCtx.moveTo(px, py);
+      t.predicted.forEach(([x, y]) => { const [qx, qy] = toCanvas(x, y); mapCtx.lineTo(qx, qy); });
+      mapCtx.lineWidth = 2;
+      mapCtx.stroke();
+      const [ex, ey] = toCanvas(t.predicted[t.predicted.length - 1][0], t.predicted[t.predicted.length - 1][1]);
+      mapCtx.beginPath();
+      mapCtx.arc(ex, ey, 2.5, 0, 2 * Math.PI);
+      mapCtx.fillStyle = COLOURS.track;
+      mapCtx.fill();
+    });
+  }
+
   function drawObstacle(o) {
     const spec = o.spec;
     if (spec.type === "circle") {
@@ -385,6 +412,7 @@
         mapCtx.stroke();
       }
       if (truth) drawMovers();
+      drawTracks(state.tracks || []);
       if (state.pose) {
         const p = state.pose;
         const [rx, ry] = toCanvas(p.x, p.y);
@@ -852,7 +880,11 @@
   window.setInterval(refreshImages, IMAGES_MS);
   window.setInterval(renderStatus, 1000);  // a notice expires even when the state does not change
   $("show-truth").addEventListener("change", requestDraw);
-  // for tests: the status line's wording, and what the map last drew of the true world
-  window.spinozaDashboard = { describe: describe, world: () => world, movers: () => movers };
+  // for tests: the status line's wording, what the map last drew of the true world, the last state,
+  // and drawing a given state (as if the stream had sent it)
+  window.spinozaDashboard = {
+    describe: describe, world: () => world, movers: () => movers,
+    state: () => state, showState: (s) => onState(s, true),
+  };
   drawCoverage();
 })();
