@@ -32,8 +32,20 @@ def require_count(values: Mapping[str, int]) -> None:
             raise ValueError(f"{name} must be an integer >= 1, not {count!r}")
 
 
-# pydantic puts a tagged union's tag in the path; these are the scenario format's obstacle tags
+# pydantic puts a tagged union's tag in the path; these are the scenario format's tags: an obstacle's
+# type (in obstacles[i], movers[i].shape, events[i].obstacle) and an event's action (events[i])
 _UNION_TAGS = frozenset({"box", "circle", "polygon"})
+_EVENT_TAGS = frozenset({"move", "remove", "add"})
+
+
+def _is_tag(loc: tuple[int | str, ...], i: int) -> bool:
+    part = loc[i]
+    if i == 0 or not isinstance(part, str):
+        return False
+    before = loc[i - 1]
+    if part in _UNION_TAGS:
+        return isinstance(before, int) or before in ("shape", "obstacle")
+    return part in _EVENT_TAGS and isinstance(before, int) and i >= 2 and loc[i - 2] == "events"
 
 
 def _field_path(loc: tuple[int | str, ...]) -> str:
@@ -42,7 +54,7 @@ def _field_path(loc: tuple[int | str, ...]) -> str:
     for i, part in enumerate(loc):
         if isinstance(part, int):
             path += f"[{part}]"
-        elif not (part in _UNION_TAGS and i > 0 and (isinstance(loc[i - 1], int) or loc[i - 1] == "shape")):
+        elif not _is_tag(loc, i):
             path += f".{part}" if path else part
     return path
 
@@ -54,7 +66,11 @@ def format_validation_error(source: str, error: ValidationError) -> str:
     """
     lines = []
     for item in error.errors()[:5]:
-        loc = _field_path(item["loc"])
+        where = tuple(item["loc"])
+        if item["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            # name the tag's own field (events[0].action), not only the object that lacks a good one
+            where += (str(item.get("ctx", {}).get("discriminator", "")).strip("'"),)
+        loc = _field_path(where)
         msg = item["msg"].removeprefix("Value error, ")
         value = item.get("input")
         shown = item["type"] not in ("missing", "extra_forbidden")  # the value of a typo'd key is noise

@@ -18,6 +18,7 @@ import pytest
 from spinoza import geometry
 from spinoza.sim import textures
 from spinoza.sim.scenario import (
+    MAX_EVENTS,
     MAX_GRID_CELLS,
     MAX_OBSTACLES,
     MAX_SCENARIO_DEPTH,
@@ -246,6 +247,151 @@ def test_mover_waypoint_outside_the_world() -> None:
 def test_obstacle_centre_outside_the_world() -> None:
     message = refused(world(obstacles=[circle(5, 5), circle(10.5, 3)]))
     assert message == "bad.json: obstacles[1]: its centre (10.5, 3.0) is outside the world"
+
+
+# -- timed events and mover pauses --------------------------------------------------------------------
+
+FURNISHED = {"obstacles": [circle(5, 5), {"type": "box", "center": [3, 3], "size": [1, 1]}]}
+
+
+def move(time: float, obstacle: int, center: list[float]) -> dict[str, Any]:
+    return {"time": time, "action": "move", "obstacle": obstacle, "center": center}
+
+
+def remove(time: float, obstacle: int) -> dict[str, Any]:
+    return {"time": time, "action": "remove", "obstacle": obstacle}
+
+
+def test_events_of_each_kind_are_read_in_their_order() -> None:
+    box = {"type": "box", "center": [7, 2], "size": [0.5, 0.5], "height": 0.9}
+    s = parse_scenario(
+        world(
+            **FURNISHED,
+            events=[
+                move(0, 1, [3, 5]) | {"angle": 0.5},
+                remove(40, 0),
+                {"time": 40, "action": "add", "obstacle": box},
+            ],
+        )
+    )
+    assert [(e.action, e.time) for e in s.events] == [("move", 0.0), ("remove", 40.0), ("add", 40.0)]
+    assert s.events[0].center == (3.0, 5.0) and s.events[0].angle == 0.5
+    assert s.events[2].obstacle.type == "box" and s.events[2].obstacle.height == 0.9
+    assert parse_scenario(world()).events == []
+
+
+@pytest.mark.parametrize(
+    ("events", "message"),
+    [
+        ([move(-1, 0, [2, 2])], "events[0].time: Input should be greater than or equal to 0 (got -1)"),
+        ([remove(5, 0), remove(math.inf, 1)], "events[1].time: Input should be a finite number (got inf)"),
+        (
+            [remove(30, 0), remove(20, 1)],
+            "events[1].time: 20 s is before events[0]'s 30 s (list the events in time order)",
+        ),
+        ([move(1, 2, [2, 2])], "events[0].obstacle: no obstacles[2] (the scenario has 2 obstacles: 0 to 1)"),
+        ([remove(1, -1)], "events[0].obstacle: Input should be greater than or equal to 0 (got -1)"),
+        ([move(1, 0, [2, 2]), move(2, 1, [10.5, 2])], "events[1].center: (10.5, 2.0) is outside the world"),
+        (
+            [remove(1, 1), move(2, 0, [2, 2]), move(3, 1, [2, 2])],
+            "events[2].obstacle: obstacles[1] was removed by events[0]",
+        ),
+        ([remove(1, 1), remove(2, 1)], "events[1].obstacle: obstacles[1] was removed by events[0]"),
+        (
+            [{"time": 1, "action": "add", "obstacle": circle(5, 9)}],
+            "events[0].obstacle: its centre (5.0, 9.0) is outside the world",
+        ),
+        (
+            [{"time": 1, "action": "add", "obstacle": circle(5, 5, -0.3)}],
+            "events[0].obstacle.radius: Input should be greater than 0 (got -0.3)",
+        ),
+        ([move(1, 0, [2, 2]) | {"colour": 1}], "events[0].colour: Extra inputs are not permitted"),
+        (
+            [remove(1, 0) | {"action": "teleport"}],
+            "events[0].action: Input tag 'teleport' found using 'action'",
+        ),
+        ([{"time": 1, "action": "move", "obstacle": 0}], "events[0].center: Field required"),
+    ],
+    ids=[
+        "negative-time",
+        "infinite-time",
+        "out-of-order",
+        "index-out-of-range",
+        "negative-index",
+        "centre-outside",
+        "moved-after-removal",
+        "removed-twice",
+        "added-outside",
+        "bad-added-obstacle",
+        "unknown-key",
+        "unknown-action",
+        "move-without-centre",
+    ],
+)
+def test_a_bad_event_is_refused_naming_it(events: list[dict[str, Any]], message: str) -> None:
+    assert refused(world(**FURNISHED, events=events)).startswith(f"bad.json: {message}")
+
+
+def test_an_event_in_a_world_without_obstacles_says_so() -> None:
+    assert refused(world(events=[remove(1, 0)])) == (
+        "bad.json: events[0].obstacle: no obstacles[0] (the scenario has no obstacles)"
+    )
+
+
+def test_too_many_events() -> None:
+    message = refused(world(**FURNISHED, events=[move(1, 0, [2, 2])] * (MAX_EVENTS + 1)))
+    assert message.startswith(f"bad.json: events: List should have at most {MAX_EVENTS} items")
+
+
+def test_adds_beyond_the_obstacle_limit_are_refused() -> None:
+    full = [circle(8, 6, 0.1)] * MAX_OBSTACLES
+    message = refused(world(obstacles=full, events=[{"time": 1, "action": "add", "obstacle": circle(2, 6)}]))
+    assert (
+        message == f"bad.json: events[0].obstacle: the world would hold more than {MAX_OBSTACLES} obstacles"
+    )
+
+
+WALKER = {"shape": {"type": "circle", "radius": 0.25}, "path": [[3, 3], [5, 3], [5, 5]]}
+
+
+def test_mover_pauses_and_start_delay_are_read() -> None:
+    s = parse_scenario(world(movers=[WALKER | {"start_after": 20, "pauses": [{"at": 2, "duration": 4.5}]}]))
+    (mover,) = s.movers
+    assert mover.start_after == 20.0 and mover.pauses[0].at == 2 and mover.pauses[0].duration == 4.5
+    assert mover.scheduled
+    assert not parse_scenario(world(movers=[WALKER])).movers[0].scheduled
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"start_after": -1}, "movers[0].start_after: Input should be greater than or equal to 0 (got -1)"),
+        ({"start_after": math.nan}, "movers[0].start_after: Input should be a finite number"),
+        (
+            {"pauses": [{"at": 3, "duration": 1}]},
+            "movers[0].pauses[0].at: the path has 3 waypoints (0 to 2), not 3",
+        ),
+        (
+            {"pauses": [{"at": 1, "duration": 1}, {"at": 1, "duration": 2}]},
+            "movers[0].pauses[1].at: waypoint 1 already has a pause",
+        ),
+        (
+            {"pauses": [{"at": 1, "duration": 0}]},
+            "movers[0].pauses[0].duration: Input should be greater than 0",
+        ),
+        ({"pauses": [{"at": 1}]}, "movers[0].pauses[0].duration: Field required"),
+    ],
+    ids=[
+        "negative-delay",
+        "nan-delay",
+        "waypoint-out-of-range",
+        "two-pauses-at-one",
+        "zero-pause",
+        "no-duration",
+    ],
+)
+def test_a_bad_mover_schedule_is_refused_naming_it(fields: dict[str, Any], message: str) -> None:
+    assert refused(world(movers=[WALKER | fields])).startswith(f"bad.json: {message}")
 
 
 # -- files and names -------------------------------------------------------------------------------

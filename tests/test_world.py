@@ -219,3 +219,83 @@ def test_driving_into_a_standing_mover_is_the_robots_fault() -> None:
     drive(world, 0.5, 0.0, 5.0)
     assert world.collisions_movers == 1
     assert world.collisions_caused_by_robot == 1
+
+
+def _walker(**fields: object) -> dict[str, object]:
+    return {
+        "shape": {"type": "circle", "radius": 0.25},
+        "path": [[3.0, 1.0], [5.0, 1.0]],
+        "speed": 0.5,
+    } | fields
+
+
+def _track(world: World, seconds: float) -> list[tuple[float, float, float]]:
+    """(time, x, y) of the first mover after every step for ``seconds``."""
+    out = []
+    for _ in range(round(seconds / DT_DEFAULT)):
+        world.step(0.0, 0.0, DT_DEFAULT)
+        out.append((world.time, *world.mover_solids()[0].center))
+    return out
+
+
+def test_a_walker_with_a_start_delay_stands_at_its_first_waypoint_then_walks() -> None:
+    world = room(movers=[_walker(start_after=3.0, loop=False)])
+    track = _track(world, 5.0)
+    standing = [(x, y) for t, x, y in track if t <= 3.0 + 1e-9]
+    assert len(standing) == 60 and set(standing) == {(3.0, 1.0)}
+    t, x, _ = track[-1]  # 2 s of walking at 0.5 m/s
+    assert t == pytest.approx(5.0) and x == pytest.approx(4.0, abs=1e-9)
+
+
+def test_a_paused_walker_stands_still_for_exactly_its_pause_at_each_arrival() -> None:
+    # out 2 m (4 s), 1.5 s at the far end, back 2 m (4 s), 1 s at the start: a round of 10.5 s
+    world = room(
+        movers=[_walker(loop=False, pauses=[{"at": 1, "duration": 1.5}, {"at": 0, "duration": 1.0}])]
+    )
+    track = _track(world, 21.0)
+    still = [
+        t
+        for (t, x, y), (_, x0, y0) in zip(track[1:], track, strict=False)
+        if math.dist((x, y), (x0, y0)) < 1e-9
+    ]
+    # the steps that end where the one before ended: in the pauses (4, 5.5], (9.5, 10.5], (14.5, 16], (20, 21]
+    spans = [(4.0, 5.5), (9.5, 10.5), (14.5, 16.0), (20.0, 21.0)]
+    expected = [t for t, _, _ in track[1:] if any(a + 1e-9 < t <= b + 1e-9 for a, b in spans)]
+    assert still == pytest.approx(expected)
+    by_time = {round(t, 3): (x, y) for t, x, y in track}
+    assert by_time[5.0] == pytest.approx((5.0, 1.0)) and by_time[7.5] == pytest.approx((4.0, 1.0))
+    assert by_time[10.0] == pytest.approx((3.0, 1.0)) and by_time[12.5] == pytest.approx((4.0, 1.0))
+
+
+def test_a_paused_walker_on_a_loop_pauses_where_it_is_told() -> None:
+    # a square loop of 4 m at 1 m/s with 2 s at its second corner: a round of 6 s
+    square = [[2.0, 1.0], [3.0, 1.0], [3.0, 2.0], [2.0, 2.0]]
+    world = room(movers=[_walker(path=square, speed=1.0, pauses=[{"at": 1, "duration": 2.0}])])
+    by_time = {round(t, 3): (x, y) for t, x, y in _track(world, 12.0)}
+    for t in (1.0, 2.0, 3.0, 7.0, 9.0):
+        assert by_time[t] == pytest.approx((3.0, 1.0)), t
+    assert by_time[4.0] == pytest.approx((3.0, 2.0)) and by_time[6.0] == pytest.approx((2.0, 1.0))
+
+
+def test_a_walker_without_a_schedule_walks_speed_times_time_along_its_route() -> None:
+    world = room(movers=[_walker(loop=False)])
+    for t, x, y in _track(world, 9.0):
+        s = (0.5 * t) % 4.0  # 2 m out and 2 m back
+        assert (x, y) == pytest.approx((3.0 + min(s, 4.0 - s), 1.0), abs=1e-9)
+
+
+def test_every_applied_edit_is_logged_with_its_time_and_id() -> None:
+    world = room(obstacles=[{"type": "circle", "center": [4.0, 3.0], "radius": 0.2}])
+    (first,) = world.scenario_obstacle_ids
+    drive(world, 0.0, 0.0, 1.0)
+    added = world.add_obstacle(BoxSpec(type="box", center=(4.0, 1.0), size=(0.4, 0.4)))
+    world.move_obstacle(first, (5.0, 3.0))
+    with pytest.raises(EditError):
+        world.move_obstacle(first, (1.0, 2.0))  # onto the robot: refused, not logged
+    world.delete_obstacle(added)
+    assert [(e.action, e.obstacle_id) for e in world.edits] == [
+        ("add", added),
+        ("move", first),
+        ("remove", added),
+    ]
+    assert all(e.time == pytest.approx(1.0) for e in world.edits)

@@ -13,9 +13,26 @@ Decisions beyond DESIGN 4, written down here:
   has a natural default).
 * ``ceiling`` (height, texture) and ``rig`` (the camera rig, :class:`RigSpec`) are optional sections.
 * ``movers[].loop``: true walks the waypoints as a closed loop, false walks back and forth.
+  ``movers[].start_after`` (s, default 0) keeps the mover standing at ``path[0]`` before it sets off;
+  ``movers[].pauses`` (``[{"at": i, "duration": s}]``, one per waypoint at most) makes it stand
+  ``duration`` s each time it arrives at ``path[i]``: on a loop, arriving back at ``path[0]`` ends a
+  round (its pause, if any, then comes before the next round); walking back and forth, the far end
+  and the waypoints between are arrived at on the way out and on the way back.
+* ``events``: timed edits of the obstacles while the robot runs (:class:`MoveEvent`,
+  :class:`RemoveEvent`, :class:`AddEvent`, told apart by ``action``: ``"move"``, ``"remove"``,
+  ``"add"``), truth only: the robot learns of them only by seeing the world change. An event
+  addresses a scenario obstacle by its index in ``obstacles`` (the file's own order, which a reader
+  can count; the world's ids are an implementation detail, and REST-added obstacles have none in the
+  file); an obstacle added by an event is not addressed by later events. Events are listed in time
+  order (a file out of order is refused, not sorted, so the file reads as what happens); equal times
+  are applied in list order. Refused: a time that is negative or not finite, an index out of range,
+  an obstacle moved or removed after an earlier event removed it, a new centre outside the world,
+  more than :data:`MAX_EVENTS` events, or adds beyond :data:`MAX_OBSTACLES`. How they are applied
+  (and what happens to one that would land on the robot) is :mod:`spinoza.simulation`'s.
 * ``robot.odometry_noise`` is ``[sigma_translation per metre, sigma_rotation per radian]``.
 * Limits: :data:`MAX_WORLD_SIDE` metres per side, :data:`MAX_GRID_CELLS` grid cells,
-  :data:`MAX_OBSTACLES` obstacles, :data:`MAX_MOVERS` movers, :data:`MAX_WALL_SEGMENTS` wall segments;
+  :data:`MAX_OBSTACLES` obstacles, :data:`MAX_MOVERS` movers, :data:`MAX_WALL_SEGMENTS` wall segments,
+  :data:`MAX_EVENTS` events, :data:`MAX_PAUSE` s for a start delay or a pause;
   a scenario file is a regular file of at most :data:`MAX_SCENARIO_BYTES` bytes, nested at most
   :data:`MAX_SCENARIO_DEPTH` deep (a device, a FIFO or a deeper file is refused with a message).
 * Names and files: a *bare name* (no path separator, no suffix, such as ``lab``) always means the
@@ -46,8 +63,10 @@ MAX_WALL_SEGMENTS = 50_000
 MAX_OBSTACLE_SIDE = 50.0
 MAX_HEIGHT = 10.0
 MAX_POLYGON_POINTS = 64
+MAX_EVENTS = 1000
+MAX_PAUSE = 3600.0  # s: a mover's start delay or one pause
 MAX_SCENARIO_BYTES = 64 << 20  # a scenario at every count limit is a few MB
-MAX_SCENARIO_DEPTH = 16  # the format nests 5 deep (movers[].shape.texture)
+MAX_SCENARIO_DEPTH = 16  # the format nests 6 deep (events[].obstacle.points[])
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -227,11 +246,29 @@ class MoverBox(_Textured):
     height: Height = 1.0
 
 
+class PauseSpec(_Model):
+    """A mover stands ``duration`` s each time it arrives at ``path[at]``."""
+
+    at: Annotated[int, Field(ge=0)]
+    duration: Annotated[float, Field(gt=0, le=MAX_PAUSE, allow_inf_nan=False)]
+
+
 class MoverSpec(_Model):
+    """A walker: ``path`` walked at ``speed`` (``loop`` closes it, otherwise back and forth), standing
+    ``start_after`` s at ``path[0]`` first and ``pauses[k].duration`` s at ``path[pauses[k].at]`` on
+    every arrival there (module docstring)."""
+
     shape: Annotated[MoverCircle | MoverBox, Field(discriminator="type")]
     path: Annotated[list[Point2], Field(min_length=1, max_length=256)]
     speed: Annotated[float, Field(ge=0, le=3.0, allow_inf_nan=False)] = 0.4
     loop: bool = True
+    start_after: Annotated[float, Field(ge=0, le=MAX_PAUSE, allow_inf_nan=False)] = 0.0
+    pauses: Annotated[list[PauseSpec], Field(max_length=256)] = []
+
+    @property
+    def scheduled(self) -> bool:
+        """Whether the mover ever stands still on its route (a start delay or a pause)."""
+        return self.start_after > 0 or bool(self.pauses)
 
 
 def obstacle_polygon(obstacle: BoxSpec | PolygonSpec) -> np.ndarray:
@@ -258,6 +295,41 @@ def overlaps_disc(
     return geometry.circle_overlaps_polygon(center, radius, obstacle_polygon(obstacle))
 
 
+EventTime = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+ObstacleIndex = Annotated[int, Field(ge=0, lt=MAX_OBSTACLES)]
+
+
+class MoveEvent(_Model):
+    """At ``time`` s, ``obstacles[obstacle]`` moves to ``center``; ``angle`` as ``PATCH
+    /api/obstacles/{id}``: a box turns to it, a polygon is turned by it about its vertex mean, a circle
+    ignores it; None keeps the orientation."""
+
+    time: EventTime
+    action: Literal["move"]
+    obstacle: ObstacleIndex
+    center: Point2
+    angle: Finite | None = None
+
+
+class RemoveEvent(_Model):
+    """At ``time`` s, ``obstacles[obstacle]`` is taken out of the world."""
+
+    time: EventTime
+    action: Literal["remove"]
+    obstacle: ObstacleIndex
+
+
+class AddEvent(_Model):
+    """At ``time`` s, a new obstacle (the form of ``obstacles[]``) is put into the world."""
+
+    time: EventTime
+    action: Literal["add"]
+    obstacle: ObstacleSpec
+
+
+EventSpec = Annotated[MoveEvent | RemoveEvent | AddEvent, Field(discriminator="action")]
+
+
 class Scenario(_Model):
     """A whole world: geometry, robot, rig. Validated as a unit (see the module docstring for limits)."""
 
@@ -276,6 +348,7 @@ class Scenario(_Model):
     walls: Annotated[list[WallSpec], Field(max_length=MAX_WALL_SEGMENTS)] = []
     obstacles: Annotated[list[ObstacleSpec], Field(max_length=MAX_OBSTACLES)] = []
     movers: Annotated[list[MoverSpec], Field(max_length=MAX_MOVERS)] = []
+    events: Annotated[list[EventSpec], Field(max_length=MAX_EVENTS)] = []
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
@@ -322,7 +395,57 @@ class Scenario(_Model):
             for px, py in mover.path:
                 if not (0 <= px <= width and 0 <= py <= height):
                     raise ValueError(f"movers[{i}].path: waypoint ({px}, {py}) is outside the world")
+            paused: set[int] = set()
+            for k, pause in enumerate(mover.pauses):
+                if pause.at >= len(mover.path):
+                    raise ValueError(
+                        f"movers[{i}].pauses[{k}].at: the path has {len(mover.path)} waypoints "
+                        f"(0 to {len(mover.path) - 1}), not {pause.at}"
+                    )
+                if pause.at in paused:
+                    raise ValueError(f"movers[{i}].pauses[{k}].at: waypoint {pause.at} already has a pause")
+                paused.add(pause.at)
+        self._check_events()
         return self
+
+    def _check_events(self) -> None:
+        width, height = self.size
+        removed: dict[int, int] = {}  # obstacle index -> the event that removed it
+        added = 0
+        for k, event in enumerate(self.events):
+            if k and event.time < (before := self.events[k - 1].time):
+                raise ValueError(
+                    f"events[{k}].time: {event.time:g} s is before events[{k - 1}]'s {before:g} s "
+                    "(list the events in time order)"
+                )
+            if isinstance(event, AddEvent):
+                added += 1
+                if len(self.obstacles) + added > MAX_OBSTACLES:
+                    raise ValueError(
+                        f"events[{k}].obstacle: the world would hold more than {MAX_OBSTACLES} obstacles"
+                    )
+                cx, cy = obstacle_center(event.obstacle)
+                if not (0 <= cx <= width and 0 <= cy <= height):
+                    raise ValueError(f"events[{k}].obstacle: its centre ({cx}, {cy}) is outside the world")
+                continue
+            index = event.obstacle
+            if index >= len(self.obstacles):
+                raise ValueError(
+                    f"events[{k}].obstacle: no obstacles[{index}] (the scenario has {len(self.obstacles)} "
+                    f"obstacles: 0 to {len(self.obstacles) - 1})"
+                    if self.obstacles
+                    else f"events[{k}].obstacle: no obstacles[{index}] (the scenario has no obstacles)"
+                )
+            if index in removed:
+                raise ValueError(
+                    f"events[{k}].obstacle: obstacles[{index}] was removed by events[{removed[index]}]"
+                )
+            if isinstance(event, RemoveEvent):
+                removed[index] = k
+                continue
+            cx, cy = event.center
+            if not (0 <= cx <= width and 0 <= cy <= height):
+                raise ValueError(f"events[{k}].center: ({cx}, {cy}) is outside the world")
 
 
 def parse_scenario(data: Any, source: str = "scenario") -> Scenario:

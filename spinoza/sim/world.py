@@ -15,7 +15,13 @@ Decisions written down here:
   hit something static, or closed in on the mover faster than the mover on it (and faster than
   :data:`ROBOT_CAUSED_SPEED`) at contact.
 * Movers are kinematic bodies walking their waypoints at constant speed; ``loop`` closes the path,
-  otherwise they walk back and forth.
+  otherwise they walk back and forth. A mover with ``start_after`` or ``pauses`` walks a timetable
+  (:func:`_timetable`): it stands at ``path[0]`` until ``start_after``, then repeats rounds of
+  walking and standing, each pause taken whole on arriving at its waypoint. A mover without them
+  keeps the arc-length rule of before (:func:`_position_on_route`), so its positions are unchanged
+  to the last bit.
+* Every edit that was applied is logged in :attr:`World.edits` (time, action, obstacle id), whoever
+  made it (REST or a scenario event), for the metrics of how the map follows a change.
 * Edits (add, move, delete an obstacle) are refused with :class:`EditError` when the obstacle would be
   outside the world or overlap the robot, or when the obstacle limit is reached; an unknown id raises
   :class:`UnknownObstacleError`. Callers apply edits between steps (the server's runner owns the order).
@@ -29,6 +35,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import pymunk
@@ -117,6 +124,39 @@ class WorldSnapshot:
     world_token: int = 0
 
 
+EditAction = Literal["add", "move", "remove"]
+
+
+@dataclass(frozen=True)
+class ObstacleEdit:
+    """One applied edit: at ``time`` (s, the world's clock), ``action`` on the obstacle ``obstacle_id``
+    (for an add, the new id)."""
+
+    time: float
+    action: EditAction
+    obstacle_id: int
+
+
+@dataclass(frozen=True)
+class Timetable:
+    """A scheduled mover's round (:func:`_timetable`): knot times (float64[M], s from the start of a
+    round, non-decreasing) and positions (float64[M, 2], m), linear between knots; a round lasts
+    ``period`` s (0: the mover stands at its first knot)."""
+
+    times: np.ndarray
+    points: np.ndarray
+    period: float
+
+    def position(self, t: float) -> tuple[float, float]:
+        """Where the mover is ``t`` s into its rounds (t >= 0)."""
+        if self.period <= 0:
+            return float(self.points[0, 0]), float(self.points[0, 1])
+        tau = t % self.period
+        return float(np.interp(tau, self.times, self.points[:, 0])), float(
+            np.interp(tau, self.times, self.points[:, 1])
+        )
+
+
 @dataclass
 class _Mover:
     spec: MoverSpec
@@ -124,6 +164,23 @@ class _Mover:
     waypoints: np.ndarray  # float64[K, 2]: the closed or back-and-forth route, m
     cumulative: np.ndarray  # float64[K]: arc length at each waypoint, m
     shapes: list[pymunk.Shape] = field(default_factory=list)
+    timetable: Timetable | None = None  # movers that stand still at times (start_after, pauses)
+
+    def position(self, t: float) -> tuple[float, float]:
+        """The mover's position at world time ``t`` (s)."""
+        if self.timetable is None:
+            return _position_on_route(self.waypoints, self.cumulative, self.spec.speed * t)
+        if t < self.spec.start_after:
+            return float(self.waypoints[0, 0]), float(self.waypoints[0, 1])
+        return self.timetable.position(t - self.spec.start_after)
+
+
+def _route_indices(spec: MoverSpec) -> list[int]:
+    """The index into ``spec.path`` of each vertex of :func:`_route`'s route."""
+    n = len(spec.path)
+    if n == 1:
+        return [0]
+    return [*range(n), 0] if spec.loop else [*range(n), *range(n - 2, -1, -1)]
 
 
 def _route(spec: MoverSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -132,6 +189,26 @@ def _route(spec: MoverSpec) -> tuple[np.ndarray, np.ndarray]:
         points = np.vstack([points, points[:1]]) if spec.loop else np.vstack([points, points[-2::-1]])
     steps = np.hypot(*np.diff(points, axis=0).T) if len(points) > 1 else np.zeros(0)
     return points, np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def _timetable(spec: MoverSpec, waypoints: np.ndarray, cumulative: np.ndarray) -> Timetable:
+    """One round of a scheduled mover: leave route vertex 0 at t = 0, walk each leg at ``speed``, and
+    stand the waypoint's pause on arriving at each later vertex (the last one is ``path[0]`` again,
+    whose pause ends the round). A mover of speed 0 or a route of no length stands at ``path[0]``."""
+    pause = {p.at: p.duration for p in spec.pauses}
+    if spec.speed <= 0 or len(waypoints) == 1 or float(cumulative[-1]) <= 0:
+        return Timetable(np.zeros(1), waypoints[:1].copy(), 0.0)
+    times, points = [0.0], [waypoints[0]]
+    t = 0.0
+    for j, index in enumerate(_route_indices(spec)[1:], start=1):
+        t += float(cumulative[j] - cumulative[j - 1]) / spec.speed
+        times.append(t)
+        points.append(waypoints[j])
+        if index in pause:
+            t += pause[index]
+            times.append(t)
+            points.append(waypoints[j])
+    return Timetable(np.asarray(times), np.asarray(points), t)
 
 
 def _position_on_route(waypoints: np.ndarray, cumulative: np.ndarray, s: float) -> tuple[float, float]:
@@ -196,8 +273,9 @@ class World:
         self._obstacles: dict[int, ObstacleSpec] = {}
         self._obstacle_shapes: dict[int, list[pymunk.Shape]] = {}
         self._next_id = 1
-        for spec in scenario.obstacles:
-            self._insert_obstacle(spec)
+        # the id of each of the scenario's obstacles, in the file's order (its events address them so)
+        self.scenario_obstacle_ids = tuple(self._insert_obstacle(spec) for spec in scenario.obstacles)
+        self.edits: list[ObstacleEdit] = []
 
         self._movers: list[_Mover] = []
         for mover in scenario.movers:
@@ -326,7 +404,8 @@ class World:
         for s in shapes:
             self._configure(s, _COLLISION_MOVER)
         self._space.add(body, *shapes)
-        self._movers.append(_Mover(spec, body, waypoints, cumulative, shapes))
+        timetable = _timetable(spec, waypoints, cumulative) if spec.scheduled else None
+        self._movers.append(_Mover(spec, body, waypoints, cumulative, shapes, timetable))
 
     # -- edits -------------------------------------------------------------------------------------
     def obstacles(self) -> dict[int, ObstacleSpec]:
@@ -347,7 +426,9 @@ class World:
         if len(self._obstacles) >= MAX_OBSTACLES:
             raise EditError(f"the world already has the maximum of {MAX_OBSTACLES} obstacles")
         self._check_placement(spec)
-        return self._insert_obstacle(spec)
+        obstacle_id = self._insert_obstacle(spec)
+        self.edits.append(ObstacleEdit(self.time, "add", obstacle_id))
+        return obstacle_id
 
     def move_obstacle(
         self, obstacle_id: int, center: tuple[float, float], angle: float | None = None
@@ -361,13 +442,16 @@ class World:
         self._check_placement(moved)
         self._remove(obstacle_id)
         self._place(obstacle_id, moved)
+        self.edits.append(ObstacleEdit(self.time, "move", obstacle_id))
         return moved
 
     def delete_obstacle(self, obstacle_id: int) -> ObstacleSpec:
         """Remove an obstacle; returns what was removed."""
         if obstacle_id not in self._obstacles:
             raise UnknownObstacleError(obstacle_id)
-        return self._remove(obstacle_id)
+        removed = self._remove(obstacle_id)
+        self.edits.append(ObstacleEdit(self.time, "remove", obstacle_id))
+        return removed
 
     # -- stepping ----------------------------------------------------------------------------------
     def robot_pose(self) -> Pose2:
@@ -394,7 +478,7 @@ class World:
             self._control.angular_velocity = self._w
             t_next = self.time + h
             for mover in self._movers:
-                x, y = _position_on_route(mover.waypoints, mover.cumulative, mover.spec.speed * t_next)
+                x, y = mover.position(t_next)
                 p = mover.body.position
                 mover.body.velocity = ((x - p.x) / h, (y - p.y) / h)
             self._space.step(h)
