@@ -2,17 +2,30 @@
 
 Stereo: ``density`` (valid / pixels considered), ``bad_pixel_rate`` (|d - d_true| > 1 among valid
 pixels with a known truth), and the planar map's range error.
+
+How the map follows a changing world (issue 12; :class:`MapChange`, ``map_changes`` in the summary):
+whenever the walls and obstacles change (a scenario event or a REST edit; walkers are not static
+truth), the *changed place* is the cells whose true class changed (the truth raster before against
+after). Each of its cells counts the agent's frames in which it was *in view* (:func:`cells_in_view`)
+until the agent's map first classes it right by DESIGN 6's rule for map accuracy (called clear and
+truly free, or called blocked with a truly blocked cell within :data:`BLOCKED_TOLERANCE`; unknown is
+never right). The change's ``frames_in_view`` is the most frames any of its cells took; it is
+``matched`` once every cell that came into view has been right. Counting per cell, not per place,
+keeps a glimpse of one corner from counting for the whole place; cells no view can reach (the inside
+of a dropped box, a side the robot never faced) are not waited for, and are counted apart.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from spinoza.geometry import Pose2
+from spinoza.mapping import grid
 from spinoza.perception.stereo import RigGeometry
 from spinoza.sim.world import World
 
@@ -156,6 +169,18 @@ def reachable_free(
     return covered & ~truth_blocked
 
 
+def near_blocked(truth_blocked: np.ndarray, resolution: float) -> np.ndarray:
+    """bool[R, C]: cells with a truly blocked cell within :data:`BLOCKED_TOLERANCE` (DESIGN 6)."""
+    return cv2.dilate(truth_blocked.astype(np.uint8), _disc(BLOCKED_TOLERANCE / resolution)).astype(bool)
+
+
+def rightly_classed(classes: np.ndarray, truth_blocked: np.ndarray, near_truth: np.ndarray) -> np.ndarray:
+    """bool[R, C]: cells a classified map gets right by DESIGN 6's rule: called clear and truly free,
+    or called blocked with a truly blocked cell within the tolerance (``near_truth``,
+    :func:`near_blocked`); an unknown cell is never right."""
+    return ((classes == grid.CLEAR) & ~truth_blocked) | ((classes == grid.BLOCKED) & near_truth)
+
+
 def map_score(
     classes: np.ndarray, truth_blocked: np.ndarray, reachable: np.ndarray, resolution: float
 ) -> MapScore:
@@ -165,10 +190,8 @@ def map_score(
     known = classes >= 0
     called_blocked = classes == 1
     called_clear = classes == 0
-    near_truth = cv2.dilate(truth_blocked.astype(np.uint8), _disc(BLOCKED_TOLERANCE / resolution)).astype(
-        bool
-    )
-    right = (called_clear & ~truth_blocked) | (called_blocked & near_truth)
+    near_truth = near_blocked(truth_blocked, resolution)
+    right = rightly_classed(classes, truth_blocked, near_truth)
     n_known = int(known.sum())
     n_reach = int(reachable.sum())
     return MapScore(
@@ -181,23 +204,137 @@ def map_score(
     )
 
 
+VIEW_RANGE = grid.MAX_RANGE  # m: the loop's mapping range; the grid changes no cell farther off
+EDGE_SLACK = 1e-6  # m: a face lying on a cell's edge is hit where the ray enters that cell
+
+
+def cells_in_view(
+    world: World,
+    T_world_robot: Pose2,
+    cells: np.ndarray,
+    resolution: float,
+    half_fov: float,
+    max_range: float = VIEW_RANGE,
+) -> np.ndarray:
+    """bool[N]: which of ``cells`` (int[N, 2], row and column of the truth raster) are in view of the
+    robot at ``T_world_robot``: the whole cell (a disc of half its diagonal about its centre) lies
+    within ``max_range`` of the robot's centre and within ``half_fov`` (rad) of its heading, and the
+    ray from the robot's centre towards the cell's centre meets no wall, obstacle or walker (the
+    robot's own disc ignored) before it enters the cell. So an
+    obstacle's cells on the face towards the robot are in view and those behind that face are not;
+    free floor is in view up to whatever stands in front of it. The robot's centre, not the camera's,
+    because the grid's rays start there."""
+    ox, oy = T_world_robot.x, T_world_robot.y
+    lo = cells[:, ::-1].astype(float) * resolution  # each cell's lower-left corner (x, y)
+    delta = lo + 0.5 * resolution - np.array([ox, oy])
+    distance = np.hypot(delta[:, 0], delta[:, 1])
+    bearing = np.arctan2(delta[:, 1], delta[:, 0]) - T_world_robot.theta
+    bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
+    reach = resolution * math.sqrt(0.5)  # half the cell's diagonal: the whole cell must be in view
+    spread = np.arcsin(np.minimum(reach / np.maximum(distance, 1e-12), 1.0))
+    view = (distance + reach <= max_range) & (np.abs(bearing) + spread <= half_fov)
+    candidates = np.flatnonzero(view)
+    if candidates.size == 0:
+        return view
+    # where the ray enters the cell (slab method; a robot inside the cell enters it at 0)
+    u = delta[candidates] / np.maximum(distance[candidates], 1e-12)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0 = (lo[candidates] - np.array([ox, oy])) / u
+        t1 = t0 + resolution / u
+    t_enter = np.nan_to_num(np.max(np.minimum(t0, t1), axis=1), nan=0.0, neginf=0.0)
+    angles = np.arctan2(u[:, 1], u[:, 0])
+    hits = world.ray_distances((ox, oy), angles, max_range)
+    view[candidates] = hits >= np.maximum(t_enter, 0.0) - EDGE_SLACK
+    return view
+
+
+@dataclass
+class MapChange:
+    """One change of the true walls and obstacles, and how the agent's map took it (module docstring).
+
+    ``time`` (s) of its last edit (when the Monitor saw it, if it saw none); ``edits`` the world's
+    edits it holds (action, obstacle id); ``cells`` (int[N, 2], row and column) whose true class
+    changed; ``blocked`` (bool[N]) their class after it; per cell, ``frames`` (int[N]) the agent's
+    frames with the cell in view so far, ``seen`` (bool[N]) whether it has been in view, and
+    ``matched_at`` (int[N]) the frames in view it took to be classed right (-1: not yet). A cell a
+    later change touches again leaves this one (``active`` False).
+    """
+
+    time: float
+    edits: tuple[tuple[str, int], ...]
+    cells: np.ndarray
+    blocked: np.ndarray
+    frames: np.ndarray = field(init=False)
+    seen: np.ndarray = field(init=False)
+    matched_at: np.ndarray = field(init=False)
+    active: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.cells)
+        self.frames = np.zeros(n, dtype=np.int64)
+        self.seen = np.zeros(n, dtype=bool)
+        self.matched_at = np.full(n, -1, dtype=np.int64)
+        self.active = np.ones(n, dtype=bool)
+
+    @property
+    def pending(self) -> np.ndarray:
+        """bool[N]: cells still waited for (active and not yet classed right)."""
+        return self.active & (self.matched_at < 0)
+
+    def take_right(self, right: np.ndarray) -> None:
+        """Record the cells classed right now (``right``: bool[R, C] of the whole map)."""
+        rows, cols = self.cells[:, 0], self.cells[:, 1]
+        newly = self.pending & right[rows, cols]
+        self.matched_at[newly] = self.frames[newly]
+
+    def as_dict(self, right: np.ndarray) -> dict[str, object]:
+        """The change in the summary; ``right`` (bool[R, C]) the map's right cells at the end."""
+        active = self.active
+        matched = active & (self.matched_at >= 0)
+        waited = active & self.seen  # the cells that came into view: those the map had to take
+        done = bool(waited.any()) and bool(np.all(matched[waited]))
+        rows, cols = self.cells[:, 0], self.cells[:, 1]
+        return {
+            "time": round(self.time, 3),
+            "actions": [action for action, _ in self.edits],
+            "obstacle_ids": [obstacle_id for _, obstacle_id in self.edits],
+            "cells": int(active.sum()),
+            "cells_to_blocked": int((active & self.blocked).sum()),
+            "cells_in_view": int(waited.sum()),
+            "cells_matched": int(matched.sum()),
+            "cells_right_at_end": int((active & right[rows, cols]).sum()),
+            "frames_in_view": int(self.matched_at[matched].max()) if done else None,
+            "matched": done,
+        }
+
+
 class Monitor:
     """Accumulates a run's metrics (DESIGN 6) from the outside of the loop: after every step it looks
-    at the agent's newest frame beside that frame's truth, and at the world. The agent itself never
-    sees any of this."""
+    at the agent's newest frame beside that frame's truth, and at the world (its walls and obstacles
+    changing: :class:`MapChange`). The agent itself never sees any of this."""
 
     def __init__(self) -> None:
         self.stereo = StereoAccuracy(0, 0, 0, 0.0)
         self.range_errors: list[float] = []
+        self.changes: list[MapChange] = []
         self._frames_seen = -1
+        self._static: tuple[int, int] | None = None  # (world token, static version) of _truth
+        self._truth: np.ndarray | None = None  # the truth raster at the agent's resolution
+        self._near_truth: np.ndarray | None = None
+        self._edits_seen = 0
 
     def observe(self, sim: Simulation) -> None:
         """Call after reset and after every step."""
         agent, truth = sim.agent, sim.truth
-        if agent is None or agent.frames == self._frames_seen or agent.last is None or truth is None:
+        if agent is None:
+            return
+        perception = agent.last
+        new_frame = agent.frames != self._frames_seen and perception is not None and truth is not None
+        self._follow_changes(sim, new_frame)
+        if not new_frame or perception is None or truth is None:
             return
         self._frames_seen = agent.frames
-        perception = agent.last
+        self._count_views(sim, truth.T_world_robot)
         g = sim.spec.rig.geometry
         if perception.stereo is not None:
             mask = obstacle_pixels(truth.depth["ref"], g)
@@ -213,6 +350,56 @@ class Monitor:
             ok = np.isfinite(true_range)
             self.range_errors.extend(np.abs(planar.range[cols][ok] - true_range[ok]).tolist())
 
+    def _follow_changes(self, sim: Simulation, new_frame: bool) -> None:
+        """Start a :class:`MapChange` when the world's walls and obstacles differ from those seen last.
+        With a ``new_frame`` (rendered after the change: events and edits come before a step's
+        observation) the cells the map has right are taken after that frame is counted, not before."""
+        world, agent = sim.world, sim.agent
+        assert world is not None and agent is not None
+        key = (world.world_token, world.static_version)
+        if key == self._static:
+            return
+        resolution = agent.grid.resolution
+        truth = world.raster(resolution)
+        before, fresh = self._truth, self._static is None or key[0] != self._static[0]
+        self._static, self._truth = key, truth
+        self._near_truth = near_blocked(truth, resolution)
+        if fresh or before is None:  # a new world (reset): its first truth is no change
+            self.changes.clear()
+            self._edits_seen = len(world.edits)
+            return
+        edits = tuple((e.action, e.obstacle_id) for e in world.edits[self._edits_seen :])
+        self._edits_seen = len(world.edits)
+        rows, cols = np.nonzero(before != truth)
+        if rows.size == 0:
+            return
+        changed = np.zeros(truth.shape, dtype=bool)
+        changed[rows, cols] = True
+        for earlier in self.changes:  # a cell changed again belongs to the newest change
+            earlier.active &= ~changed[earlier.cells[:, 0], earlier.cells[:, 1]]
+        when = world.edits[-1].time if edits else world.time  # a REST edit is seen a step after it
+        change = MapChange(when, edits, np.column_stack([rows, cols]), truth[rows, cols])
+        if not new_frame:
+            change.take_right(rightly_classed(agent.classes(), truth, self._near_truth))
+        self.changes.append(change)
+
+    def _count_views(self, sim: Simulation, T_world_robot: Pose2) -> None:
+        """On a new frame: count it for the changed cells in view, then take those classed right."""
+        waiting = [change for change in self.changes if change.pending.any()]
+        if not waiting:
+            return
+        world, agent, scenario = sim.world, sim.agent, sim.scenario
+        assert world is not None and agent is not None and scenario is not None
+        assert self._truth is not None and self._near_truth is not None
+        half_fov = math.radians(scenario.rig.hfov_deg) / 2
+        right = rightly_classed(agent.classes(), self._truth, self._near_truth)
+        for change in waiting:
+            pending = np.flatnonzero(change.pending)
+            view = cells_in_view(world, T_world_robot, change.cells[pending], agent.grid.resolution, half_fov)
+            change.frames[pending[view]] += 1
+            change.seen[pending[view]] = True
+            change.take_right(right)
+
     def summary(self, sim: Simulation) -> dict[str, object]:
         """The final metrics as one JSON-ready object."""
         world, scenario, agent = sim.world, sim.scenario, sim.agent
@@ -221,7 +408,9 @@ class Monitor:
         truth = world.raster(occupancy.resolution)
         start = occupancy.world_to_cell(scenario.robot.start[0], scenario.robot.start[1])
         reachable = reachable_free(truth, start, scenario.robot.radius, occupancy.resolution)
-        score = map_score(agent.classes(), truth, reachable, occupancy.resolution)
+        classes = agent.classes()
+        score = map_score(classes, truth, reachable, occupancy.resolution)
+        right = rightly_classed(classes, truth, near_blocked(truth, occupancy.resolution))
         state = agent.state()
         report = agent.exploration.report if agent.exploration is not None else None
         return {
@@ -250,4 +439,6 @@ class Monitor:
             "yielding_time": round(agent.yielding_time, 2),
             "frames": agent.frames,
             "unknown_left": report.as_dict() if report is not None else None,
+            "events": [record.as_dict() for record in sim.event_log],
+            "map_changes": [change.as_dict(right) for change in self.changes],
         }

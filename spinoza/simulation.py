@@ -13,6 +13,18 @@ the map update and re-plan follow each frame at once, and the next command follo
 :meth:`Simulation.advance` is the same step with the command given from outside: the Gymnasium
 environment (:mod:`spinoza.env`) drives it so, with no agent inside.
 
+The scenario's timed ``events`` (move, remove or add an obstacle) are truth and are applied here, to
+the world, as its clock reaches them: an event of time ``T`` is applied at the end of the first
+control period whose end time reaches ``T`` (within :data:`EVENT_TIME_TOLERANCE`), after that
+period's physics and before its observation is rendered, so the next frame already shows the
+change; an event at time 0 is applied by :meth:`Simulation.reset`, before the first frame. Events
+due together are applied in list order. The agent is not told: it sees the change, or not, in its
+images. An event the world refuses when its time comes (the obstacle would overlap the robot where
+the robot now stands, or a REST client already deleted it) is skipped, not retried: the run goes on
+and :attr:`Simulation.event_log` records it with the world's reason, as it records every applied one
+(with the world's obstacle id). A skip cannot be ruled out when the file is loaded, since where the
+robot will be at ``T`` depends on the run.
+
 The agent never sees the truth: it is given a :class:`~spinoza.agent.RobotSpec` at the start and an
 observation per step, nothing else. What the simulation knows of the agent's last frame
 (:attr:`Simulation.truth`) is for the metrics and the displays only.
@@ -35,10 +47,11 @@ from spinoza.perception.frames import CameraRig, RangeScan
 from spinoza.perception.stereo import RigGeometry
 from spinoza.sim.odometry import WheelOdometry
 from spinoza.sim.render import Renderer, Rig, RigConfig, RigFrame, make_rig
-from spinoza.sim.scenario import Scenario
-from spinoza.sim.world import DT_DEFAULT, World
+from spinoza.sim.scenario import AddEvent, EventSpec, MoveEvent, Scenario
+from spinoza.sim.world import DT_DEFAULT, EditError, UnknownObstacleError, World
 
 SCAN_MAX_RANGE = 20.0  # m: the reference range sensor's reach
+EVENT_TIME_TOLERANCE = 1e-9  # s: the world's clock sums 25 ms substeps, so 40.0 may read 39.999999999
 IDENTITY = Pose2(0.0, 0.0, 0.0)
 
 
@@ -60,6 +73,28 @@ class SimulationConfig:
             raise ValueError(f"dt must be a positive number of seconds, not {self.dt!r}")
         if not (isinstance(self.frame_every, int) and self.frame_every >= 1):
             raise ValueError(f"frame_every must be an integer >= 1, not {self.frame_every!r}")
+
+
+@dataclass(frozen=True)
+class EventRecord:
+    """What became of ``events[index]`` of the scenario: applied (or skipped) at ``time`` (s, the
+    world's clock) on the world's obstacle ``obstacle_id`` (an add's new id; None when an add was
+    skipped); ``skipped`` is the world's reason when it refused the event, None when applied."""
+
+    index: int
+    time: float
+    action: str
+    obstacle_id: int | None
+    skipped: str | None = None
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "index": self.index,
+            "time": round(self.time, 3),
+            "action": self.action,
+            "obstacle_id": self.obstacle_id,
+            "skipped": self.skipped,
+        }
 
 
 @dataclass(frozen=True)
@@ -168,6 +203,9 @@ class Simulation:
         self.wall_time = 0.0
         self.truth: FrameTruth | None = None
         self._pending_truth: FrameTruth | None = None
+        self.event_log: list[EventRecord] = []
+        self._next_event = 0
+        self._apply_due_events()
         observation = self._observe(IDENTITY, frame=True)
         if self.agent is not None:
             self.agent.reset(self.spec)
@@ -188,6 +226,7 @@ class Simulation:
         world = self._require_world()
         t0 = time.perf_counter()
         world.step(command.v, command.w, self.config.dt)
+        self._apply_due_events()
         true_pose = world.robot_pose()
         self.distance_travelled += math.hypot(true_pose.x - self._T_prev.x, true_pose.y - self._T_prev.y)
         increment = self.odometry.increment(self._T_prev, true_pose)
@@ -229,6 +268,33 @@ class Simulation:
         if self.agent is None:
             raise RuntimeError("this simulation has no agent: drive it with advance(command)")
         return self.agent
+
+    def _apply_due_events(self) -> None:
+        """Apply every scenario event whose time the world's clock has reached (module docstring)."""
+        world, scenario = self._require_world(), self.scenario
+        assert scenario is not None
+        events = scenario.events
+        due = world.time + EVENT_TIME_TOLERANCE
+        while self._next_event < len(events) and events[self._next_event].time <= due:
+            index = self._next_event
+            self._next_event += 1
+            self.event_log.append(self._apply_event(index, events[index]))
+
+    def _apply_event(self, index: int, event: EventSpec) -> EventRecord:
+        world = self._require_world()
+        obstacle_id = None if isinstance(event, AddEvent) else world.scenario_obstacle_ids[event.obstacle]
+        try:
+            if isinstance(event, AddEvent):
+                obstacle_id = world.add_obstacle(event.obstacle)
+            elif isinstance(event, MoveEvent):
+                assert obstacle_id is not None
+                world.move_obstacle(obstacle_id, event.center, event.angle)
+            else:
+                assert obstacle_id is not None
+                world.delete_obstacle(obstacle_id)
+        except (EditError, UnknownObstacleError) as refusal:
+            return EventRecord(index, world.time, event.action, obstacle_id, skipped=str(refusal))
+        return EventRecord(index, world.time, event.action, obstacle_id)
 
     def _hand_over(self, observation: Observation) -> None:
         assert self.agent is not None
