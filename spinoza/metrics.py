@@ -9,8 +9,11 @@ truth), the *changed place* is the cells whose true class changed (the truth ras
 after). Each of its cells counts the agent's frames in which it was *in view* (:func:`cells_in_view`)
 until the agent's map first classes it right by DESIGN 6's rule for map accuracy (called clear and
 truly free, or called blocked with a truly blocked cell within :data:`BLOCKED_TOLERANCE`; unknown is
-never right). The change's ``frames_in_view`` is the most frames any of its cells took; it is
-``matched`` once every cell that came into view has been right. Counting per cell, not per place,
+never right). The change is ``matched`` once every cell that came into view has been right, and its
+``frames_in_view`` is then the most frames any of its cells took; before that,
+``most_frames_matched`` is the most any cell right so far took and ``most_frames_unmatched`` the
+most frames a cell not right yet has been in view (a cell seen for two frames and not again is not
+late; one seen for ten and still wrong is). Counting per cell, not per place,
 keeps a glimpse of one corner from counting for the whole place; cells no view can reach (the inside
 of a dropped box, a side the robot never faced) are not waited for, and are counted apart.
 """
@@ -293,6 +296,7 @@ class MapChange:
         matched = active & (self.matched_at >= 0)
         waited = active & self.seen  # the cells that came into view: those the map had to take
         done = bool(waited.any()) and bool(np.all(matched[waited]))
+        late = waited & ~matched
         rows, cols = self.cells[:, 0], self.cells[:, 1]
         return {
             "time": round(self.time, 3),
@@ -304,6 +308,8 @@ class MapChange:
             "cells_matched": int(matched.sum()),
             "cells_right_at_end": int((active & right[rows, cols]).sum()),
             "frames_in_view": int(self.matched_at[matched].max()) if done else None,
+            "most_frames_matched": int(self.matched_at[matched].max()) if matched.any() else None,
+            "most_frames_unmatched": int(self.frames[late].max()) if late.any() else None,
             "matched": done,
         }
 

@@ -17,7 +17,7 @@ from spinoza.navigation.yielding import YieldConfig
 from spinoza.sim.scenario import load_scenario, shipped_scenarios
 from spinoza.simulation import Simulation, SimulationConfig
 
-STATIC_WORLDS = [name for name in shipped_scenarios() if not load_scenario(name).movers]
+STATIC_WORLDS = [name for name in shipped_scenarios() if load_scenario(name).static]
 
 
 def new_sim(sim_config: SimulationConfig | None = None, **config: object) -> tuple[Simulation, Agent]:

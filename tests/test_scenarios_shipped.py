@@ -17,10 +17,14 @@ import numpy as np
 import pytest
 
 from spinoza import geometry
+from spinoza.agent import Command
 from spinoza.sim.scenario import (
     SCENARIO_DIR,
+    AddEvent,
     BoxSpec,
     CircleSpec,
+    MoveEvent,
+    RemoveEvent,
     Scenario,
     load_scenario,
     obstacle_center,
@@ -29,8 +33,20 @@ from spinoza.sim.scenario import (
     parse_scenario,
     shipped_scenarios,
 )
+from spinoza.simulation import Simulation
 
-REQUIRED = ("lab", "office", "corridor_loop", "maze", "clutter", "people", "stripes", "calibration")
+REQUIRED = (
+    "lab",
+    "office",
+    "corridor_loop",
+    "maze",
+    "clutter",
+    "people",
+    "crowd",
+    "rearranged",
+    "stripes",
+    "calibration",
+)
 RESOLUTION = 0.05  # m per raster cell
 START_CLEARANCE = 0.5  # m of free floor around the robot's disc at the start
 REACHABLE_FRACTION = 0.9
@@ -255,6 +271,87 @@ def test_people_walk_in_free_space_away_from_the_start() -> None:
                 )
                 gap = math.dist(p, (x, y)) - shape.radius - people.robot.radius
                 assert gap >= 0.5, f"movers[{i}] passes {gap:.2f} m from the robot's start"
+
+
+def _route_points(path: list[tuple[float, float]], loop: bool, step: float = 0.05) -> np.ndarray:
+    """Points every ``step`` m or closer along a walker's route (closed when it loops)."""
+    corners = np.asarray(path + (path[:1] if loop else []), dtype=float)
+    points = [corners[:1]]
+    for a, b in itertools.pairwise(corners):
+        n = max(math.ceil(math.dist(a, b) / step), 1)
+        points.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+    return np.vstack(points)
+
+
+def test_crowd_has_a_corridor_of_2_4_m_and_a_hall() -> None:
+    crowd = load_scenario("crowd")
+    blocked = _blocked(crowd)
+    # across the corridor at x = 3, 6 and 8 m: the run of free cells through y = 8.6 m is 2.4 m long
+    middle = _cell((0.0, 8.6))[0]
+    for x in (3.0, 6.0, 8.0):
+        column = blocked[:, int(x / RESOLUTION)]
+        below = np.flatnonzero(column[:middle])[-1]
+        above = middle + np.flatnonzero(column[middle:])[0]
+        assert (above - below - 1) * RESOLUTION == pytest.approx(2.4), x
+    hall = _standable(crowd, 0.6)
+    assert hall[_cell((6.0, 3.0))] and hall[_cell((6.0, 8.6))]  # both wide enough for 1.2 m across
+    standable = _standable(crowd, crowd.robot.radius)
+    _, labels = _components(standable)
+    assert labels[_cell((6.0, 8.6))] == labels[_cell(crowd.robot.start[:2])]  # the doors join them
+
+
+def test_the_crowd_walks_apart_in_free_space_and_some_stand_still_first() -> None:
+    crowd = load_scenario("crowd")
+    assert len(crowd.movers) >= 8
+    clearance = _clearance(_blocked(crowd))
+    x, y, _ = crowd.robot.start
+    routes = []
+    for i, mover in enumerate(crowd.movers):
+        shape = mover.shape
+        assert shape.type == "circle" and shape.height >= 1.5 and shape.texture.name == "cloth"
+        assert 0.3 <= mover.speed <= 0.6
+        points = _route_points(mover.path, mover.loop)
+        for p in points:
+            assert clearance[_cell((p[0], p[1]))] > shape.radius + 0.1, (
+                f"movers[{i}] brushes something at {p}"
+            )
+        gap = float(np.min(np.hypot(points[:, 0] - x, points[:, 1] - y))) - shape.radius - crowd.robot.radius
+        assert gap >= 0.5, f"movers[{i}] passes {gap:.2f} m from the robot's start"
+        routes.append((points, shape.radius))
+    # walkers walk through one another (kinematic bodies do not collide), so their routes never meet
+    for (i, (a, ra)), (j, (b, rb)) in itertools.combinations(enumerate(routes), 2):
+        distance = float(np.min(np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1))))
+        assert distance >= ra + rb, f"movers[{i}] and movers[{j}] come {distance:.2f} m apart"
+    waiting = [m for m in crowd.movers if m.start_after >= 20.0]
+    pausing = [m for m in crowd.movers if any(p.duration >= 5.0 for p in m.pauses)]
+    assert len(waiting) >= 3 and len(pausing) >= 3
+    in_corridor = [m for m in crowd.movers if min(p[1] for p in m.path) > 7.4]
+    assert len(in_corridor) >= 3
+
+
+def test_rearranged_moves_removes_and_adds_furniture_while_the_robot_explores() -> None:
+    rearranged = load_scenario("rearranged")
+    events = rearranged.events
+    assert sum(isinstance(e, MoveEvent) for e in events) >= 2
+    assert sum(isinstance(e, RemoveEvent) for e in events) >= 1
+    assert sum(isinstance(e, AddEvent) for e in events) >= 1
+    assert all(30.0 <= e.time <= 120.0 for e in events)
+    moved = [rearranged.obstacles[e.obstacle] for e in events if not isinstance(e, AddEvent)]
+    assert all(_is_chair(o) or _is_desk(o) or (isinstance(o, CircleSpec) and o.height < 0.8) for o in moved)
+    assert not rearranged.movers
+    # applied (the robot standing at its start), every event takes, and the world after them is
+    # as closed and reachable as the shipped worlds are
+    sim = Simulation()
+    sim.reset(rearranged)
+    while sim.time < events[-1].time:
+        sim.advance(Command(0.0, 0.0))
+    assert len(sim.event_log) == len(events) and all(r.skipped is None for r in sim.event_log)
+    assert sim.world is not None
+    after = rearranged.model_copy(update={"obstacles": list(sim.world.obstacles().values()), "events": []})
+    standable = _standable(after, after.robot.radius)
+    _, labels = _components(standable)
+    reachable = labels == labels[_cell(after.robot.start[:2])]
+    assert reachable.sum() / standable.sum() >= REACHABLE_FRACTION
 
 
 def test_stripes_has_the_hard_walls() -> None:

@@ -45,8 +45,8 @@ class GoalRun:
 
 
 def static_worlds() -> list[str]:
-    """The shipped worlds without movers."""
-    return [name for name in shipped_scenarios() if not load_scenario(name).movers]
+    """The shipped worlds where nothing moves (no movers, no events)."""
+    return [name for name in shipped_scenarios() if load_scenario(name).static]
 
 
 def goal_set(scenario: Scenario, count: int = GOAL_COUNT, seed: int = GOAL_SEED) -> list[tuple[float, float]]:

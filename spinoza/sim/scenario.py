@@ -408,6 +408,11 @@ class Scenario(_Model):
         self._check_events()
         return self
 
+    @property
+    def static(self) -> bool:
+        """Whether nothing in the world moves: no movers and no events."""
+        return not self.movers and not self.events
+
     def _check_events(self) -> None:
         width, height = self.size
         removed: dict[int, int] = {}  # obstacle index -> the event that removed it
