@@ -1,5 +1,6 @@
-"""A world that changes: the scenario's timed events applied by the simulation, and the metric of how
-the map follows each change (spinoza.metrics.MapChange), on hand-made rooms and on ``rearranged``."""
+"""A world that changes: the scenario's timed events applied by the simulation, the metric of how the
+map follows each change (spinoza.metrics.MapChange) on hand-made rooms, and the shipped worlds
+``rearranged`` and ``crowd`` in the closed loop."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ import numpy as np
 import pytest
 
 from spinoza import metrics
-from spinoza.agent import AgentConfig, Command
-from spinoza.sim.scenario import Scenario, parse_scenario
+from spinoza.agent import AgentConfig, Command, Mode
+from spinoza.sim.scenario import Scenario, load_scenario, parse_scenario
 from spinoza.simulation import Simulation, SimulationConfig
 
 BOX = {"type": "box", "center": [2.5, 2.0], "size": [0.4, 0.6], "height": 1.0, "texture": "wood"}
@@ -128,9 +129,9 @@ def test_a_run_with_events_is_the_same_for_the_same_seed() -> None:
 
 
 def the_change(monitor: metrics.Monitor, sim: Simulation) -> dict[str, Any]:
-    (change,) = monitor.summary(sim)["map_changes"]  # type: ignore[misc]
-    assert isinstance(change, dict)
-    return change
+    changes = monitor.summary(sim)["map_changes"]
+    assert isinstance(changes, list) and len(changes) == 1 and isinstance(changes[0], dict)
+    return changes[0]
 
 
 def test_a_removed_box_is_taken_after_its_marks_are_stepped_down() -> None:
@@ -177,3 +178,64 @@ def test_cells_in_view_are_the_field_of_view_the_range_and_the_near_face() -> No
     # the box's face column (x 2.30-2.35), the cell behind it, the box's middle, the floor ahead,
     # 2.05 m ahead (beyond the range), at bearing -62 deg, whole at 37-39.6 deg, partly beyond 40 deg
     assert view.tolist() == [True, False, False, True, False, False, True, False]
+
+
+# -- the shipped worlds in the loop -------------------------------------------------------------------
+
+
+def explore(name: str, limit: float = 900.0) -> tuple[Simulation, dict[str, Any]]:
+    sim = Simulation.with_agent(None, AgentConfig())
+    sim.reset(load_scenario(name))
+    assert sim.agent is not None and sim.world is not None
+    sim.agent.start_exploring()
+    monitor = metrics.Monitor()
+    monitor.observe(sim)
+    while sim.agent.mode == Mode.EXPLORE and sim.world.time < limit:
+        sim.step()
+        monitor.observe(sim)
+    return sim, monitor.summary(sim)
+
+
+@pytest.fixture(scope="module")
+def rearranged() -> tuple[Simulation, dict[str, Any]]:
+    return explore("rearranged")
+
+
+def test_rearranged_is_explored_while_its_furniture_moves_and_sees_every_change(
+    rearranged: tuple[Simulation, dict[str, Any]],
+) -> None:
+    _, summary = rearranged
+    assert summary["status"] == "explored" and summary["collisions"] == 0
+    # measured on the scenario's seed: 0.947 explored (0.950 with no event), 128.5 s
+    assert summary["explored_fraction"] >= 0.93
+    assert [e["skipped"] for e in summary["events"]] == [None] * 5
+    changes = summary["map_changes"]
+    assert [c["actions"] for c in changes] == [["move"], ["remove"], ["move"], ["add"], ["move"]]
+    assert all(c["cells_in_view"] > 0 for c in changes)  # the robot came by every changed place
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured on the scenario's seed (README, 'A world that changes'): the table moved at "
+    "70 s: cells of its old place took up to 10 frames in view to clear (three still unknown after "
+    "9-10) and three face cells of its new place were not blocked after 7; the other four changes "
+    "took at most 5, 6, 6 and 6 frames. Final map accuracy 0.942: 462 of its 478 false free cells lie "
+    "in changed places no view reached (the inside of the dropped crate and of furniture moved onto "
+    "floor the robot had seen clear)",
+)
+def test_rearranged_map_takes_each_change_within_6_frames_in_view_and_ends_accurate(
+    rearranged: tuple[Simulation, dict[str, Any]],
+) -> None:
+    _, summary = rearranged
+    for change in summary["map_changes"]:
+        # no cell took more than 6 frames in view to be right, nor is one still wrong after more
+        assert (change["most_frames_matched"] or 0) <= 6, change
+        assert (change["most_frames_unmatched"] or 0) <= 6, change
+    assert summary["map_accuracy"] >= 0.95
+
+
+def test_crowd_is_explored_without_driving_into_anything_static() -> None:
+    sim, summary = explore("crowd", limit=600.0)
+    assert sim.world is not None and sim.world.collisions_static == 0
+    assert summary["status"] == "explored"
+    assert summary["explored_fraction"] >= 0.95

@@ -23,6 +23,9 @@ from spinoza.sim.scenario import (
     MAX_OBSTACLES,
     MAX_SCENARIO_DEPTH,
     SCENARIO_DIR,
+    AddEvent,
+    BoxSpec,
+    MoveEvent,
     ScenarioError,
     TextureName,
     TextureSpec,
@@ -275,8 +278,11 @@ def test_events_of_each_kind_are_read_in_their_order() -> None:
         )
     )
     assert [(e.action, e.time) for e in s.events] == [("move", 0.0), ("remove", 40.0), ("add", 40.0)]
-    assert s.events[0].center == (3.0, 5.0) and s.events[0].angle == 0.5
-    assert s.events[2].obstacle.type == "box" and s.events[2].obstacle.height == 0.9
+    moved, _, added = s.events
+    assert isinstance(moved, MoveEvent) and moved.center == (3.0, 5.0) and moved.angle == 0.5
+    assert (
+        isinstance(added, AddEvent) and isinstance(added.obstacle, BoxSpec) and added.obstacle.height == 0.9
+    )
     assert parse_scenario(world()).events == []
 
 

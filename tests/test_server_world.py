@@ -3,7 +3,10 @@ marked as truth, for the dashboard to draw."""
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 import pytest
@@ -11,8 +14,10 @@ from fastapi.testclient import TestClient
 
 from server.app import create_app
 from server.runner import Runner
-from spinoza import geometry
-from spinoza.sim.scenario import load_scenario
+from spinoza import geometry, metrics
+from spinoza.mapping import grid
+from spinoza.sim.scenario import BoxSpec, load_scenario, obstacle_polygon
+from spinoza.sim.world import Solid, rasterize
 
 
 @pytest.fixture(scope="module")
@@ -102,3 +107,63 @@ def test_the_schema_says_it_is_truth_for_display_only(client: TestClient) -> Non
     world = schema["components"]["schemas"]["TrueWorld"]
     assert "TRUTH" in world["description"] and "never" in world["description"]
     assert world["properties"]["truth"]["const"] is True
+
+
+# -- the map follows REST edits (issue 12) ---------------------------------------------------------
+
+
+def _last_change_matched(client: TestClient, changes_before: int, timeout: float = 60.0) -> dict[str, Any]:
+    """Wait until the metrics list a new map change whose every cell in view the map has right."""
+    deadline = time.monotonic() + timeout
+    while True:
+        changes = client.get("/api/metrics").json()["map_changes"]
+        if len(changes) > changes_before and changes[-1]["matched"]:
+            last: dict[str, Any] = changes[-1]
+            return last
+        assert time.monotonic() < deadline, f"the map did not take the change: {changes[changes_before:]}"
+        time.sleep(0.1)
+
+
+def _cells_of(spec: BoxSpec) -> np.ndarray:
+    """int[N, 2]: the lab's truth-raster cells (row, column) that the box covers."""
+    solid = Solid("obstacle", 0, spec.height, spec.texture, outline=obstacle_polygon(spec))
+    return np.argwhere(rasterize([solid], (12.0, 10.0), 0.05))
+
+
+def _classes_at(client: TestClient, cells: np.ndarray) -> np.ndarray:
+    occupancy = np.array(client.get("/api/map").json()["occupancy"], dtype=np.int8)
+    return occupancy[cells[:, 0], cells[:, 1]]
+
+
+def test_a_deleted_obstacles_cells_turn_clear_and_a_dropped_boxs_blocked_once_the_robot_sees_them(
+    client: TestClient,
+) -> None:
+    reset(client, "lab")  # the robot stands idle at (1.2, 1.2), facing 0.6 rad
+    x, y = 1.2 + 1.3 * math.cos(0.6), 1.2 + 1.3 * math.sin(0.6)  # 1.3 m ahead of it
+    box = {"type": "box", "center": [round(x, 2), round(y, 2)], "size": [0.4, 0.4], "height": 0.9}
+    footprint = _cells_of(BoxSpec.model_validate(box))
+    seen = 0
+    first = client.post("/api/obstacles", json=box).json()["id"]
+    _last_change_matched(client, seen)
+    seen += 1
+    assert np.any(_classes_at(client, footprint) == grid.BLOCKED)  # the map has the box
+
+    assert client.delete(f"/api/obstacles/{first}").status_code == 200
+    change = _last_change_matched(client, seen)
+    seen += 1
+    assert change["actions"] == ["remove"] and change["cells"] == len(footprint)
+    assert np.all(_classes_at(client, footprint) == grid.CLEAR)
+
+    assert client.post("/api/obstacles", json=box).status_code == 201  # dropped on floor now seen clear
+    change = _last_change_matched(client, seen)
+    assert change["actions"] == ["add"]
+    assert client.post("/api/sim", json={"running": False}).status_code == 200
+    try:
+        sim = runner_of(client).sim
+        assert sim.world is not None
+        half_fov = math.radians(load_scenario("lab").rig.hfov_deg) / 2
+        faces = footprint[metrics.cells_in_view(sim.world, sim.T_world_robot, footprint, 0.05, half_fov)]
+        assert len(faces) >= 8  # the two faces towards the robot
+        assert np.all(_classes_at(client, faces) == grid.BLOCKED)
+    finally:
+        client.post("/api/sim", json={"running": True})
