@@ -338,6 +338,18 @@ def test_a_bad_event_is_refused_naming_it(events: list[dict[str, Any]], message:
     assert refused(world(**FURNISHED, events=events)).startswith(f"bad.json: {message}")
 
 
+def test_an_event_at_time_zero_onto_the_robots_start_is_refused() -> None:
+    # the robot starts at (1, 1); at a later time it may be anywhere, and the simulation skips such an event
+    assert refused(world(**FURNISHED, events=[move(0, 0, [1.2, 1.0])])) == (
+        "bad.json: events[0]: at time 0 the obstacle would overlap the robot at its start (1.0, 1.0)"
+    )
+    add = {"time": 0, "action": "add", "obstacle": {"type": "box", "center": [1, 1.5], "size": [0.5, 0.8]}}
+    assert refused(world(events=[add])).startswith(
+        "bad.json: events[0]: at time 0 the obstacle would overlap"
+    )
+    assert parse_scenario(world(**FURNISHED, events=[move(0.5, 0, [1.2, 1.0])])).events[0].time == 0.5
+
+
 def test_an_event_in_a_world_without_obstacles_says_so() -> None:
     assert refused(world(events=[remove(1, 0)])) == (
         "bad.json: events[0].obstacle: no obstacles[0] (the scenario has no obstacles)"

@@ -27,8 +27,9 @@ Decisions beyond DESIGN 4, written down here:
   order (a file out of order is refused, not sorted, so the file reads as what happens); equal times
   are applied in list order. Refused: a time that is negative or not finite, an index out of range,
   an obstacle moved or removed after an earlier event removed it, a new centre outside the world,
-  more than :data:`MAX_EVENTS` events, or adds beyond :data:`MAX_OBSTACLES`. How they are applied
-  (and what happens to one that would land on the robot) is :mod:`spinoza.simulation`'s.
+  an event at time 0 that would land on the robot's start, more than :data:`MAX_EVENTS` events, or
+  adds beyond :data:`MAX_OBSTACLES`. How they are applied (and what happens to a later one that
+  would land on the robot wherever it then is) is :mod:`spinoza.simulation`'s.
 * ``robot.odometry_noise`` is ``[sigma_translation per metre, sigma_rotation per radian]``.
 * Limits: :data:`MAX_WORLD_SIDE` metres per side, :data:`MAX_GRID_CELLS` grid cells,
   :data:`MAX_OBSTACLES` obstacles, :data:`MAX_MOVERS` movers, :data:`MAX_WALL_SEGMENTS` wall segments,
@@ -286,6 +287,24 @@ def obstacle_center(obstacle: BoxSpec | CircleSpec | PolygonSpec) -> tuple[float
     return obstacle.center
 
 
+def moved_obstacle(spec: ObstacleSpec, center: tuple[float, float], angle: float | None) -> ObstacleSpec:
+    """The obstacle moved to ``center`` (its :func:`obstacle_center`); a box turned to ``angle``, a
+    polygon turned by it about its vertex mean, a circle unturned; None keeps the orientation."""
+    if isinstance(spec, PolygonSpec):
+        points = np.asarray(spec.points, dtype=float)
+        old = points.mean(axis=0)
+        local = points - old
+        if angle is not None:
+            c, s = math.cos(angle), math.sin(angle)
+            local = local @ np.array([[c, -s], [s, c]]).T
+        moved = local + np.asarray(center)
+        return spec.model_copy(update={"points": [(float(x), float(y)) for x, y in moved]})
+    update: dict[str, object] = {"center": (float(center[0]), float(center[1]))}
+    if angle is not None and isinstance(spec, BoxSpec):
+        update["angle"] = float(angle)
+    return spec.model_copy(update=update)
+
+
 def overlaps_disc(
     obstacle: BoxSpec | CircleSpec | PolygonSpec, center: tuple[float, float], radius: float
 ) -> bool:
@@ -432,6 +451,7 @@ class Scenario(_Model):
                 cx, cy = obstacle_center(event.obstacle)
                 if not (0 <= cx <= width and 0 <= cy <= height):
                     raise ValueError(f"events[{k}].obstacle: its centre ({cx}, {cy}) is outside the world")
+                self._clear_of_the_start(k, event, event.obstacle)
                 continue
             index = event.obstacle
             if index >= len(self.obstacles):
@@ -451,6 +471,18 @@ class Scenario(_Model):
             cx, cy = event.center
             if not (0 <= cx <= width and 0 <= cy <= height):
                 raise ValueError(f"events[{k}].center: ({cx}, {cy}) is outside the world")
+            self._clear_of_the_start(
+                k, event, moved_obstacle(self.obstacles[index], event.center, event.angle)
+            )
+
+    def _clear_of_the_start(self, k: int, event: EventSpec, placed: ObstacleSpec) -> None:
+        """An event at time 0 applies before the robot moves: refuse one that lands on its start (a later
+        one meets the robot wherever the run has taken it, and the simulation skips it then)."""
+        x, y, _ = self.robot.start
+        if event.time == 0 and overlaps_disc(placed, (x, y), self.robot.radius):
+            raise ValueError(
+                f"events[{k}]: at time 0 the obstacle would overlap the robot at its start ({x}, {y})"
+            )
 
 
 def parse_scenario(data: Any, source: str = "scenario") -> Scenario:

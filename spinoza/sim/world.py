@@ -44,15 +44,14 @@ from spinoza import geometry
 from spinoza.geometry import Pose2
 from spinoza.sim.scenario import (
     MAX_OBSTACLES,
-    BoxSpec,
     CeilingSpec,
     CircleSpec,
     FloorSpec,
     MoverSpec,
     ObstacleSpec,
-    PolygonSpec,
     Scenario,
     TextureSpec,
+    moved_obstacle,
     obstacle_center,
     obstacle_polygon,
     overlaps_disc,
@@ -226,22 +225,6 @@ def _position_on_route(waypoints: np.ndarray, cumulative: np.ndarray, s: float) 
 
 def _convex_pieces(outline: np.ndarray) -> list[np.ndarray]:
     return [outline] if geometry.is_convex(outline) else geometry.triangulate(outline)
-
-
-def _move_obstacle_spec(spec: ObstacleSpec, center: tuple[float, float], angle: float | None) -> ObstacleSpec:
-    if isinstance(spec, PolygonSpec):
-        points = np.asarray(spec.points, dtype=float)
-        old = points.mean(axis=0)
-        local = points - old
-        if angle is not None:
-            c, s = math.cos(angle), math.sin(angle)
-            local = local @ np.array([[c, -s], [s, c]]).T
-        moved = local + np.asarray(center)
-        return spec.model_copy(update={"points": [(float(x), float(y)) for x, y in moved]})
-    update: dict[str, object] = {"center": (float(center[0]), float(center[1]))}
-    if angle is not None and isinstance(spec, BoxSpec):
-        update["angle"] = float(angle)
-    return spec.model_copy(update=update)
 
 
 class World:
@@ -438,7 +421,7 @@ class World:
             raise UnknownObstacleError(obstacle_id)
         if not all(math.isfinite(v) for v in (*center, 0.0 if angle is None else angle)):
             raise EditError("center and angle must be finite numbers")
-        moved = _move_obstacle_spec(self._obstacles[obstacle_id], center, angle)
+        moved = moved_obstacle(self._obstacles[obstacle_id], center, angle)
         self._check_placement(moved)
         self._remove(obstacle_id)
         self._place(obstacle_id, moved)
