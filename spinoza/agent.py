@@ -43,6 +43,15 @@ from spinoza.navigation.yielding import YieldConfig
 from spinoza.perception.frames import CameraRig, Perceiver, Perception, RangeScan, Views, planar_from_scan
 from spinoza.perception.stereo import StereoConfig
 
+# a remembered short-term reading is seen again by a column within this of its bearing (rad, two
+# columns of the 128-column rig) that sees at least as far, less this (m): then it is dropped
+SEEN_AGAIN_ANGLE = 0.03
+SEEN_AGAIN_RANGE = 0.10
+# m from the robot within which short-term readings bound the follower's arcs (the arcs are shorter)
+ARC_READING_REACH = 1.5
+# s ahead at which a moving track's predicted disc enters the costmap's short-term layer
+PREDICTION_TIMES = np.array([0.0, 0.5, 1.0, 1.5])
+
 __all__ = [
     "Agent",
     "AgentConfig",
@@ -136,12 +145,16 @@ class AgentConfig:
     # the safety stop's corridor is control.corridor_margin wider than the robot (a path that passes
     # readings inside it stops the robot for good)
     clearance_margin: float = 0.05
-    short_term_keep: float = 0.0  # s the short-term layer keeps a reading after the newest frame
-    # moving things: tracked from readings where the map was clear, and the follower's speed cut to
-    # what their predicted motion allows (None: off, the default until `stripes` explores with them
-    # and `maze` is not slowed by them: README, "Moving things")
-    tracker: TrackerConfig | None = None
-    yielding: YieldConfig | None = None
+    # s the short-term layer keeps a reading after the newest frame unless a frame sees its place
+    # again: a walker that came nearer than stereo ranges, or left the view, is still there
+    short_term_keep: float = 1.0
+    # moving things: tracked from readings where the map had seen free space, and the follower's
+    # speed cut to what their predicted motion allows (None: off; README, "Moving things")
+    tracker: TrackerConfig | None = field(default_factory=TrackerConfig)
+    yielding: YieldConfig | None = field(default_factory=YieldConfig)
+    # the planner routes around where moving tracks are predicted to be over PREDICTION_TIMES (their
+    # discs in the costmap's short-term layer); off: README, "Moving things"
+    plan_around_tracks: bool = False
 
 
 @dataclass(frozen=True)
@@ -182,7 +195,11 @@ class StageConfigs:
             planner=planner,
             grid=dataclasses.replace(config.grid, resolution=spec.resolution, footprint_radius=spec.radius),
             control=dataclasses.replace(config.control, robot_radius=spec.radius, max_speed=spec.max_speed),
-            costmap=CostmapConfig(planner=planner, short_term_keep=config.short_term_keep),
+            costmap=CostmapConfig(
+                planner=planner,
+                short_term_keep=config.short_term_keep,
+                mark_predicted=config.plan_around_tracks,
+            ),
             goto=dataclasses.replace(config.goto, body_radius=spec.radius),
         )
 
@@ -216,7 +233,7 @@ class Agent:
         self.last: Perception | None = None
         self.frames = 0
         self.tracks = Tracks()
-        self.ever_clear = np.zeros(self.grid.shape, dtype=bool)  # cells the map has called clear
+        self.seen_free = np.zeros(self.grid.shape, dtype=np.uint8)  # frames each cell was seen free
         self.yielding_time = 0.0  # s spent yielding to a track
         self._yielded_at: float | None = None  # the time of the last command, if it yielded
 
@@ -340,11 +357,19 @@ class Agent:
         tracker = self.config.tracker
         if tracker is not None:
             candidate = tracking.candidates(
-                points, rng, ok, self.ever_clear, self.grid.resolution, self.grid.origin, tracker
+                points,
+                rng,
+                ok,
+                planar.support_height,
+                self.seen_free,
+                self.grid.resolution,
+                self.grid.origin,
+                tracker,
             )
             detections = tracking.cluster(points, rng, candidate, pose, tracker)
             self.tracks = tracking.update(self.tracks, detections, observation.time, pose, len(ok), tracker)
             held = self.tracks.readings_held
+        before = self.grid
         self.grid = grid.update(
             self.grid,
             pose,
@@ -360,12 +385,32 @@ class Agent:
             held,
         )
         if tracker is not None:
-            self.ever_clear = tracking.seen_clear(self.ever_clear, self.grid, self.stages.grid)
+            self.seen_free = tracking.count_seen_free(self.seen_free, before.values, self.grid.values)
         readings = points[ok]
         keep = self.stages.costmap.short_term_keep
-        short_term = self.costmap.short_term.add(readings, observation.time, keep)
+        remembered = self.costmap.short_term
+        seen = costmaps.seen_again(
+            remembered.points,
+            pose,
+            np.where(ok, planar.bearing, planar.floor_bearing),
+            np.maximum(rng, planar.floor_seen),
+            SEEN_AGAIN_ANGLE,
+            SEEN_AGAIN_RANGE,
+        )
+        short_term = remembered.add(readings, observation.time, keep, seen)
+        if tracker is not None:
+            short_term = short_term.with_predicted(self._predicted_discs(pose, observation.time))
         self.costmap = costmaps.build(self.grid, self.stages.grid, short_term, self.stages.costmap)
         self.frames += 1
+
+    def _predicted_discs(self, pose: Pose2, now: float) -> np.ndarray:
+        """The moving tracks' predicted discs (:func:`tracking.predicted_discs`), less those that
+        reach the robot's own disc and clearance: the planner must still start where the robot
+        stands; a walker that near is the yielding guard's."""
+        discs = tracking.predicted_discs(self.tracks, now, PREDICTION_TIMES)
+        keep_off = self.stages.planner.robot_radius + self.grid.resolution
+        away = np.hypot(discs[:, 0] - pose.x, discs[:, 1] - pose.y) > discs[:, 2] + keep_off
+        return discs[away]
 
     def _start_cell(self) -> tuple[int, int]:
         return self.costmap.world_to_cell(self.T_odom_robot.x, self.T_odom_robot.y)
@@ -410,7 +455,9 @@ class Agent:
         free, _ = control.points_ahead(pose, self.costmap.short_term.points, self.stages.control)
         to_goal = self.mode == Mode.GOTO  # a goal, or the standable cell nearest it: both to be reached
         unseen, unseen_cell = self._unseen_ahead(pose)
-        command = control.follow(pose, self.path_world, self.stages.control, free, to_goal, unseen)
+        command = control.follow(
+            pose, self.path_world, self.stages.control, free, to_goal, unseen, self._clearance_at
+        )
         if command.unseen and self.navigator is not None:
             self.navigator.held_by_unseen(unseen_cell)
         if self.config.yielding is not None and not command.arrived:
@@ -455,6 +502,19 @@ class Agent:
         pose = self.T_odom_robot
         error = self.explorer.look_heading_error(math.atan2(y - pose.y, x - pose.x), pose.theta)
         return self._turn_command(error, LOOK_HEADING_TOLERANCE)
+
+    def _clearance_at(self, points: np.ndarray) -> np.ndarray:
+        """float64[T]: m from ``points`` (float[T, 2]) to the nearest blocked cell of the costmap or
+        short-term reading (what the robot saw in the last second, beside it too, not only the map)."""
+        clearance = self.costmap.clearance_at(points)
+        readings = self.costmap.short_term.points
+        if len(readings) == 0:
+            return clearance
+        near = readings[np.hypot(*(readings - points[0]).T) <= ARC_READING_REACH]
+        if len(near) == 0:
+            return clearance
+        distance = np.hypot(*(points[:, None, :] - near[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+        return np.minimum(clearance, distance)
 
     def _unseen_ahead(self, pose: Pose2) -> tuple[float, tuple[int, int] | None]:
         """A goto's free distance (m) before unseen space in the robot's corridor, and the nearest such

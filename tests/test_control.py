@@ -63,8 +63,10 @@ def test_near_a_goal_the_stop_needs_only_the_way_left_to_arrive_and_the_margin()
     short = np.array([[0.0, 0.0], [0.075, 0.0], [0.15, 0.0]])
     command = control.follow(Pose2(0.0, 0.0, 0.0), short, CONFIG, 0.23, to_goal=True)
     assert not command.blocked and 0 < command.v <= 0.2 * CONFIG.max_speed + 1e-12
-    # an exploration frontier there is looked at from where the full stopping distance holds
-    assert control.follow(Pose2(0.0, 0.0, 0.0), short, CONFIG, 0.23).blocked
+    # an exploration frontier there, which the full stopping distance keeps the robot from, counts as
+    # reached: the robot looks at it from where it stands
+    frontier = control.follow(Pose2(0.0, 0.0, 0.0), short, CONFIG, 0.23)
+    assert frontier.arrived and frontier.v == 0.0 and not frontier.blocked
     # the goal 0.2 m ahead (0.1 m to arrive) and an obstacle 0.12 m ahead: 0.1 + 0.05 > 0.12, stop
     longer = np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]])
     assert control.follow(Pose2(0.0, 0.0, 0.0), longer, CONFIG, 0.12, to_goal=True).blocked
@@ -89,3 +91,36 @@ def test_unseen_space_in_the_corridor_stops_the_robot_without_slowing_it_before(
     far, _ = control.points_ahead(pose, np.array([[1.0, 2.8]]), CONFIG)
     assert control.follow(pose, path, CONFIG, unseen_ahead=far).v == pytest.approx(CONFIG.max_speed)
     assert control.follow(pose, path, CONFIG, free_ahead=far).v < CONFIG.max_speed
+
+
+def clearance_beyond(x_wall: float) -> control.Clearance:
+    """The distance (m) from a wall x = ``x_wall`` (everything beyond it blocked)."""
+    return lambda points: np.maximum(x_wall - points[:, 0], 0.0)
+
+
+def test_an_arc_that_cuts_towards_an_obstacle_is_driven_slower_or_not_at_all() -> None:
+    # facing +x, a wall at x = 0.7, the path turning left 0.3 rad: at full speed the arc's first 1.2 s
+    # reach x = 0.52 m (0.18 m from the wall, under the 0.22 m the robot keeps), at half speed 0.28 m
+    pose = Pose2(0.0, 0.0, 0.0)
+    path = np.array([[0.45 * t * math.cos(0.3), 0.45 * t * math.sin(0.3)] for t in np.arange(0.0, 1.01, 0.1)])
+    free = control.follow(pose, path, CONFIG)
+    checked = control.follow(pose, path, CONFIG, clearance_at=clearance_beyond(0.7))
+    assert checked.v == pytest.approx(free.v / 2) and checked.w == pytest.approx(free.w / 2)
+    arc = control.unicycle_arc(pose, checked.v, checked.w, control.ARC_TIMES)
+    assert np.all(0.7 - arc[:, 0] >= CONFIG.robot_radius + CONFIG.arc_margin)
+    # the wall at 0.3 m: no speed keeps clear, and 0.3 rad off the path's heading the robot turns
+    # on the spot
+    near = control.follow(pose, path, CONFIG, clearance_at=clearance_beyond(0.3))
+    assert near.v == 0.0 and near.w > 0.0
+    # heading along the path it creeps on at the slowest speed
+    straight = np.array([[0.1 * k, 0.0] for k in range(11)])
+    creep = control.follow(pose, straight, CONFIG, clearance_at=clearance_beyond(0.5))
+    assert creep.v == pytest.approx(control.follow(pose, straight, CONFIG).v * control.ARC_SLOWDOWNS[-1])
+
+
+def test_an_arc_already_nearer_than_the_margin_may_move_but_not_come_nearer() -> None:
+    pose = Pose2(0.0, 0.0, 0.0)
+    times = control.ARC_TIMES
+    # 0.1 m from a wall at x = 0.1: backing away keeps clear, going on does not
+    assert control.arc_keeps_clear(pose, -0.2, 0.0, clearance_beyond(0.1), 0.22, times)
+    assert not control.arc_keeps_clear(pose, 0.2, 0.0, clearance_beyond(0.1), 0.22, times)

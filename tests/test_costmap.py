@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from spinoza.agent import Agent
+from spinoza.geometry import Pose2
 from spinoza.mapping import costmap as costmaps
 from spinoza.mapping import inflation
 from spinoza.mapping.costmap import (
@@ -92,6 +93,28 @@ def test_marked_short_term_readings_block_their_cells() -> None:
     marked = costmaps.build(grid, GRID, layer, CostmapConfig(planner=PLANNER, mark_short_term=True))
     assert not plain.blocked[1, 3] and marked.blocked[1, 3]
     assert marked.clearance[1, 2] == 1.0 and math.isinf(plain.clearance[1, 2])
+
+
+def test_predicted_discs_block_the_cells_whose_centre_they_cover_when_marked() -> None:
+    # a disc of radius 1 m centred on cell (1, 2)'s centre covers it and its four neighbours' centres
+    layer = ShortTermLayer().with_predicted(np.array([[2.5, 1.5, 1.0]]))
+    grid = occupancy([".....", ".....", "....."])
+    plain = costmaps.build(grid, GRID, layer, CONFIG)
+    marked = costmaps.build(grid, GRID, layer, CostmapConfig(planner=PLANNER, mark_predicted=True))
+    assert not plain.blocked.any()
+    assert marked.blocked.astype(int).tolist() == [[0, 0, 1, 0, 0], [0, 1, 1, 1, 0], [0, 0, 1, 0, 0]]
+
+
+def test_a_reading_seen_again_is_forgotten_and_one_out_of_view_or_hidden_is_kept() -> None:
+    points = np.array([[1.0, 0.0], [0.3, 0.0], [1.0, 1.0], [2.0, 0.0], [1.0, -0.02]])
+    bearing = np.array([-0.01, 0.0, 0.01])
+    reach = np.array([1.5, 1.5, 1.5])
+    seen = costmaps.seen_again(points, Pose2(0.0, 0.0, 0.0), bearing, reach, 0.03, 0.1)
+    # seen through at 1 m and 0.3 m; 45 degrees off the view; beyond what the column saw (hidden by
+    # the reading at 1.5 m); 1.15 degrees off, within the tolerance of the column at -0.57 degrees
+    assert seen.tolist() == [True, True, False, False, True]
+    nothing = costmaps.seen_again(points, Pose2(0.0, 0.0, 0.0), np.full(3, np.nan), reach, 0.03, 0.1)
+    assert not nothing.any()
 
 
 def test_bad_keep_time_is_refused() -> None:

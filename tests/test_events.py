@@ -183,9 +183,9 @@ def test_cells_in_view_are_the_field_of_view_the_range_and_the_near_face() -> No
 # -- the shipped worlds in the loop -------------------------------------------------------------------
 
 
-def explore(name: str, limit: float = 900.0) -> tuple[Simulation, dict[str, Any]]:
+def explore(name: str, limit: float = 900.0, seed: int | None = None) -> tuple[Simulation, dict[str, Any]]:
     sim = Simulation.with_agent(None, AgentConfig())
-    sim.reset(load_scenario(name))
+    sim.reset(load_scenario(name), seed)
     assert sim.agent is not None and sim.world is not None
     sim.agent.start_exploring()
     monitor = metrics.Monitor()
@@ -216,12 +216,11 @@ def test_rearranged_is_explored_while_its_furniture_moves_and_sees_every_change(
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured on the scenario's seed (README, 'A world that changes'): the table moved at "
-    "70 s: cells of its old place took up to 10 frames in view to clear (three still unknown after "
-    "9-10) and three face cells of its new place were not blocked after 7; the other four changes "
-    "took at most 5, 6, 6 and 6 frames. Final map accuracy 0.942: 462 of its 478 false free cells lie "
-    "in changed places no view reached (the inside of the dropped crate and of furniture moved onto "
-    "floor the robot had seen clear)",
+    reason="measured on the scenario's seed with the defaults (README, 'A world that changes'): the "
+    "crate dropped at 90 s took up to 14 frames in view to be blocked, the other changes at most 3-6 "
+    "(a cell of the first move still wrong after 4, one of the table's after 6); final map accuracy "
+    "0.939, 573 false free cells, most of them in changed places no view reached (the crate's inside, "
+    "furniture moved onto floor the robot had seen clear)",
 )
 def test_rearranged_map_takes_each_change_within_6_frames_in_view_and_ends_accurate(
     rearranged: tuple[Simulation, dict[str, Any]],
@@ -234,8 +233,36 @@ def test_rearranged_map_takes_each_change_within_6_frames_in_view_and_ends_accur
     assert summary["map_accuracy"] >= 0.95
 
 
-def test_crowd_is_explored_without_driving_into_anything_static() -> None:
-    sim, summary = explore("crowd", limit=600.0)
+# Seeds of `crowd` on which the robot itself touches a walker (or an obstacle), measured with the
+# defaults (README, "Moving things"), so that a fix shows as an unexpected pass
+CROWD_CONTACTS = {
+    2: "3 contacts, braking (command 0) as walkers at -36 to -17 degrees came within stereo's nearest range",
+    5: "4 contacts and one with an obstacle: braking or turning with walkers at 44-165 degrees, and "
+    "driving on beside walkers at -75 and 81 degrees",
+    7: "4 contacts: braking with walkers beside and behind it (43-119 degrees), creeping beside one at -68",
+    8: "2 contacts, braking: walkers at 117 and -20 degrees",
+    9: "1 contact: backing off (an escape) into a walker behind it at 156 degrees",
+    10: "2 contacts, braking or turning: walkers at -12 and 62 degrees",
+}
+
+
+def crowd_seeds() -> list[object]:
+    """Seeds 1-3 in `make test` (a crowd run takes about a minute), 4-20 behind the slow marker; a
+    seed of CROWD_CONTACTS a strict expected failure with its measured reason."""
+    out: list[object] = []
+    for seed in range(1, 21):
+        marks = [pytest.mark.slow] if seed > 3 else []
+        if seed in CROWD_CONTACTS:
+            marks.append(pytest.mark.xfail(strict=True, reason=CROWD_CONTACTS[seed]))
+        out.append(pytest.param(seed, marks=marks))
+    return out
+
+
+@pytest.mark.parametrize("seed", crowd_seeds())
+def test_in_crowd_the_robot_drives_into_nobody_and_explores(seed: int) -> None:
+    sim, summary = explore("crowd", limit=600.0, seed=seed)
     assert sim.world is not None and sim.world.collisions_static == 0
+    # walkers walk their routes blindly and may walk into the robot; the robot drives into nobody
+    assert summary["collisions_caused_by_robot"] == 0
     assert summary["status"] == "explored"
     assert summary["explored_fraction"] >= 0.95

@@ -11,9 +11,7 @@ import pytest
 from spinoza import metrics
 from spinoza.agent import Agent, AgentConfig, Mode
 from spinoza.mapping import grid
-from spinoza.mapping.tracking import TrackerConfig
 from spinoza.navigation import planning
-from spinoza.navigation.yielding import YieldConfig
 from spinoza.sim.scenario import load_scenario, shipped_scenarios
 from spinoza.simulation import Simulation, SimulationConfig
 
@@ -112,38 +110,85 @@ def test_the_planner_keeps_the_clearance_margin_beyond_the_robot_radius() -> Non
     assert planning.plan(blocked, (14, 2), (14, 27), planner) is None
 
 
+# Seeds on which the robot itself still touches a walker, measured with the defaults (README, "Moving
+# things"): what it does there, so that a fix shows as an unexpected pass
+PEOPLE_CONTACTS = {
+    1: "2 contacts: turning away from a walker beside it at 54 degrees; backing off (an escape) into "
+    "one behind it at 139 degrees that it never saw",
+    4: "1 contact: braking (command 0) from a walker at -29 degrees that came within stereo's nearest range",
+    10: "1 contact: braking, a walker at -71 degrees, beside the view",
+    11: "1 contact: braking, a walker at 58 degrees, beside the view",
+}
+# seeds whose exploration with walkers took more than 1.5x the time without: the ratio measured
+PEOPLE_SLOW = {15: "442.5 s against 238.5 s without walkers (1.86x), 77 s of it yielding"}
+
+
+def people_seeds(known: dict[int, str], fast: range, slow: range) -> list[object]:
+    """The seeds as pytest params: ``fast`` in `make test`, ``slow`` behind the slow marker, a seed of
+    ``known`` a strict expected failure with its measured reason."""
+    out: list[object] = []
+    for seed in [*fast, *slow]:
+        marks = [pytest.mark.slow] if seed in slow else []
+        if seed in known:
+            marks.append(pytest.mark.xfail(strict=True, reason=known[seed]))
+        out.append(pytest.param(seed, marks=marks))
+    return out
+
+
+# issue 12 asks for 20 seeds of `people`: seeds 1-5 run in `make test`, 6-20 behind the slow marker;
+# the time without walkers, one seed in `make test`
+PEOPLE_SEEDS = people_seeds(PEOPLE_CONTACTS, range(1, 6), range(6, 21))
+PEOPLE_TIME_SEEDS = people_seeds(PEOPLE_SLOW, range(1, 2), range(2, 21))
+
+
+def explore_people(seed: int, walkers: bool = True) -> tuple[Simulation, dict[str, object]]:
+    sim, agent = new_sim()
+    scenario = load_scenario("people")
+    sim.reset(scenario if walkers else scenario.model_copy(update={"movers": []}), seed)
+    agent.start_exploring()
+    return sim, run(sim, 600.0).summary(sim)
+
+
 @pytest.fixture(scope="module")
-def people_exploration() -> tuple[Simulation, dict[str, object]]:
-    return explore("people", limit=600.0)
+def people_runs() -> dict[int, tuple[Simulation, dict[str, object]]]:
+    return {}
 
 
-def test_people_is_explored_without_driving_into_anything_static(
-    people_exploration: tuple[Simulation, dict[str, object]],
+def people_run(
+    runs: dict[int, tuple[Simulation, dict[str, object]]], seed: int
+) -> tuple[Simulation, dict[str, object]]:
+    if seed not in runs:
+        runs[seed] = explore_people(seed)
+    return runs[seed]
+
+
+@pytest.mark.parametrize("seed", PEOPLE_SEEDS)
+def test_in_people_the_robot_drives_into_nobody_and_explores(
+    people_runs: dict[int, tuple[Simulation, dict[str, object]]], seed: int
 ) -> None:
-    sim, summary = people_exploration
+    sim, summary = people_run(people_runs, seed)
     assert sim.world is not None
+    # people walk their routes blindly and may walk into the robot; the robot itself drives into nothing
+    assert summary["collisions_caused_by_robot"] == 0
     assert sim.world.collisions_static == 0
     assert summary["status"] == "explored"
     assert summary["explored_fraction"] >= 0.95  # type: ignore[operator]
 
 
-@pytest.mark.xfail(
-    reason="known weakness (README, 'Known limits'): the loop runs without tracks by default, 2-4 "
-    "robot-caused contacts per run over seeds 6, 1, 2, 3; with AgentConfig.tracker and yielding on, "
-    "0/1/0/0/1/0 over seeds 1-6 (README, 'Moving things')",
-    strict=False,
-)
-def test_in_people_the_robot_causes_no_collision(
-    people_exploration: tuple[Simulation, dict[str, object]],
+@pytest.mark.parametrize("seed", PEOPLE_TIME_SEEDS)
+def test_walkers_cost_people_at_most_half_again_its_exploration_time(
+    people_runs: dict[int, tuple[Simulation, dict[str, object]]], seed: int
 ) -> None:
-    _, summary = people_exploration
-    # people walk their loops blindly and may walk into the robot; the robot itself drives into nothing
-    assert summary["collisions_caused_by_robot"] == 0
+    sim, _ = people_run(people_runs, seed)
+    alone, summary = explore_people(seed, walkers=False)
+    assert summary["status"] == "explored"
+    assert sim.world is not None and alone.world is not None
+    assert sim.world.time <= 1.5 * alone.world.time
 
 
 def test_the_agents_tracks_follow_the_walkers_it_sees() -> None:
     # the agent tracks from its stereo alone; the walkers' true positions are read here, by the test
-    sim, agent = new_sim(tracker=TrackerConfig(), yielding=YieldConfig())
+    sim, agent = new_sim()
     sim.reset(load_scenario("people"))
     agent.start_exploring()
     world = sim.world
@@ -159,7 +204,7 @@ def test_the_agents_tracks_follow_the_walkers_it_sees() -> None:
                         errors.append(error)
                     else:
                         far += 1
-    # measured on the scenario's seed: 29 sightings within 1 m of a walker, median 0.24 m, 6 farther
+    # measured on the scenario's seed: 28 sightings within 1 m of a walker, median 0.19 m, none farther
     assert len(errors) >= 15
     assert float(np.median(errors)) <= 0.3
     assert far <= len(errors) / 2

@@ -19,15 +19,36 @@ ORIGIN = Pose2(0.0, 0.0, 0.0)
 
 
 def test_a_reading_is_a_candidate_only_where_the_map_saw_free_space_all_around_it() -> None:
-    ever_clear = np.zeros((20, 20), dtype=bool)
-    ever_clear[2:18, 2:18] = True  # 0.1 m cells: clear from 0.2 m to 1.8 m
-    ever_clear[10, 14] = False  # one cell the map never saw clear
-    points = np.array([[0.55, 0.55], [1.45, 1.05], [0.25, 0.55], [0.75, 0.75], [0.75, 0.75]])
-    ranges = np.array([1.0, 1.0, 1.0, 1.0, 4.0])
-    ok = np.array([True, True, True, False, True])
-    out = tracking.candidates(points, ranges, ok, ever_clear, 0.1, (0.0, 0.0), CONFIG)
-    # inside the clear square; next to the unseen cell; against the square's edge; no reading; too far
-    assert out.tolist() == [True, False, False, False, False]
+    seen_free = np.zeros((20, 20), dtype=np.uint8)
+    seen_free[2:18, 2:18] = CONFIG.free_frames  # 0.1 m cells: seen free from 0.2 m to 1.8 m
+    seen_free[10, 14] = 0  # one cell the map never saw free
+    seen_free[15, 5] = CONFIG.free_frames - 1  # one seen free too few times (one over-long ray)
+    points = np.array(
+        [
+            [0.55, 0.55],
+            [1.45, 1.05],
+            [0.25, 0.55],
+            [0.75, 0.75],
+            [0.75, 0.75],
+            [0.55, 1.45],
+            [0.55, 0.55],
+            [0.55, 0.55],
+        ]
+    )
+    ranges = np.array([1.0, 1.0, 1.0, 1.0, 4.0, 1.0, 0.4, 1.0])
+    ok = np.array([True, True, True, False, True, True, True, True])
+    support = np.array([0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.1])
+    out = tracking.candidates(points, ranges, ok, support, seen_free, 0.1, (0.0, 0.0), CONFIG)
+    # inside the free square; next to the unseen cell; against the square's edge; no reading; too
+    # far; next to the cell seen free once too few; too near; held by too little surface
+    assert out.tolist() == [True, False, False, False, False, False, False, False]
+
+
+def test_a_cell_counts_the_frames_a_ray_lowered_it_up_to_255() -> None:
+    previous = np.array([[0, 2, 255, 7]], dtype=np.uint8)
+    before = np.array([[128, 98, 40, 0]], dtype=np.uint8)
+    after = np.array([[98, 128, 10, 0]], dtype=np.uint8)  # lowered, raised, lowered at 255, at the floor
+    assert tracking.count_seen_free(previous, before, after).tolist() == [[1, 2, 255, 7]]
 
 
 def test_neighbouring_candidate_columns_form_one_detection_and_a_jump_splits_them() -> None:
@@ -133,3 +154,15 @@ def test_the_guard_slows_stops_or_yields_and_leaves_a_clear_way_alone() -> None:
     # a young track (one frame) and a settled one do not count
     young = Tracks((tracking.Track(1, np.array([1.0, 0.0, 0.0, 0.0]), np.eye(4), 0.0, 0.15, 0.0, hits=1),))
     assert guard(go, ORIGIN, young, 0.0, 0.2, EXACT).command == go
+
+
+def test_only_confirmed_moving_tracks_have_predicted_discs_along_their_velocity() -> None:
+    walking = tracking.Track(
+        1, np.array([1.0, 2.0, 0.5, 0.0]), np.eye(4), 0.0, 0.25, 0.0, hits=3, moving=True
+    )
+    standing = tracking.Track(2, np.array([5.0, 5.0, 0.0, 0.0]), np.eye(4), 0.0, 0.2, 0.0, hits=3)
+    young = tracking.Track(3, np.array([7.0, 7.0, 1.0, 0.0]), np.eye(4), 0.0, 0.2, 0.0, hits=1, moving=True)
+    discs = tracking.predicted_discs(Tracks((walking, standing, young)), 1.0, np.array([0.0, 1.0]))
+    # predicted from its stamp (0 s) to now (1 s) and 1 s on, at 0.5 m/s along x
+    np.testing.assert_allclose(discs, [[1.5, 2.0, 0.25], [2.0, 2.0, 0.25]])
+    assert tracking.predicted_discs(Tracks(), 0.0, np.array([0.0])).shape == (0, 3)

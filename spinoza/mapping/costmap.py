@@ -8,10 +8,13 @@ Its layers, in the order they are combined:
    ``blocked`` and ``unknown`` cells.
 2. **Short-term layer** (:class:`ShortTermLayer`): the recent planar-map readings, as points in the
    odometry frame with their time; a reading expires ``keep`` seconds after the newest frame's time
-   (``keep = 0``: only the newest frame's readings). The safety stop reads it. With
+   (``keep = 0``: only the newest frame's readings), and sooner when a newer frame sees its place
+   again (:func:`seen_again`): what left the view, or came nearer than stereo ranges, is remembered
+   that long. The safety stop and the escapes of :mod:`spinoza.navigation.yielding` read it. With
    ``CostmapConfig.mark_short_term`` its readings also mark their cells blocked for the planner (off
    by default: in a static world the occupancy grid already holds them; a world that moves turns it
-   on).
+   on). Its predicted discs, the places moving things are predicted to be over the next seconds,
+   mark their cells for the planner with ``CostmapConfig.mark_predicted``.
 3. **Inflation layer**: the exact (1, sqrt 2) chamfer distance ``o`` to the nearest blocked cell and the
    multiplier ``alpha(o)`` (:mod:`spinoza.mapping.inflation`): impassable closer than the robot's
    radius plus the clearance margin, ``alpha_max`` there, falling to 1 at the safe distance.
@@ -30,6 +33,7 @@ from typing import Final
 
 import numpy as np
 
+from spinoza.geometry import Pose2
 from spinoza.mapping import grid
 from spinoza.mapping.inflation import PlannerConfig, alpha, obstacle_distance
 
@@ -50,11 +54,14 @@ class CostmapConfig:
             obstacles, safe distance, alpha_max).
         short_term_keep: s a short-term reading lives after the newest frame's time (>= 0).
         mark_short_term: the short-term layer's readings mark their cells blocked.
+        mark_predicted: the short-term layer's predicted discs mark their cells blocked, so the
+            planner routes around where moving things will be.
     """
 
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     short_term_keep: float = 0.0
     mark_short_term: bool = False
+    mark_predicted: bool = False
 
     def __post_init__(self) -> None:
         keep = self.short_term_keep
@@ -64,19 +71,62 @@ class CostmapConfig:
 
 @dataclass(frozen=True)
 class ShortTermLayer:
-    """Recent readings: ``points`` float64[N, 2] (m, odometry frame), ``stamps`` float64[N] (s)."""
+    """Recent readings: ``points`` float64[N, 2] (m, odometry frame), ``stamps`` float64[N] (s); and
+    ``predicted`` float64[M, 3], discs (x, y, radius m, odometry frame) where moving things are
+    predicted to be over the next seconds (:func:`spinoza.mapping.tracking.predicted_discs`)."""
 
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     stamps: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    predicted: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
-    def add(self, points: np.ndarray, stamp: float, keep: float) -> ShortTermLayer:
-        """This layer with ``points`` (float[K, 2], odometry frame) seen at ``stamp`` added and every
-        reading older than ``stamp - keep`` dropped."""
+    def with_predicted(self, discs: np.ndarray) -> ShortTermLayer:
+        """This layer with ``discs`` (float[M, 3]: x, y, radius m) as its predicted discs."""
+        return replace(self, predicted=np.asarray(discs, dtype=float).reshape(-1, 3))
+
+    def add(
+        self, points: np.ndarray, stamp: float, keep: float, seen: np.ndarray | None = None
+    ) -> ShortTermLayer:
+        """This layer with ``points`` (float[K, 2], odometry frame) seen at ``stamp`` added, and every
+        older reading dropped that is older than ``stamp - keep`` or marked in ``seen`` (bool[N], one
+        per reading of this layer: the new frame saw its place again, see :func:`seen_again`)."""
         alive = self.stamps >= stamp - keep
+        if seen is not None:
+            alive &= ~seen
         return ShortTermLayer(
             np.concatenate([self.points[alive], np.asarray(points, dtype=float).reshape(-1, 2)]),
             np.concatenate([self.stamps[alive], np.full(len(points), float(stamp))]),
         )
+
+
+def seen_again(
+    points: np.ndarray,
+    pose: Pose2,
+    bearing: np.ndarray,
+    reach: np.ndarray,
+    angle_tolerance: float,
+    range_tolerance: float,
+) -> np.ndarray:
+    """bool[K]: the remembered readings ``points`` (float[K, 2], m, odometry frame) whose place a new
+    frame from ``pose`` saw again: a column within ``angle_tolerance`` (rad) of its bearing saw at
+    least as far as it, less ``range_tolerance`` (m). ``bearing`` float64[N] (rad, robot frame) and
+    ``reach`` float64[N] (m) per column: how far it saw (its reading, or the floor it saw free);
+    NaN bearings saw nothing. A reading the view did not cover (beside it, or nearer than stereo
+    ranges) or that something nearer hid stays remembered."""
+    out = np.zeros(len(points), dtype=bool)
+    seen = np.isfinite(bearing) & np.isfinite(reach)
+    if len(points) == 0 or not seen.any():
+        return out
+    order = np.argsort(bearing[seen])
+    column_bearing, column_reach = bearing[seen][order], reach[seen][order]
+    local = pose.inverse().apply(np.asarray(points, dtype=float).reshape(-1, 2))
+    point_bearing = np.arctan2(local[:, 1], local[:, 0])
+    point_range = np.hypot(local[:, 0], local[:, 1])
+    right = np.clip(np.searchsorted(column_bearing, point_bearing), 0, len(column_bearing) - 1)
+    left = np.clip(right - 1, 0, len(column_bearing) - 1)
+    for index in (left, right):
+        near = np.abs(column_bearing[index] - point_bearing) <= angle_tolerance
+        out |= near & (column_reach[index] >= point_range - range_tolerance)
+    return out
 
 
 @dataclass(frozen=True)
@@ -117,6 +167,18 @@ class Costmap:
         col = math.floor((x - self.origin[0]) / self.resolution)
         row = math.floor((y - self.origin[1]) / self.resolution)
         return min(max(row, 0), rows - 1), min(max(col, 0), cols - 1)
+
+    def clearance_at(self, points: np.ndarray) -> np.ndarray:
+        """float64[T]: the clearance (m) of the cells holding ``points`` (float[T, 2], m); 0 outside
+        the map."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        cols = np.floor((p[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
+        rows = np.floor((p[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        rows_n, cols_n = self.clearance.shape
+        inside = (rows >= 0) & (rows < rows_n) & (cols >= 0) & (cols < cols_n)
+        out = np.zeros(len(p))
+        out[inside] = self.clearance[rows[inside], cols[inside]]
+        return out
 
     def cell_to_world(self, row: int, col: int) -> tuple[float, float]:
         """The centre (m) of cell (row, col)."""
@@ -167,6 +229,24 @@ def short_term_cells(
     return out
 
 
+def predicted_cells(
+    layer: ShortTermLayer, shape: tuple[int, int], resolution: float, origin: tuple[float, float]
+) -> np.ndarray:
+    """bool[R, C]: the cells whose centre lies inside one of the layer's predicted discs."""
+    out = np.zeros(shape, dtype=bool)
+    for x, y, radius in layer.predicted:
+        c0 = max(int(np.floor((x - radius - origin[0]) / resolution)), 0)
+        c1 = min(int(np.floor((x + radius - origin[0]) / resolution)), shape[1] - 1)
+        r0 = max(int(np.floor((y - radius - origin[1]) / resolution)), 0)
+        r1 = min(int(np.floor((y + radius - origin[1]) / resolution)), shape[0] - 1)
+        if c1 < c0 or r1 < r0:
+            continue
+        cx = origin[0] + (np.arange(c0, c1 + 1) + 0.5) * resolution
+        cy = origin[1] + (np.arange(r0, r1 + 1) + 0.5) * resolution
+        out[r0 : r1 + 1, c0 : c1 + 1] |= np.hypot(cx[None, :] - x, cy[:, None] - y) <= radius
+    return out
+
+
 def build(
     occupancy: grid.OccupancyGrid,
     grid_config: grid.GridConfig,
@@ -179,6 +259,10 @@ def build(
     unknown = classes == grid.UNKNOWN
     if config.mark_short_term:
         marked = short_term_cells(short_term, occupancy.shape, occupancy.resolution, occupancy.origin)
+        blocked = blocked | marked
+        unknown = unknown & ~marked
+    if config.mark_predicted:
+        marked = predicted_cells(short_term, occupancy.shape, occupancy.resolution, occupancy.origin)
         blocked = blocked | marked
         unknown = unknown & ~marked
     clearance = obstacle_distance(blocked, config.planner.resolution)

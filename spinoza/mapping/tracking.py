@@ -2,11 +2,12 @@
 
 Per frame, in data-flow order:
 
-1. :func:`candidates`: a planar-map reading is *inconsistent with the map* when the map, at some
-   frame before this one, called its cell and every cell within :attr:`TrackerConfig.clear_margin`
-   of it clear (:func:`seen_clear`), and it lies within :attr:`TrackerConfig.max_range` (farther,
-   stereo's range error is larger than a walker). Something stands where the robot has seen the
-   floor free: it moved there.
+1. :func:`candidates`: a planar-map reading is *inconsistent with the map* when the map, in at
+   least :attr:`TrackerConfig.free_frames` frames before this one, saw its cell and every cell
+   within :attr:`TrackerConfig.clear_margin` of it free (:func:`count_seen_free`), and it lies
+   between :attr:`TrackerConfig.min_range` and :attr:`TrackerConfig.max_range` (where stereo ranges
+   a walker well), held by :attr:`TrackerConfig.min_support_height` of upright surface (a body, not
+   a mismatch). Something stands where the robot has seen the floor free: it moved there.
 2. :func:`cluster`: such readings in neighbouring image columns, no farther apart than
    :attr:`TrackerConfig.join_distance`, form a segment (as laser leg detectors segment a scan); a
    segment of at least :attr:`TrackerConfig.min_columns` readings is a :class:`Detection`, its
@@ -40,12 +41,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from spinoza.geometry import Pose2, wrap_angle
-from spinoza.mapping import grid
 from spinoza.validation import require_count, require_non_negative, require_positive
-
-# m from the robot: a body nearer than this is not seen even inside the view (closer than stereo's
-# largest disparity reaches, it fills the window), so a track there is not missed when unseen
-VIEW_NEAREST = 0.6
 
 
 @dataclass(frozen=True)
@@ -53,8 +49,17 @@ class TrackerConfig:
     """The tracker's parameters (module docstring for each rule).
 
     Attributes:
-        max_range: m from the robot beyond which no reading is a candidate.
-        clear_margin: m around a reading's point that must all be clear before the frame.
+        min_range, max_range: m from the robot within which a reading may be a candidate, and a
+            track inside the view is missed when unseen. Nearer than stereo's largest disparity
+            reaches (19.5 px: 0.39 m) a body is not ranged; a walker there was tracked farther out
+            and is predicted. Farther, stereo's range error is larger than a walker. (At 0.6 m,
+            `people` seed 2 drove into a walker crossing 0.5 m before it, untracked.)
+        clear_margin: m around a reading's point that must all have been seen free before the frame.
+        free_frames: frames in which each of those cells must have been seen free.
+        min_support_height: m of upright surface a candidate's disparity must be held over
+            (:attr:`spinoza.perception.stereo.PlanarMap.support_height`). Measured on the candidate
+            readings of `people` seed 5 (130 s) and static `stripes` (120 s): on walkers the median
+            is 77-86 px within 1.5 m and 33 px at 2.5-3.5 m; elsewhere 3-10 px, 95 % at most 20.
         join_distance: m between readings of neighbouring columns in one segment.
         min_columns: readings a segment needs to be a detection.
         gate: m between a track's predicted position and a detection it may take.
@@ -71,8 +76,11 @@ class TrackerConfig:
         body_radius: m, the radius a track's body is taken to have at least.
     """
 
+    min_range: float = 0.45
     max_range: float = 3.5
     clear_margin: float = 0.10
+    free_frames: int = 3
+    min_support_height: float = 0.2
     join_distance: float = 0.15
     min_columns: int = 3
     gate: float = 0.8
@@ -91,6 +99,8 @@ class TrackerConfig:
     def __post_init__(self) -> None:
         require_positive(
             {
+                "min_range": self.min_range,
+                "min_support_height": self.min_support_height,
                 "max_range": self.max_range,
                 "join_distance": self.join_distance,
                 "gate": self.gate,
@@ -107,6 +117,7 @@ class TrackerConfig:
         require_count(
             {
                 "min_columns": self.min_columns,
+                "free_frames": self.free_frames,
                 "misses_in_view": self.misses_in_view,
                 "window": self.window,
                 "settle_frames": self.settle_frames,
@@ -191,18 +202,20 @@ class Tracks:
     readings_held: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
 
 
-def seen_clear(
-    previous: np.ndarray, occupancy: grid.OccupancyGrid, grid_config: grid.GridConfig
-) -> np.ndarray:
-    """bool[R, C]: the cells the map has ever called clear: ``previous`` (bool[R, C]) and now."""
-    return previous | (grid.classify(occupancy.values, grid_config) == grid.CLEAR)
+def count_seen_free(previous: np.ndarray, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """uint8[R, C]: ``previous`` (uint8[R, C]) plus one, up to 255, where a frame lowered the grid's
+    value (``before`` and ``after``, the grid's values around the frame's update): the frames in
+    which a ray crossed the cell as free."""
+    lowered = (after < before) & (previous < 255)
+    return previous + lowered.astype(np.uint8)
 
 
 def candidates(
     points: np.ndarray,
     ranges: np.ndarray,
     ok: np.ndarray,
-    ever_clear: np.ndarray,
+    support_height: np.ndarray,
+    seen_free: np.ndarray,
     resolution: float,
     origin: tuple[float, float],
     config: TrackerConfig,
@@ -210,14 +223,18 @@ def candidates(
     """bool[N]: the readings inconsistent with the map (module docstring, 1).
 
     ``points`` float64[N, 2] (m, odometry frame; any value where not ``ok``), ``ranges`` float64[N]
-    (m from the robot), ``ok`` bool[N] the columns with a reading; ``ever_clear`` bool[R, C] the
-    cells the map had called clear before this frame (:func:`seen_clear`), with its ``resolution``
-    (m) and ``origin`` (m, cell (0, 0)'s corner). The map's memory of free space, not its present
-    classes, decides: the cells a walker marked before it was tracked were clear before it came."""
+    (m from the robot), ``ok`` bool[N] the columns with a reading, ``support_height`` float64[N] (m)
+    the upright surface that holds each reading; ``seen_free`` uint8[R, C] the
+    frames before this one in which each cell was seen free (:func:`count_seen_free`), with its
+    ``resolution`` (m) and ``origin`` (m, cell (0, 0)'s corner). The map's memory of free space, not
+    its present classes, decides: the cells a walker marked before it was tracked were free before
+    it came. One frame is not enough: a single over-long reading clears cells inside an obstacle."""
     out = np.zeros(len(points), dtype=bool)
-    index = np.flatnonzero(ok & (ranges <= config.max_range))
+    near_enough = (ranges >= config.min_range) & (ranges <= config.max_range)
+    index = np.flatnonzero(ok & near_enough & (support_height >= config.min_support_height))
     if index.size == 0:
         return out
+    ever_clear = seen_free >= config.free_frames
     rows, cols = ever_clear.shape
     ox, oy = origin
     reach = math.ceil(config.clear_margin / resolution - 1e-9)  # cells; 1e-9 against 0.1 / 0.05 rounding up
@@ -298,7 +315,7 @@ def _in_view(point: tuple[float, float], pose: Pose2, config: TrackerConfig) -> 
     dx, dy = point[0] - pose.x, point[1] - pose.y
     distance = math.hypot(dx, dy)
     bearing = wrap_angle(math.atan2(dy, dx) - pose.theta)
-    return VIEW_NEAREST <= distance <= config.max_range and abs(bearing) <= config.view_half_angle
+    return config.min_range <= distance <= config.max_range and abs(bearing) <= config.view_half_angle
 
 
 def update(
@@ -374,6 +391,17 @@ def update(
         )
         next_id += 1
     return Tracks(tuple(out), next_id, held)
+
+
+def predicted_discs(tracks: Tracks, now: float, times: np.ndarray) -> np.ndarray:
+    """float64[M, 3]: a disc (x, y, radius m, odometry frame) per confirmed moving track and instant of
+    ``times`` (float[T], s after ``now``): where it is predicted to be then."""
+    discs = [
+        np.column_stack([track.predicted_path(now, times), np.full(len(times), track.radius)])
+        for track in tracks.tracks
+        if track.confirmed and track.moving
+    ]
+    return np.vstack(discs) if discs else np.zeros((0, 3))
 
 
 def bumped(

@@ -5,6 +5,13 @@
   in the newest planar map, and stopping (turning still allowed) when the planar map shows an
   obstacle inside the stopping distance in the robot's swept corridor ahead; within the stopping
   distance of a goal it must reach it needs only the way left to arrive plus ``corridor_margin``.
+  Given the map's clearance, the arc the command drives over :data:`ARC_TIMES` (the time to brake
+  and as long again) must keep the robot's centre ``robot_radius + arc_margin`` from obstacles (or,
+  nearer already, come no nearer); else the same curve slower (:data:`ARC_SLOWDOWNS`); else, more
+  than ``straight_error`` off the path's heading, it turns on the spot, and along it creeps at the
+  slowest. Pure pursuit's arc starts along the old heading and cuts the corner of a turn (`office`
+  seed 1 touched a box's corner so, 60 degrees off its path), and a curve passes obstacles beside
+  the straight corridor the stop watches (`people` seed 13 braked too late on one).
 
 Units: metres, seconds, radians; poses in the world frame, planar-map bearings in the robot frame.
 """
@@ -12,11 +19,20 @@ Units: metres, seconds, radians; poses in the world frame, planar-map bearings i
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from spinoza.geometry import Pose2, wrap_angle
+
+# points (float[T, 2], m) -> their distance (float[T], m) from the nearest obstacle
+Clearance = Callable[[np.ndarray], np.ndarray]
+# s ahead over which a turning robot's arc must keep clear of obstacles (see follow): the time to
+# brake from full speed (0.5 s at the base's 1 m/s^2) and as long again, to turn away
+ARC_TIMES = np.arange(0.0, 1.2 + 1e-9, 0.1)
+# the fractions of the follower's speed tried, fastest first, for an arc that keeps clear
+ARC_SLOWDOWNS = (1.0, 0.5, 0.25)
 
 
 @dataclass(frozen=True)
@@ -27,7 +43,8 @@ class ControlConfig:
     errors above it are turned out on the spot; goal_tolerance (m): within it the path is done;
     robot_radius (m); stop_distance (m): an obstacle this far ahead of the robot's front, inside its
     swept corridor (radius + corridor_margin either side), stops forward motion; slow_distance (m):
-    below it the speed scales down linearly; turn_gain (1/s): w = gain x heading error when turning.
+    below it the speed scales down linearly; turn_gain (1/s): w = gain x heading error when turning;
+    arc_margin (m) and straight_error (rad): the arc check of :func:`follow` (module docstring).
     """
 
     lookahead: float = 0.45
@@ -40,6 +57,8 @@ class ControlConfig:
     slow_distance: float = 0.8
     corridor_margin: float = 0.05
     turn_gain: float = 2.0
+    straight_error: float = 0.2
+    arc_margin: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -53,6 +72,32 @@ class Command:
     blocked: bool = False
     arrived: bool = False
     unseen: bool = False
+
+
+def unicycle_arc(pose: Pose2, v: float, w: float, times: np.ndarray) -> np.ndarray:
+    """float64[T, 2]: the robot's centre at ``times`` (float[T], s from now) under the unicycle
+    ``(v, w)``."""
+    if abs(w) < 1e-9:
+        heading = np.full(times.shape, pose.theta)
+        return np.column_stack([pose.x + v * times * np.cos(heading), pose.y + v * times * np.sin(heading)])
+    heading = pose.theta + w * times
+    return np.column_stack(
+        [
+            pose.x + v / w * (np.sin(heading) - math.sin(pose.theta)),
+            pose.y - v / w * (np.cos(heading) - math.cos(pose.theta)),
+        ]
+    )
+
+
+def arc_keeps_clear(
+    pose: Pose2, v: float, w: float, clearance_at: Clearance, minimum: float, times: np.ndarray
+) -> bool:
+    """Whether the robot's centre along the arc of ``(v, w)`` over ``times`` (s from now) stays at
+    least ``minimum`` (m) from obstacles, or, where it is nearer now, comes no nearer.
+    ``clearance_at`` maps points (float[T, 2], m) to their distance (m) from the nearest obstacle."""
+    arc = unicycle_arc(pose, v, w, times)
+    clearance = clearance_at(arc)
+    return bool(np.all(clearance >= min(minimum, float(clearance[0]))))
 
 
 def lookahead_point(pose: Pose2, path: np.ndarray, lookahead: float) -> tuple[float, float]:
@@ -108,6 +153,7 @@ def follow(
     free_ahead: float = math.inf,
     to_goal: bool = False,
     unseen_ahead: float = math.inf,
+    clearance_at: Clearance | None = None,
 ) -> Command:
     """The command that follows ``path`` (float[N, 2] world points from near the robot to the goal).
 
@@ -117,6 +163,8 @@ def follow(
     tolerance) plus the corridor margin. ``unseen_ahead`` (m): the free distance before space the map
     has never seen (:func:`points_ahead` of unknown cells); it stops the robot as an obstacle does,
     without slowing it before (a wall no stereo can see leaves the floor before it unknown).
+    ``clearance_at``: the map's distance from obstacles, for the arc check (module docstring; None:
+    no check).
     """
     if len(path) == 0:
         return Command(0.0, 0.0, arrived=True)
@@ -135,6 +183,10 @@ def follow(
         to_arrive = math.hypot(goal[0] - pose.x, goal[1] - pose.y) - config.goal_tolerance
         needed = min(needed, to_arrive + config.corridor_margin)
     if min(free_ahead, unseen_ahead) <= needed:
+        if not to_goal and math.hypot(goal[0] - pose.x, goal[1] - pose.y) <= needed + config.goal_tolerance:
+            # a frontier's end the stop keeps the robot from is as good as reached: it looks from here
+            # (else it stood for ever 0.13 m from one before a wall, `office` seed 1)
+            return Command(0.0, 0.0, arrived=True)
         w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
         return Command(0.0, w, blocked=True, unseen=free_ahead > needed)
     scale = min(
@@ -144,4 +196,14 @@ def follow(
     distance = math.hypot(tx - pose.x, ty - pose.y)
     curvature = 2.0 * math.sin(heading_error) / max(distance, 1e-6)
     w = max(-config.max_turn, min(config.max_turn, v * curvature))
-    return Command(v, w)
+    if clearance_at is None:
+        return Command(v, w)
+    # the arc's clearance: the same curve, slower, until it keeps clear (module docstring)
+    minimum = config.robot_radius + config.arc_margin
+    for slower in ARC_SLOWDOWNS:
+        if arc_keeps_clear(pose, v * slower, w * slower, clearance_at, minimum, ARC_TIMES):
+            return Command(v * slower, w * slower)
+    if abs(heading_error) <= config.straight_error:
+        slowest = ARC_SLOWDOWNS[-1]  # along the path: the planner's clearance holds, creep on
+        return Command(v * slowest, w * slowest)
+    return Command(0.0, max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error)))

@@ -25,7 +25,7 @@ import numpy as np
 from spinoza.geometry import Pose2
 from spinoza.mapping.costmap import Costmap
 from spinoza.mapping.tracking import Tracks
-from spinoza.navigation.control import Command
+from spinoza.navigation.control import Command, unicycle_arc
 from spinoza.validation import require_non_negative, require_positive
 
 
@@ -106,37 +106,34 @@ def _first_conflict(robot: np.ndarray, discs: _Discs) -> float:
     return first
 
 
-def robot_trajectory(pose: Pose2, v: float, w: float, times: np.ndarray) -> np.ndarray:
-    """float64[T, 2]: the robot's centre at ``times`` (s from now) under the unicycle ``(v, w)``."""
-    if abs(w) < 1e-9:
-        heading = np.full(times.shape, pose.theta)
-        return np.column_stack([pose.x + v * times * np.cos(heading), pose.y + v * times * np.sin(heading)])
-    heading = pose.theta + w * times
-    return np.column_stack(
-        [
-            pose.x + v / w * (np.sin(heading) - math.sin(pose.theta)),
-            pose.y - v / w * (np.cos(heading) - math.cos(pose.theta)),
-        ]
-    )
-
-
 def time_to_conflict(
     pose: Pose2, v: float, w: float, tracks: Tracks, now: float, robot_radius: float, config: YieldConfig
 ) -> float:
     """s until the robot's disc under ``(v, w)`` first overlaps a track's widened disc while the two
     close in (module docstring); 0 when they do now, inf when not within the horizon."""
     discs = _discs(tracks, now, robot_radius, config)
-    return _first_conflict(robot_trajectory(pose, v, w, discs.times), discs)
+    return _first_conflict(unicycle_arc(pose, v, w, discs.times), discs)
 
 
-def _statically_free(trajectory: np.ndarray, costmap: Costmap) -> bool:
-    """Every point of ``trajectory`` (float[T, 2], m) is a cell the robot may stand on (a finite
-    multiplier) and the map has seen."""
+def _statically_free(trajectory: np.ndarray, costmap: Costmap, reach: float) -> bool:
+    """Every point of ``trajectory`` (float[T, 2], m; its first is the robot's centre now) is a cell
+    the robot may stand on (a finite multiplier) that the map has seen, and it closes in on no
+    short-term reading within ``reach`` (m) of it: the readings remembered behind and beside the
+    robot (:class:`spinoza.mapping.costmap.ShortTermLayer`) bound an escape as the map does."""
     for x, y in trajectory:
         cell = costmap.world_to_cell(float(x), float(y))
         if not math.isfinite(costmap.multiplier[cell]) or costmap.unknown[cell]:
             return False
-    return True
+    readings = costmap.short_term.points
+    if len(readings) == 0:
+        return True
+    start = trajectory[0]
+    nearby = readings[np.hypot(*(readings - start).T) <= reach + float(np.hypot(*(trajectory[-1] - start)))]
+    if len(nearby) == 0:
+        return True
+    distance = np.hypot(*(trajectory[:, None, :] - nearby[None, :, :]).transpose(2, 0, 1))  # [T, K]
+    closer = distance[1:] < distance[0]
+    return not bool(np.any(closer & (distance[1:] < reach)))
 
 
 def guard(
@@ -159,7 +156,7 @@ def guard(
     discs = _discs(counted, now, robot_radius, config)
 
     def conflict(v: float, w: float) -> tuple[float, np.ndarray]:
-        path = robot_trajectory(pose, v, w, discs.times)
+        path = unicycle_arc(pose, v, w, discs.times)
         return _first_conflict(path, discs), path
 
     if math.isinf(conflict(command.v, command.w)[0]):
@@ -173,7 +170,8 @@ def guard(
     if costmap is not None and config.escape_speed > 0:
         for v, w in _escapes(config.escape_speed):
             t, path = conflict(v, w)
-            if t > best_time + config.step / 2 and _statically_free(path, costmap):
+            reach = robot_radius + config.margin
+            if t > best_time + config.step / 2 and _statically_free(path, costmap, reach):
                 best_time, best = t, Command(v, w, blocked=True)
     return Verdict(best, True)
 

@@ -126,6 +126,7 @@ def planar_from_scan(scan: RangeScan, geometry: RigGeometry) -> PlanarMap:
         range_near=rng,
         range_far=rng + scan.resolution / 2,
         valid=valid,
+        support_height=np.where(valid, np.inf, 0.0),
         floor_range=np.full(len(valid), np.inf),  # a range sensor's ray is its own free-space evidence
         floor_seen=np.where(valid, np.inf, 0.0),
         floor_bearing=np.where(valid, scan.bearing, np.nan),

@@ -255,6 +255,11 @@ class PlanarMap:
       at d + 0.5 and ``range_far`` at d - 0.5 (``inf`` when d - 0.5 <= 0): the interval the quantised
       disparity allows. NaN when none.
     * ``valid`` bool: the column has a valid pixel.
+    * ``support_height`` float64 (m): the height of upright surface that holds the chosen disparity:
+      the valid pixels of the column within :data:`PLANAR_SUPPORT_TOLERANCE` of it, times the
+      height a pixel spans at the reading's range; 0 when none, ``inf`` for a range sensor (its ray
+      is its own evidence). An upright body (a walker) holds its column's disparity over most of
+      its height; a mismatch that survives validation holds it over a few pixels.
     * ``floor_range`` float64 (m): how far the column's view is free along the floor (:func:`floor_range`):
       the horizontal range of the floor at the row of its :data:`FLOOR_SUPPORT`-th farthest
       *floor-consistent* pixel (one rejected as floor whose winning disparity is within
@@ -278,6 +283,7 @@ class PlanarMap:
     range_near: np.ndarray
     range_far: np.ndarray
     valid: np.ndarray
+    support_height: np.ndarray
     floor_range: np.ndarray
     floor_seen: np.ndarray
     floor_bearing: np.ndarray
@@ -1177,6 +1183,7 @@ def planar_map(
     row = np.empty(width, dtype=np.int64)
     _supported_max(disparity, int(min_support), np.float32(PLANAR_SUPPORT_TOLERANCE), chosen, row)
     valid = row >= 0
+    support = np.sum(np.abs(disparity - chosen) <= PLANAR_SUPPORT_TOLERANCE, axis=0)
     cols = np.arange(width)
     d = np.where(valid, chosen, 1.0).astype(np.float64)
     if surface_spread is not None:
@@ -1196,6 +1203,7 @@ def planar_map(
         range_near=np.where(valid, near, np.nan),
         range_far=np.where(valid, far, np.nan),
         valid=valid,
+        support_height=np.where(valid, support * rng / geometry.fy, 0.0),
         floor_range=floor_range(farthest, geometry, disparity.shape[0]),
         floor_seen=seen,
         floor_bearing=seen_bearing,
