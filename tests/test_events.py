@@ -243,6 +243,13 @@ CROWD_CONTACTS = {
     8: "2 contacts, braking: walkers at 117 and -20 degrees",
     9: "1 contact: backing off (an escape) into a walker behind it at 156 degrees",
     10: "2 contacts, braking or turning: walkers at -12 and 62 degrees",
+    12: "1 contact, braking: a walker at 22 degrees",
+    14: "3 contacts with obstacles, and braking or backing off into walkers at -9 and -153 degrees",
+    15: "1 contact: backing off (an escape) into a walker at -114 degrees",
+    16: "1 contact: backing off (an escape) into a walker at -120 degrees",
+    17: "3 contacts with obstacles while turning beside walkers (39, -68 degrees); explored 0.90",
+    18: "6 contacts, 2 with obstacles: braking and turning among walkers at -30 to 84 degrees",
+    19: "1 contact: creeping beside a walker at -55 degrees",
 }
 
 
