@@ -236,20 +236,16 @@ def test_rearranged_map_takes_each_change_within_6_frames_in_view_and_ends_accur
 # Seeds of `crowd` on which the robot itself touches a walker (or an obstacle), measured with the
 # defaults (README, "Moving things"), so that a fix shows as an unexpected pass
 CROWD_CONTACTS = {
-    2: "3 contacts, braking (command 0) as walkers at -36 to -17 degrees came within stereo's nearest range",
-    5: "4 contacts and one with an obstacle: braking or turning with walkers at 44-165 degrees, and "
-    "driving on beside walkers at -75 and 81 degrees",
-    7: "4 contacts: braking with walkers beside and behind it (43-119 degrees), creeping beside one at -68",
-    8: "2 contacts, braking: walkers at 117 and -20 degrees",
-    9: "1 contact: backing off (an escape) into a walker behind it at 156 degrees",
-    10: "2 contacts, braking or turning: walkers at -12 and 62 degrees",
-    12: "1 contact, braking: a walker at 22 degrees",
-    14: "3 contacts with obstacles, and braking or backing off into walkers at -9 and -153 degrees",
-    15: "1 contact: backing off (an escape) into a walker at -114 degrees",
-    16: "1 contact: backing off (an escape) into a walker at -120 degrees",
-    17: "3 contacts with obstacles while turning beside walkers (39, -68 degrees); explored 0.90",
-    18: "6 contacts, 2 with obstacles: braking and turning among walkers at -30 to 84 degrees",
-    19: "1 contact: creeping beside a walker at -55 degrees",
+    4: "3 contacts, braking: walkers at -43, 160 and 168 degrees",
+    5: "1 contact with an obstacle, turning on the spot beside a walker at 44 degrees",
+    6: "1 contact: driving on towards a walker at -9 degrees that came within stereo's nearest range",
+    8: "5 contacts with obstacles while turning or braking beside walkers at -13 and 18 degrees",
+    9: "1 contact, braking: a walker at -46 degrees",
+    11: "1 contact: creeping towards a walker at -23 degrees",
+    12: "2 contacts, braking and turning: walkers at 171 and 36 degrees",
+    15: "1 contact, braking: a walker at 43 degrees",
+    16: "3 contacts, one with an obstacle: driving on beside walkers at 53 and -55 degrees",
+    20: "4 contacts: turning beside a walker at -54 degrees; braking among walkers at -31 to 86 degrees",
 }
 
 

@@ -113,14 +113,14 @@ def test_the_planner_keeps_the_clearance_margin_beyond_the_robot_radius() -> Non
 # Seeds on which the robot itself still touches a walker, measured with the defaults (README, "Moving
 # things"): what it does there, so that a fix shows as an unexpected pass
 PEOPLE_CONTACTS = {
-    1: "2 contacts: turning away from a walker beside it at 54 degrees; backing off (an escape) into "
-    "one behind it at 139 degrees that it never saw",
-    4: "1 contact: braking (command 0) from a walker at -29 degrees that came within stereo's nearest range",
-    10: "1 contact: braking, a walker at -71 degrees, beside the view",
-    11: "1 contact: braking, a walker at 58 degrees, beside the view",
+    4: "2 contacts: braking (command 0) from a walker at -29 degrees that came within stereo's nearest "
+    "range; driving on while turning beside one at -51 degrees",
+    8: "1 contact: driving on while turning beside a walker at -63 degrees",
+    12: "1 contact: creeping beside a walker at -26 degrees",
 }
-# seeds whose exploration with walkers took more than 1.5x the time without: the ratio measured
-PEOPLE_SLOW = {15: "442.5 s against 238.5 s without walkers (1.86x), 77 s of it yielding"}
+# seeds whose exploration with walkers took more than 1.5x the time without (none measured: at most
+# 1.30x over seeds 1-20)
+PEOPLE_SLOW: dict[int, str] = {}
 
 
 def people_seeds(known: dict[int, str], fast: range, slow: range) -> list[object]:

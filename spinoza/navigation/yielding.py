@@ -7,7 +7,8 @@ disc. A disc's radius is the track's body radius plus :attr:`YieldConfig.margin`
 :attr:`YieldConfig.sigmas` of its predicted position's standard deviation, so a track not seen for
 a while (outside the view) takes more room. The turn rate is kept: a disc turning in place closes
 in on nothing. When even standing still conflicts, a walker is closing in on the robot: it yields,
-by the escape (forward or backward at up to :attr:`YieldConfig.escape_speed`, straight or turning)
+by the escape (forward at up to :attr:`YieldConfig.escape_speed`, or backward too with
+:attr:`YieldConfig.backward`, straight or turning)
 that puts the first conflict farthest off and keeps to cells the map has seen and the robot may
 stand on, or by standing still when none does better.
 
@@ -34,7 +35,10 @@ class YieldConfig:
     """``horizon`` (s) and ``step`` (s) of the prediction; ``margin`` (m) kept between the discs;
     ``sigmas``: how many standard deviations of a track's predicted position widen its disc;
     ``max_sigma`` (m): the most a disc is widened by; ``escape_speed`` (m/s, 0 off): the fastest
-    escape when yielding."""
+    escape when yielding; ``backward``: escapes may back off too. Off: the cameras do not see
+    behind the robot, and backing off into walkers there it never saw was 4 of `crowd`'s contacts
+    over seeds 1-20 and one of `people`'s; forward only, `people` seeds 1-20 had 4 contacts on 3
+    seeds (5 on 4 with it) and `crowd` seeds 1-10 11 on 5 (16 on 6)."""
 
     horizon: float = 2.0
     step: float = 0.1
@@ -42,6 +46,7 @@ class YieldConfig:
     sigmas: float = 1.0
     max_sigma: float = 0.25
     escape_speed: float = 0.3
+    backward: bool = False
 
     def __post_init__(self) -> None:
         require_positive({"horizon": self.horizon, "step": self.step}, "number of seconds")
@@ -168,7 +173,7 @@ def guard(
     # escape that puts the conflict farthest off (standing still when none does better)
     best_time, best = conflict(0.0, command.w)[0], replace(command, v=0.0, blocked=True)
     if costmap is not None and config.escape_speed > 0:
-        for v, w in _escapes(config.escape_speed):
+        for v, w in _escapes(config.escape_speed, config.backward):
             t, path = conflict(v, w)
             reach = robot_radius + config.margin
             if t > best_time + config.step / 2 and _statically_free(path, costmap, reach):
@@ -176,7 +181,8 @@ def guard(
     return Verdict(best, True)
 
 
-def _escapes(speed: float) -> list[tuple[float, float]]:
+def _escapes(speed: float, backward: bool) -> list[tuple[float, float]]:
     """The escape motions, the preferred first: forward before backward, straight before turning."""
     turns = (0.0, 0.5, -0.5, 1.0, -1.0)
-    return [(v, w) for v in (speed, speed / 2, -speed / 2, -speed) for w in turns]
+    speeds = (speed, speed / 2, -speed / 2, -speed) if backward else (speed, speed / 2)
+    return [(v, w) for v in speeds for w in turns]
