@@ -507,14 +507,10 @@ class Agent:
         """float64[T]: m from ``points`` (float[T, 2]) to the nearest blocked cell of the costmap or
         short-term reading (what the robot saw in the last second, beside it too, not only the map)."""
         clearance = self.costmap.clearance_at(points)
-        readings = self.costmap.short_term.points
-        if len(readings) == 0:
+        distance = self.costmap.short_term.distances(points, ARC_READING_REACH)
+        if distance.shape[1] == 0:
             return clearance
-        near = readings[np.hypot(*(readings - points[0]).T) <= ARC_READING_REACH]
-        if len(near) == 0:
-            return clearance
-        distance = np.hypot(*(points[:, None, :] - near[None, :, :]).transpose(2, 0, 1)).min(axis=1)
-        return np.minimum(clearance, distance)
+        return np.minimum(clearance, distance.min(axis=1))
 
     def _unseen_ahead(self, pose: Pose2) -> tuple[float, tuple[int, int] | None]:
         """A goto's free distance (m) before unseen space in the robot's corridor, and the nearest such

@@ -79,6 +79,13 @@ class ShortTermLayer:
     stamps: np.ndarray = field(default_factory=lambda: np.zeros(0))
     predicted: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
+    def distances(self, points: np.ndarray, reach: float) -> np.ndarray:
+        """float64[T, K]: m from each of ``points`` (float[T, 2], odometry frame) to each of the K
+        readings within ``reach`` (m) of ``points[0]``."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        near = self.points[np.hypot(*(self.points - p[0]).T) <= reach] if len(self.points) else self.points
+        return np.hypot(*(p[:, None, :] - near[None, :, :]).transpose(2, 0, 1))
+
     def with_predicted(self, discs: np.ndarray) -> ShortTermLayer:
         """This layer with ``discs`` (float[M, 3]: x, y, radius m) as its predicted discs."""
         return replace(self, predicted=np.asarray(discs, dtype=float).reshape(-1, 3))
@@ -171,12 +178,8 @@ class Costmap:
     def clearance_at(self, points: np.ndarray) -> np.ndarray:
         """float64[T]: the clearance (m) of the cells holding ``points`` (float[T, 2], m); 0 outside
         the map."""
-        p = np.asarray(points, dtype=float).reshape(-1, 2)
-        cols = np.floor((p[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
-        rows = np.floor((p[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
-        rows_n, cols_n = self.clearance.shape
-        inside = (rows >= 0) & (rows < rows_n) & (cols >= 0) & (cols < cols_n)
-        out = np.zeros(len(p))
+        rows, cols, inside = cells_of(points, self.shape, self.resolution, self.origin)
+        out = np.zeros(len(rows))
         out[inside] = self.clearance[rows[inside], cols[inside]]
         return out
 
@@ -215,16 +218,25 @@ class Costmap:
         return cost
 
 
+def cells_of(
+    points: np.ndarray, shape: tuple[int, int], resolution: float, origin: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The cells (rows, cols int64[N]) holding ``points`` (float[N, 2], m) on a grid of ``shape``,
+    ``resolution`` (m) and ``origin`` (m, cell (0, 0)'s corner), and ``inside`` bool[N]: which of
+    them lie on the grid."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    cols = np.floor((p[:, 0] - origin[0]) / resolution).astype(np.int64)
+    rows = np.floor((p[:, 1] - origin[1]) / resolution).astype(np.int64)
+    inside = (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
+    return rows, cols, inside
+
+
 def short_term_cells(
     layer: ShortTermLayer, shape: tuple[int, int], resolution: float, origin: tuple[float, float]
 ) -> np.ndarray:
     """bool[R, C]: the cells that hold a short-term reading."""
     out = np.zeros(shape, dtype=bool)
-    if len(layer.points) == 0:
-        return out
-    cols = np.floor((layer.points[:, 0] - origin[0]) / resolution).astype(np.int64)
-    rows = np.floor((layer.points[:, 1] - origin[1]) / resolution).astype(np.int64)
-    inside = (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
+    rows, cols, inside = cells_of(layer.points, shape, resolution, origin)
     out[rows[inside], cols[inside]] = True
     return out
 

@@ -129,14 +129,10 @@ def _statically_free(trajectory: np.ndarray, costmap: Costmap, reach: float) -> 
         cell = costmap.world_to_cell(float(x), float(y))
         if not math.isfinite(costmap.multiplier[cell]) or costmap.unknown[cell]:
             return False
-    readings = costmap.short_term.points
-    if len(readings) == 0:
+    length = float(np.hypot(*(trajectory[-1] - trajectory[0])))
+    distance = costmap.short_term.distances(trajectory, reach + length)  # [T, K]
+    if distance.shape[1] == 0:
         return True
-    start = trajectory[0]
-    nearby = readings[np.hypot(*(readings - start).T) <= reach + float(np.hypot(*(trajectory[-1] - start)))]
-    if len(nearby) == 0:
-        return True
-    distance = np.hypot(*(trajectory[:, None, :] - nearby[None, :, :]).transpose(2, 0, 1))  # [T, K]
     closer = distance[1:] < distance[0]
     return not bool(np.any(closer & (distance[1:] < reach)))
 
