@@ -1,4 +1,4 @@
-"""Shared test helpers: a live server on a free loopback port."""
+"""Shared test helpers: a live server on a free loopback port, and runs of the closed loop."""
 
 from __future__ import annotations
 
@@ -12,6 +12,11 @@ from typing import Any
 
 import httpx
 import pytest
+
+from spinoza import metrics
+from spinoza.agent import Agent, AgentConfig, Mode
+from spinoza.sim.scenario import Scenario, load_scenario
+from spinoza.simulation import Simulation, SimulationConfig
 
 STARTUP_TIMEOUT = 600  # s: on a fresh clone the first start compiles every numba kernel
 
@@ -77,3 +82,36 @@ def live_server(speed: float = 20.0, viser: bool = False, policy: Any = None) ->
     app = create_app("lab", speed=speed, viser_port=0 if viser else None, policy=policy)
     with serving(app) as live:
         yield live.base
+
+
+def new_sim(sim_config: SimulationConfig | None = None, **config: object) -> tuple[Simulation, Agent]:
+    """A simulation with an agent of ``AgentConfig(**config)``."""
+    sim = Simulation.with_agent(sim_config, AgentConfig(**config))  # type: ignore[arg-type]
+    assert sim.agent is not None
+    return sim, sim.agent
+
+
+def run(sim: Simulation, limit: float) -> metrics.Monitor:
+    """Step the loop while the agent goes to a goal or explores, up to ``limit`` simulated s."""
+    monitor = metrics.Monitor()
+    monitor.observe(sim)
+    assert sim.world is not None and sim.agent is not None
+    while sim.agent.mode in (Mode.GOTO, Mode.EXPLORE) and sim.world.time < limit:
+        sim.step()
+        monitor.observe(sim)
+    return monitor
+
+
+def explore(
+    scenario: str | Scenario,
+    limit: float = 900.0,
+    seed: int | None = None,
+    sim_config: SimulationConfig | None = None,
+    **config: object,
+) -> tuple[Simulation, dict[str, Any]]:
+    """Explore ``scenario`` (a shipped name or a scenario) with ``seed`` (default: the scenario's):
+    the simulation at the end and the run's summary."""
+    sim, agent = new_sim(sim_config, **config)
+    sim.reset(load_scenario(scenario) if isinstance(scenario, str) else scenario, seed)
+    agent.start_exploring()
+    return sim, run(sim, limit).summary(sim)

@@ -8,10 +8,11 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import explore
 
 from spinoza import metrics
-from spinoza.agent import AgentConfig, Command, Mode
-from spinoza.sim.scenario import Scenario, load_scenario, parse_scenario
+from spinoza.agent import AgentConfig, Command
+from spinoza.sim.scenario import Scenario, parse_scenario
 from spinoza.simulation import Simulation, SimulationConfig
 
 BOX = {"type": "box", "center": [2.5, 2.0], "size": [0.4, 0.6], "height": 1.0, "texture": "wood"}
@@ -181,19 +182,6 @@ def test_cells_in_view_are_the_field_of_view_the_range_and_the_near_face() -> No
 
 
 # -- the shipped worlds in the loop -------------------------------------------------------------------
-
-
-def explore(name: str, limit: float = 900.0, seed: int | None = None) -> tuple[Simulation, dict[str, Any]]:
-    sim = Simulation.with_agent(None, AgentConfig())
-    sim.reset(load_scenario(name), seed)
-    assert sim.agent is not None and sim.world is not None
-    sim.agent.start_exploring()
-    monitor = metrics.Monitor()
-    monitor.observe(sim)
-    while sim.agent.mode == Mode.EXPLORE and sim.world.time < limit:
-        sim.step()
-        monitor.observe(sim)
-    return sim, monitor.summary(sim)
 
 
 @pytest.fixture(scope="module")

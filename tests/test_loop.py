@@ -7,41 +7,15 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import explore, new_sim, run
 
-from spinoza import metrics
-from spinoza.agent import Agent, AgentConfig, Mode
+from spinoza.agent import Mode
 from spinoza.mapping import grid
 from spinoza.navigation import planning
 from spinoza.sim.scenario import load_scenario, shipped_scenarios
 from spinoza.simulation import Simulation, SimulationConfig
 
 STATIC_WORLDS = [name for name in shipped_scenarios() if load_scenario(name).static]
-
-
-def new_sim(sim_config: SimulationConfig | None = None, **config: object) -> tuple[Simulation, Agent]:
-    sim = Simulation.with_agent(sim_config, AgentConfig(**config))  # type: ignore[arg-type]
-    assert sim.agent is not None
-    return sim, sim.agent
-
-
-def run(sim: Simulation, limit: float) -> metrics.Monitor:
-    monitor = metrics.Monitor()
-    monitor.observe(sim)
-    assert sim.world is not None and sim.agent is not None
-    while sim.agent.mode in (Mode.GOTO, Mode.EXPLORE) and sim.world.time < limit:
-        sim.step()
-        monitor.observe(sim)
-    return monitor
-
-
-def explore(
-    name: str, limit: float = 900.0, sim_config: SimulationConfig | None = None, **config: object
-) -> tuple[Simulation, dict[str, object]]:
-    sim, agent = new_sim(sim_config, **config)
-    sim.reset(load_scenario(name))
-    agent.start_exploring()
-    monitor = run(sim, limit)
-    return sim, monitor.summary(sim)
 
 
 @pytest.fixture(scope="module")
@@ -142,11 +116,8 @@ PEOPLE_TIME_SEEDS = people_seeds(PEOPLE_SLOW, range(1, 2), range(2, 21))
 
 
 def explore_people(seed: int, walkers: bool = True) -> tuple[Simulation, dict[str, object]]:
-    sim, agent = new_sim()
     scenario = load_scenario("people")
-    sim.reset(scenario if walkers else scenario.model_copy(update={"movers": []}), seed)
-    agent.start_exploring()
-    return sim, run(sim, 600.0).summary(sim)
+    return explore(scenario if walkers else scenario.model_copy(update={"movers": []}), 600.0, seed)
 
 
 @pytest.fixture(scope="module")
