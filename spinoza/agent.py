@@ -40,8 +40,9 @@ from spinoza.navigation.control import Command, ControlConfig
 from spinoza.navigation.explore import LOOK_HEADING_TOLERANCE, ExplorationStep, Explorer
 from spinoza.navigation.goto import GoalNavigator, GotoConfig, Unreachable, travel_multiplier
 from spinoza.navigation.yielding import YieldConfig
+from spinoza.perception import stereo
 from spinoza.perception.frames import CameraRig, Perceiver, Perception, RangeScan, Views, planar_from_scan
-from spinoza.perception.stereo import StereoConfig
+from spinoza.perception.stereo import PLANAR_NEAR_OFFSET, StereoConfig
 
 # a remembered short-term reading is seen again by a column within this of its bearing (rad, two
 # columns of the 128-column rig) that sees at least as far, less this (m): then it is dropped
@@ -51,6 +52,9 @@ SEEN_AGAIN_RANGE = 0.10
 ARC_READING_REACH = 1.5
 # s ahead at which a moving track's predicted disc enters the costmap's short-term layer
 PREDICTION_TIMES = np.array([0.0, 0.5, 1.0, 1.5])
+# foot pixels (stereo.floor_foot) the agent counts before it judges whether the floor is textured:
+# about three frames of the 128-column rig
+FLOOR_FOOT_MIN = 2000
 
 __all__ = [
     "Agent",
@@ -136,6 +140,14 @@ class AgentConfig:
     # the floor a column without a valid reading sees clears it, and where that floor ends at
     # something unseen (a blank wall), that is marked (GridConfig.floor_clears; README)
     grid: GridConfig = field(default_factory=lambda: GridConfig(floor_clears=True))
+    # px: the planar map's near edge at disparity d + this (the paper's 0.5; 0.25 thins the band each
+    # reading marks in front of its surface: README, "False free cells")
+    near_offset: float = PLANAR_NEAR_OFFSET
+    # the grid's floor bound (GridConfig.floor_bound) holds once this share of the floor at the images'
+    # foot, over FLOOR_FOOT_MIN pixels, was seen as floor (stereo.floor_foot): on a blank floor, seeing
+    # no floor is no evidence of an obstacle (measured over 150 s: calibration 0.03, 0.06 in its first
+    # 12 frames; clutter 0.09, stripes 0.14, lab 0.12)
+    floor_texture_rate: float = 0.075
     control: ControlConfig = field(default_factory=ControlConfig)
     goto: GotoConfig = field(default_factory=GotoConfig)
     alpha_max: float = 8.0
@@ -184,6 +196,9 @@ class StageConfigs:
     @classmethod
     def derive(cls, config: AgentConfig, spec: RobotSpec) -> StageConfigs:
         """ValueError naming the parameter when the combination is invalid."""
+        rate = config.floor_texture_rate
+        if not 0.0 <= rate <= 1.0:
+            raise ValueError(f"AgentConfig.floor_texture_rate must be a share in [0, 1], not {rate!r}")
         clearance = spec.radius + config.clearance_margin
         planner = planning.PlannerConfig(
             resolution=spec.resolution,
@@ -216,7 +231,7 @@ class Agent:
         """Start afresh: an unknown map, the robot at ``spec.T_odom_start``, idle."""
         self.spec = spec
         self.stages = StageConfigs.derive(self.config, spec)
-        self.perceiver = Perceiver(spec.rig, self.config.views, self.config.stereo)
+        self.perceiver = Perceiver(spec.rig, self.config.views, self.config.stereo, self.config.near_offset)
         self.grid = OccupancyGrid.empty(spec.map_size, self.stages.grid)
         self.costmap = costmaps.build(self.grid, self.stages.grid, ShortTermLayer(), self.stages.costmap)
         self.T_odom_robot = spec.T_odom_start
@@ -234,6 +249,7 @@ class Agent:
         self.frames = 0
         self.tracks = Tracks()
         self.seen_free = np.zeros(self.grid.shape, dtype=np.uint8)  # frames each cell was seen free
+        self.floor_foot = (0, 0)  # (floor pixels, judged pixels) at the images' foot so far
         self.yielding_time = 0.0  # s spent yielding to a track
         self._yielded_at: float | None = None  # the time of the last command, if it yielded
 
@@ -297,7 +313,11 @@ class Agent:
         """Adopt new parameters mid-run: the map keeps its cells and the next frame re-plans with
         them. ValueError, and nothing changes, when they are invalid."""
         stages = None if self.spec is None else StageConfigs.derive(config, self.spec)
-        perceiver = None if self.spec is None else Perceiver(self.spec.rig, config.views, config.stereo)
+        perceiver = (
+            None
+            if self.spec is None
+            else Perceiver(self.spec.rig, config.views, config.stereo, config.near_offset)
+        )
         self.config = config
         if stages is not None and perceiver is not None:
             self.stages = stages
@@ -340,6 +360,11 @@ class Agent:
             raise RuntimeError("call reset(spec) first")
         return self.spec
 
+    def _floor_textured(self) -> bool:
+        """Whether the floor has shown texture at the images' foot (``AgentConfig.floor_texture_rate``)."""
+        floor, judged = self.floor_foot
+        return judged >= FLOOR_FOOT_MIN and floor >= self.config.floor_texture_rate * judged
+
     def _perceive(self, observation: Observation) -> None:
         pose = self.T_odom_robot
         if observation.scan is not None:
@@ -369,6 +394,13 @@ class Agent:
             detections = tracking.cluster(points, rng, candidate, pose, tracker)
             self.tracks = tracking.update(self.tracks, detections, observation.time, pose, len(ok), tracker)
             held = self.tracks.readings_held
+        floor_range: np.ndarray | None = planar.floor_range
+        bounded = self.stages.grid.update == "guarded" and self.stages.grid.floor_bound != "off"
+        if bounded and self.last.stereo is not None:
+            floor, judged = stereo.floor_foot(self.last.stereo, self.perceiver.rig.geometry)
+            self.floor_foot = (self.floor_foot[0] + floor, self.floor_foot[1] + judged)
+            if not self._floor_textured():
+                floor_range = None  # no evidence in the floor not seen: the grid ignores its bound
         before = self.grid
         self.grid = grid.update(
             self.grid,
@@ -378,7 +410,7 @@ class Agent:
             planar.range_far,
             planar.valid,
             self.stages.grid,
-            planar.floor_range,
+            floor_range,
             planar.floor_seen,
             planar.floor_bearing,
             planar.floor_edge,

@@ -328,6 +328,42 @@ def test_beyond_range_bounds_only_rays_that_only_clear_and_all_bounds_every_ray(
     assert out.values[5, 2:7].tolist() == [98, 98, 98, 128, 158]  # col 5 is left at 3.5 > 2.6
 
 
+def row5(*values: int) -> grid.OccupancyGrid:
+    """A 10 x 10 grid (1 m cells) at 128 but row 5's cols 2.. set to ``values``."""
+    g = np.full((10, 10), 128, dtype=np.uint8)
+    g[5, 2 : 2 + len(values)] = values
+    return grid.OccupancyGrid(values=g, resolution=1.0)
+
+
+def test_guarding_only_unknown_cells_still_steps_known_cells_behind_a_guard() -> None:
+    # col 5 blocked (218) guards; behind it col 6 is unknown (128) and col 7 blocked (188)
+    before = row5(128, 128, 128, 218, 128, 188)
+    unknown = dataclasses.replace(GUARDED, guarded_cells="unknown")
+    out = grid.update(before, Pose2(2.5, 5.5, 0.0), *THROUGH, unknown)
+    assert out.values[5, 2:8].tolist() == [98, 98, 98, 188, 128, 158]  # col 7 stepped, col 6 kept
+    out = grid.update(before, Pose2(2.5, 5.5, 0.0), *THROUGH, GUARDED)  # "all": nothing behind col 5
+    assert out.values[5, 2:8].tolist() == [98, 98, 98, 188, 128, 188]
+    out = grid.update(before, Pose2(2.5, 5.5, 0.0), *THROUGH, PAPER)
+    assert out.values[5, 2:8].tolist() == [98, 98, 98, 188, 98, 158]
+
+
+def test_guarding_only_unknown_cells_the_floor_bound_keeps_unknown_cells_beyond_it() -> None:
+    floor = np.array([2.6])  # the FRONT ray leaves col 5 at 3.5 m, beyond the floor seen
+    every = dataclasses.replace(FLOOR, floor_bound="all")
+    unknown = dataclasses.replace(every, guarded_cells="unknown")
+    for col5, expected in ((128, 128), (188, 158), (38, 8)):
+        before = row5(128, 128, 128, col5)
+        out = grid.update(before, Pose2(2.5, 5.5, 0.0), *FRONT, unknown, floor)
+        assert out.values[5, 2:7].tolist() == [98, 98, 98, expected, 158]
+        out = grid.update(before, Pose2(2.5, 5.5, 0.0), *FRONT, every, floor)
+        assert out.values[5, 2:7].tolist() == [98, 98, 98, col5, 158]  # "all": bounded whatever it is
+
+
+def test_guarded_cells_must_be_all_or_unknown() -> None:
+    with pytest.raises(ValueError, match="guarded_cells"):
+        grid.GridConfig(guarded_cells="known")  # type: ignore[arg-type]
+
+
 def test_a_column_without_a_reading_clears_the_floor_it_sees_only_with_floor_clears() -> None:
     blank = (np.array([np.nan]), np.array([np.nan]), np.array([np.nan]), np.zeros(1, dtype=bool))
     seen, bearing = np.array([3.0]), np.array([0.0])

@@ -497,6 +497,16 @@ def test_planar_map_gives_bearing_range_and_interval_of_the_nearest_point(tilt: 
     far = robot_point(geometry, 0, 3, 3.5)
     assert pm.range_far[0] == pytest.approx(math.hypot(far[0], far[1]), rel=1e-9)
     assert pm.bearing[0] > 0 > pm.bearing[4]  # column 0 is left of the optical axis: counter-clockwise
+    # a near edge 0.25 px off: only range_near moves, to the point at d + 0.25
+    narrow = planar_map(result, geometry, min_support=1, surface_spread=None, near_offset=0.25)
+    for name in ("disparity", "bearing", "range", "range_far"):
+        np.testing.assert_array_equal(getattr(narrow, name), getattr(pm, name))
+    near = robot_point(geometry, 0, 3, 4.25)
+    assert narrow.range_near[0] == pytest.approx(math.hypot(near[0], near[1]), rel=1e-9)
+    assert pm.range_near[0] < narrow.range_near[0] < pm.range[0]
+    for bad in (0.0, 0.6):
+        with pytest.raises(ValueError, match="near_offset"):
+            planar_map(result, geometry, near_offset=bad)
 
 
 def test_planar_map_support_ignores_a_lone_near_disparity() -> None:
@@ -673,3 +683,23 @@ def test_planar_map_reads_the_median_of_the_nearest_surface() -> None:
     np.testing.assert_allclose(pm.disparity, [6.2, 5.4], rtol=1e-6)
     paper = planar_map(result, LEVEL, min_support=1, surface_spread=None)
     np.testing.assert_allclose(paper.disparity, [6.4, 5.6], rtol=1e-6)
+
+
+def test_floor_foot_counts_the_floor_consistent_pixels_of_the_lowest_judged_rows() -> None:
+    geometry = RigGeometry(fx=50.0, fy=52.0, cx=1.0, cy=4.5, baseline=0.1, camera_height=0.8)
+    reason = np.full((10, 3), Reason.LOW_CONFIDENCE, dtype=np.uint8)  # rows 5..9 look down
+    rows = np.arange(10, dtype=np.float32)
+    # the floor's disparity at each row: fx b drop / camera_height (0.06 px at row 5, 0.54 at row 9)
+    winner = np.repeat((50.0 * 0.1 * (rows - 4.5) / 52.0 / 0.8)[:, None], 3, axis=1).astype(np.float32)
+    reason[5:9, 0] = Reason.FLOOR
+    winner[8, 0] += 2.0  # rejected as floor, but its winner is 2 px off the floor's: not consistent
+    reason[9, 0] = Reason.BORDER  # not judged: col 0's lowest two judged rows are 7 and 8
+    reason[[6, 9], 1] = Reason.FLOOR
+    reason[8, 1] = Reason.VERTICAL  # not judged: col 1's are 7 (low confidence) and 9 (floor)
+    reason[3, 2] = Reason.FLOOR  # above the horizon: never counted
+    nan = np.full((10, 3), np.nan, dtype=np.float32)
+    result = StereoResult(nan, winner, np.zeros((10, 3), np.float32), reason)
+    assert stereo.floor_foot(result, geometry, rows=2) == (2, 6)
+    assert stereo.floor_foot(result, geometry, rows=4) == (5, 12)  # col 0: 3 of 4, col 1: 2 of 4
+    with pytest.raises(ValueError, match="rows"):
+        stereo.floor_foot(result, geometry, rows=0)

@@ -3,10 +3,13 @@
 On the simulation's side (it reads the truth every frame), as the other benchmarks. Usage::
 
     python -m spinoza.bench.false_free lab --seed 1 [--truth-sensor] [--grid update=paper] [--attribute]
+        [--near-offset 0.25]
 
-Prints the run's summary (``metrics.Monitor``) as one JSON line. With ``--attribute`` it also diffs the
-grid per frame against the truth raster: every frame that steps down a truly blocked cell is traced
-back to the planar-map columns whose rays clear that cell, and each such ray is given one cause:
+Prints the run's summary (``metrics.Monitor``) as one JSON line, with ``false_free_depth``: how deep
+the false free cells lie inside the obstacles (:func:`false_free_depth`). With ``--attribute`` it
+also diffs the grid per frame against the truth raster: every frame that steps down a truly blocked
+cell is traced back to the planar-map columns whose rays clear that cell, and each such ray is given
+one cause:
 
 * ``grazing``: the ray's centre line truly passes the cell (the cell is only partly covered by the
   obstacle); the ideal sensor does the same;
@@ -32,6 +35,7 @@ import json
 import math
 from collections import Counter, defaultdict
 
+import cv2
 import numpy as np
 
 from spinoza import metrics
@@ -92,10 +96,32 @@ def _grid_config(settings: list[str]) -> GridConfig:
     return dataclasses.replace(AgentConfig().grid, **fields)  # type: ignore[arg-type]
 
 
+DEPTH_BINS = (0.05, 0.10)  # m: a false free cell this deep in an obstacle is an edge cell, at most
+
+
+def false_free_depth(classes: np.ndarray, truth: np.ndarray, res: float) -> dict[str, int]:
+    """How deep the false free cells lie inside the obstacles: counts of cells whose centre is at
+    most 0.05 m, 0.05-0.10 m and more than 0.10 m from the nearest truly free cell's centre."""
+    depth = cv2.distanceTransform(truth.astype(np.uint8), cv2.DIST_L2, 5) * res
+    d = depth[(classes == grid.CLEAR) & truth]
+    lo, hi = DEPTH_BINS
+    return {
+        f"<={lo}": int((d <= lo + 1e-9).sum()),
+        f"{lo}-{hi}": int(((d > lo + 1e-9) & (d <= hi + 1e-9)).sum()),
+        f">{hi}": int((d > hi + 1e-9).sum()),
+    }
+
+
 def run(
-    world: str, seed: int | None, truth_sensor: bool, grid_config: GridConfig, attribute: bool
+    world: str,
+    seed: int | None,
+    truth_sensor: bool,
+    grid_config: GridConfig,
+    attribute: bool,
+    near_offset: float = AgentConfig.near_offset,
 ) -> dict[str, object]:
-    sim = Simulation.with_agent(SimulationConfig(truth_sensor=truth_sensor), AgentConfig(grid=grid_config))
+    agent_config = AgentConfig(grid=grid_config, near_offset=near_offset)
+    sim = Simulation.with_agent(SimulationConfig(truth_sensor=truth_sensor), agent_config)
     sim.reset(load_scenario(world), seed)
     agent = sim.agent
     assert agent is not None and sim.world is not None
@@ -125,7 +151,10 @@ def run(
                     events[cell].append((frames, int(previous[cell]), int(now[cell]), causes[k]))
         previous = now.copy()
     summary = monitor.summary(sim)
-    fields = ("update", "guard", "miss_step", "clear_margin", "floor_bound", "floor_clears")
+    summary["false_free_depth"] = false_free_depth(agent.classes(), truth, res)
+    fields = (
+        "update", "guard", "miss_step", "clear_margin", "floor_bound", "guarded_cells", "floor_clears",
+    )  # fmt: skip
     summary["grid"] = {k: getattr(cfg, k) for k in fields}
     if attribute:
         summary["attribution"] = _report(agent.classes(), truth, events, cfg.clear_threshold)
@@ -227,11 +256,16 @@ def main() -> None:
     parser.add_argument("--truth-sensor", action="store_true")
     parser.add_argument("--grid", nargs="*", default=[], help="GridConfig fields, name=value")
     parser.add_argument("--attribute", action="store_true")
+    parser.add_argument("--near-offset", type=float, default=AgentConfig.near_offset, help="px (planar map)")
     args = parser.parse_args()
-    summary = run(args.world, args.seed, args.truth_sensor, _grid_config(args.grid), args.attribute)
+    summary = run(
+        args.world, args.seed, args.truth_sensor, _grid_config(args.grid), args.attribute, args.near_offset
+    )
+    summary["near_offset"] = args.near_offset
     keep = (
-        "scenario", "seed", "views", "grid", "mode", "explored_fraction", "map_accuracy", "false_free_cells",
-        "false_obstacle_cells", "collisions", "sim_time", "wall_time", "attribution",
+        "scenario", "seed", "views", "grid", "near_offset", "mode", "explored_fraction", "map_accuracy",
+        "false_free_cells", "false_free_depth", "false_obstacle_cells", "collisions", "sim_time",
+        "wall_time", "attribution",
     )  # fmt: skip
     print(json.dumps({k: summary[k] for k in keep if k in summary}, default=str))
 

@@ -55,6 +55,9 @@ that range. An obstacle that stands between the robot and the floor it sees woul
 floor, even when its own pixels were all rejected, so a ray no longer clears through it.
 ``"beyond_range"`` bounds the rays of readings beyond ``max_range`` (the main cause), ``"all"`` every
 ray. Marking is never bounded. A range sensor's planar map has ``floor_range = inf``: no bound.
+``guarded_cells="unknown"`` narrows the guard and the floor bound to the cells not yet known: the
+first knowledge that a cell is free needs the stronger evidence, an update of a known cell the
+paper's.
 
 The maximum mapping range (:data:`MAX_RANGE`, 2 m), like Nav2's ``obstacle_max_range``: a stereo range
 is ``Z = f b / d``, so a disparity error of ``dd`` px is a range error of ``Z^2 dd / (f b)``. On
@@ -128,6 +131,8 @@ UPDATE_RULES: Final = ("paper", "guarded")
 Guard = Literal["off", "beyond_range", "all"]
 GUARDS: Final = ("off", "beyond_range", "all")
 FloorBound = Literal["off", "beyond_range", "all"]
+GuardedCells = Literal["all", "unknown"]
+GUARDED_CELLS: Final = ("all", "unknown")
 FLOOR_BOUNDS: Final = ("off", "beyond_range", "all")
 _NO_GUARD: Final = VALUE_MAX + 1  # a guard value no cell reaches: rays clear through everything
 
@@ -171,6 +176,13 @@ class GridConfig:
             blocked cell never stops its ray: the reading's own range interval reaches that far in
             front of its surface (0.25 m at 2 m), so the band an earlier, farther reading of the same
             surface marked there is cleared by the nearer one instead of stopping it.
+        guarded_cells: (``guarded``) the cells the guard and the floor bound keep from a ray's
+            clearing: ``"all"``, every cell behind the guarding cell or beyond the bound (a ray
+            stops there); ``"unknown"``, only the cells not yet known (strictly between the two
+            thresholds): a known cell, clear or blocked, is stepped down by every ray that leaves it
+            before its near point, as by the paper's rule, so a phantom band still erodes at once,
+            while the inside of an obstacle, never seen, needs a ray with the floor in view and no
+            blocked cell before it (README, "False free cells").
         floor_clears: (either rule) a column without a valid reading that sees the floor
             (``floor_seen > 0`` with a bearing) casts a ray that clears up to ``floor_seen`` (and
             ``max_range``) and, where the floor ends at something that hides it (a finite
@@ -183,7 +195,8 @@ class GridConfig:
         ValueError: naming the field, when a value is out of range (``0 <= clear_threshold < initial <
             blocked_threshold <= 255``, ``1 <= step, miss_step <= 255``, positive finite lengths, a
             finite ``clear_margin, guard_margin >= 0``, an ``update`` in :data:`UPDATE_RULES`, a
-            ``guard`` in :data:`GUARDS`, a ``floor_bound`` in :data:`FLOOR_BOUNDS`, an integer
+            ``guard`` in :data:`GUARDS`, a ``floor_bound`` in :data:`FLOOR_BOUNDS`, a
+            ``guarded_cells`` in :data:`GUARDED_CELLS`, an integer
             ``guard_frames >= 1``, a bool ``floor_clears``).
     """
 
@@ -201,6 +214,7 @@ class GridConfig:
     floor_bound: FloorBound = "off"
     guard_frames: int = 1
     guard_margin: float = 0.0
+    guarded_cells: GuardedCells = "all"
     floor_clears: bool = False
 
     def __post_init__(self) -> None:
@@ -210,6 +224,10 @@ class GridConfig:
             )
         if self.update not in UPDATE_RULES:
             raise ValueError(f"GridConfig.update must be one of {UPDATE_RULES}, not {self.update!r}")
+        if self.guarded_cells not in GUARDED_CELLS:
+            raise ValueError(
+                f"GridConfig.guarded_cells must be one of {GUARDED_CELLS}, not {self.guarded_cells!r}"
+            )
         if self.guard not in GUARDS:
             raise ValueError(f"GridConfig.guard must be one of {GUARDS}, not {self.guard!r}")
         for name in ("clear_margin", "guard_margin"):
@@ -376,6 +394,9 @@ def _trace(
     marking,
     guard,
     guard_gap,
+    t_soft,
+    known_lo,
+    known_hi,
 ):  # pragma: no cover - compiled
     """Walk one ray through the grid (Amanatides and Woo) and flag the cells it clears or marks.
 
@@ -386,9 +407,11 @@ def _trace(
     ``t_clear`` (``<= t_near``) cleared; without it the cells left before ``t_clear`` are cleared. With
     ``guard`` (a value, ``<= 255``) the ray clears no cell beyond the first one whose ``values`` (before the
     frame) is ``>= guard`` and that it leaves more than ``guard_gap`` m before ``t_near`` (any, without
-    ``marking``): that cell is still cleared, the ones behind it are not (they may still be marked). A
-    ray that only grazes the grid's edge, or has zero length, flags nothing. Returns the new
-    ``n_touched``.
+    ``marking``): that cell is still cleared, the ones behind it are not (they may still be marked).
+    Behind that cell, and beyond ``t_soft`` m, a cell whose value lies outside ``(known_lo, known_hi)``
+    (one known, clear or blocked) is still cleared: ``known_lo = -1, known_hi = 256`` protects every
+    cell, ``clear_threshold, blocked_threshold`` only the unknown ones. A ray that only grazes the
+    grid's edge, or has zero length, flags nothing. Returns the new ``n_touched``.
     """
     wr, wc = flags.shape
     dx, dy = math.cos(heading), math.sin(heading)
@@ -434,19 +457,23 @@ def _trace(
                 break
             if t_exit > t_near:
                 flag = _MARKED
-            elif t_exit <= t_clear and not stopped:
+            elif t_exit <= t_clear:
                 flag = _CLEARED
             else:
-                flag = _UNTOUCHED  # in the margin before the near point, or behind a guarded cell
+                flag = _UNTOUCHED  # in the margin before the near point
         else:
-            if t_exit > t_clear or stopped:
+            if t_exit > t_clear or (stopped and known_lo < 0 and known_hi > VALUE_MAX):
                 break
             flag = _CLEARED
+        if flag == _CLEARED and (stopped or t_exit > t_soft):
+            v = values[row, col]
+            if known_lo < v < known_hi:
+                flag = _UNTOUCHED  # beyond the ray's evidence, a cell not yet known stays as it is
         fr, fc = row - fr0, col - fc0
         if fr < 0 or fr >= wr or fc < 0 or fc >= wc or n_touched >= capacity:
             break  # cannot happen (the window and buffer hold every reachable cell); never write outside
         if flag == _CLEARED and values[row, col] >= guard:
-            stopped = not marking or t_near - t_exit > guard_gap
+            stopped = stopped or not marking or t_near - t_exit > guard_gap
         old = flags[fr, fc]
         if flag == _UNTOUCHED:
             pass
@@ -473,8 +500,8 @@ def _trace(
 
 @numba.njit(cache=True, nogil=True)
 def _update_kernel(
-    values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, bound, max_range, step, miss_step,
-    margin, guard, guard_gap,
+    values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, bound, soft_bound, max_range, step,
+    miss_step, margin, guard, guard_gap, known_lo, known_hi,
 ):  # fmt: skip # pragma: no cover - compiled
     """Trace every valid reading, then step each flagged cell once: uint8[rows, cols] in, a new one out.
 
@@ -482,7 +509,9 @@ def _update_kernel(
     cells it leaves ``margin`` m before its near point, no ray clears a cell it leaves beyond its
     ``bound`` (m; ``inf`` none), and ``guard`` (a value; 256 never) stops a ray's clearing at the first
     cell at least that high lying more than ``guard_gap`` m before the near point (:func:`_trace`).
-    The paper's rule is ``miss_step = step``, ``margin = 0``, ``bound = inf``, ``guard = 256``.
+    Beyond a guarded cell or a ray's ``soft_bound`` (m), only cells valued outside ``(known_lo,
+    known_hi)`` are cleared. The paper's rule is ``miss_step = step``, ``margin = 0``, ``bound =
+    soft_bound = inf``, ``guard = 256``.
 
     Every ray ends within ``max_range`` of the robot, so the per-frame flags cover only the cells within
     ``max_range`` (plus a cell against rounding) of it: the cost does not grow with the grid, beyond the
@@ -528,6 +557,9 @@ def _update_kernel(
             marking,
             guard,
             guard_gap,
+            soft_bound[i],
+            known_lo,
+            known_hi,
         )
     for k in range(n):
         fr, fc = divmod(touched[k], wc)
@@ -575,10 +607,11 @@ def _footprint(values: np.ndarray, grid: OccupancyGrid, x: float, y: float, radi
         values[row, col] = VALUE_MIN
 
 
-def _rule(cfg: GridConfig) -> tuple[int, int, float, int, float]:
-    """The kernel's (step, miss_step, margin, guard, guard_gap) for a config's update rule."""
+def _rule(cfg: GridConfig) -> tuple[int, int, float, int, float, int, int]:
+    """The kernel's (step, miss_step, margin, guard, guard_gap, known_lo, known_hi) for a config's
+    update rule."""
     if cfg.update == "paper":
-        return int(cfg.step), int(cfg.step), 0.0, _NO_GUARD, 0.0
+        return int(cfg.step), int(cfg.step), 0.0, _NO_GUARD, 0.0, -1, _NO_GUARD
     # a cell guards once it is blocked by guard_frames more marking frames than clearing ones
     guard = (
         _NO_GUARD
@@ -587,7 +620,9 @@ def _rule(cfg: GridConfig) -> tuple[int, int, float, int, float]:
     )
     # a marking ray is guarded only when its near point lies more than guard_gap beyond the cell
     guard_gap = float(cfg.guard_margin) if cfg.guard == "all" else math.inf
-    return int(cfg.step), int(cfg.miss_step), float(cfg.clear_margin), guard, guard_gap
+    # the cells the guard and the floor bound keep: every cell, or only those not yet known
+    known = (-1, _NO_GUARD) if cfg.guarded_cells == "all" else (cfg.clear_threshold, cfg.blocked_threshold)
+    return int(cfg.step), int(cfg.miss_step), float(cfg.clear_margin), guard, guard_gap, *known
 
 
 def update(
@@ -666,6 +701,7 @@ def update(
             i = int(index[0])
             raise ValueError(f"{name}[{i}] = {float(shown[name][i])!r} {reason} (valid readings only)")
     bound = np.full(b.shape, np.inf)  # m along each ray beyond which it clears nothing
+    soft_bound = np.full(b.shape, np.inf)  # m beyond which it clears only known cells
     if cfg.update == "guarded" and cfg.floor_bound != "off" and floor_range is not None:
         floor = _column_array("floor_range", floor_range, b.shape)
         index = np.flatnonzero(ok & ~(floor >= 0))
@@ -675,7 +711,11 @@ def update(
                 f"floor_range[{i}] = {float(floor[i])!r} is negative or NaN (valid readings only)"
             )
         applies = ok if cfg.floor_bound == "all" else ok & (near > cfg.max_range)
-        bound = np.where(applies, floor, np.inf)
+        floor_bound = np.where(applies, floor, np.inf)
+        if cfg.guarded_cells == "all":
+            bound = floor_bound
+        else:
+            soft_bound = floor_bound
     if held is not None:
         hold = _column_array("held", held, b.shape).astype(bool) & ok
         if hold.any():
@@ -714,6 +754,7 @@ def update(
         far,
         ok,
         np.ascontiguousarray(bound),
+        np.ascontiguousarray(soft_bound),
         float(cfg.max_range),
         *_rule(cfg),
     )

@@ -87,12 +87,21 @@ def stereo_views(
 class Perceiver:
     """Images to planar maps for one rig (it holds the rig's warp tables, built once)."""
 
-    def __init__(self, rig: CameraRig, views: Views, config: StereoConfig) -> None:
+    def __init__(
+        self,
+        rig: CameraRig,
+        views: Views,
+        config: StereoConfig,
+        near_offset: float = stereo.PLANAR_NEAR_OFFSET,
+    ) -> None:
         if views not in VIEW_SETS:
             raise ValueError(f"views must be one of {sorted(VIEW_SETS)}, got {views!r}")
+        if not 0 < near_offset <= 0.5:
+            raise ValueError(f"near_offset must be in (0, 0.5] px, got {near_offset!r}")
         self.rig = rig
         self.views = views
         self.config = config
+        self.near_offset = near_offset  # px: the planar map's near edge (stereo.planar_map)
         self._tables = None if rig.calibration is None else calibration.warp_tables(rig.calibration)
 
     def rectified(self, images: Mapping[str, np.ndarray]) -> Mapping[str, np.ndarray]:
@@ -104,7 +113,7 @@ class Perceiver:
         rectified = self.rectified(images)
         reference, views = stereo_views(rectified, self.views, self.rig.view_offsets)
         result = stereo.match(reference, views, self.config, self.rig.geometry)
-        planar = stereo.planar_map(result, self.rig.geometry)
+        planar = stereo.planar_map(result, self.rig.geometry, near_offset=self.near_offset)
         if self.rig.optical_yaw != 0.0:
             # the planar map's bearings are about the optical axis; it points optical_yaw off forward
             planar = dataclasses.replace(planar, bearing=planar.bearing + self.rig.optical_yaw)

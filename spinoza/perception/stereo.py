@@ -93,6 +93,10 @@ MIN_BLANK_SAD = 1e-3
 INTEGER_SNAP = 1e-6
 # planar_map's min_support counts the pixels of a column within this many px of a disparity.
 PLANAR_SUPPORT_TOLERANCE = 0.5
+# px: a reading's near edge is at disparity d + this, the paper's integer interval; a sub-pixel
+# disparity is finer than that, and the near edge is where the ray stops clearing (README, "False free
+# cells": 0.25 thins the band marked in front of a surface)
+PLANAR_NEAR_OFFSET = 0.5
 # The Gaussian of the LoG is truncated at this many sigmas (cv2.GaussianBlur's own choice for float
 # images when given no kernel size is 4).
 LOG_TRUNCATE = 4.0
@@ -1149,6 +1153,7 @@ def planar_map(
     geometry: RigGeometry,
     min_support: int = PLANAR_MIN_SUPPORT,
     surface_spread: float | None = NEAREST_SURFACE_SPREAD,
+    near_offset: float = PLANAR_NEAR_OFFSET,
 ) -> PlanarMap:
     """The planar map (paper 3.3): per image column the nearest valid point, i.e. the largest valid
     disparity, with its bearing and horizontal range from the robot's centre and the range interval
@@ -1170,6 +1175,9 @@ def planar_map(
     support 3; with sub-pixel disparities 0.89 by the paper's rule, 0.92 with support 3 and 0.95 with
     support 3 and the median within 0.5 px, the defaults. The robot's loop therefore runs stereo with
     ``subpixel`` on (see ``spinoza.agent.AgentConfig``).
+
+    ``near_offset`` (px, in (0, 0.5]) puts the interval's near edge at ``range(d + near_offset)``;
+    0.5, the default, is the paper's interval.
     """
     disparity = np.ascontiguousarray(result.disparity, dtype=np.float32)
     if disparity.ndim != 2:
@@ -1178,6 +1186,8 @@ def planar_map(
         raise ValueError(f"min_support must be at least 1 pixel, got {min_support}")
     if surface_spread is not None and not surface_spread >= 0:
         raise ValueError(f"surface_spread must be >= 0 px or None, got {surface_spread}")
+    if not 0 < near_offset <= 0.5:
+        raise ValueError(f"near_offset must be in (0, 0.5] px, got {near_offset}")
     width = disparity.shape[1]
     chosen = np.empty(width, dtype=np.float32)
     row = np.empty(width, dtype=np.int64)
@@ -1193,7 +1203,7 @@ def planar_map(
     farthest, _ = _floor_farthest(geometry, *evidence, FLOOR_SUPPORT)
     seen, seen_bearing, edge = _floor_run(result, geometry, *evidence, FLOOR_GAP, FLOOR_SUPPORT)
     rng, bearing = _range_bearing(geometry, xs, ys, d)
-    near, _ = _range_bearing(geometry, xs, ys, d + 0.5)
+    near, _ = _range_bearing(geometry, xs, ys, d + near_offset)
     far, _ = _range_bearing(geometry, xs, ys, d - 0.5)
     return PlanarMap(
         disparity=np.where(valid, d, np.nan).astype(np.float32),
@@ -1361,6 +1371,31 @@ def _floor_run_kernel(reason, consistent, looks_down, gap, last, gapped):
                 if misses > gap:
                     gapped[col] = last[col] >= 0
                     break
+
+
+FLOOR_FOOT_ROWS = 6  # the lowest judged rows of each column that floor_foot counts
+
+
+def floor_foot(
+    result: StereoResult,
+    geometry: RigGeometry,
+    rows: int = FLOOR_FOOT_ROWS,
+    tolerance: float = FLOOR_TOLERANCE,
+) -> tuple[int, int]:
+    """How much of the floor at the image's foot the matcher saw as floor: over every column's lowest
+    ``rows`` rows that look down to the floor and were judged (not :attr:`Reason.BORDER` or
+    :attr:`Reason.VERTICAL`), the floor-consistent pixels (rejected as floor, winner within
+    ``tolerance`` px of the floor's disparity at their row) and all of them. A blank floor gives few
+    (its winners are noise); a textured one, seen past what stands on it, many."""
+    if rows < 1:
+        raise ValueError(f"rows must be at least 1, got {rows}")
+    d_floor, consistent, _ = _floor_evidence(result, geometry, tolerance)
+    looks = np.flatnonzero(np.isfinite(d_floor))
+    reason = result.reason[looks]
+    judged = (reason != REASON_BORDER) & (reason != REASON_VERTICAL)
+    from_bottom = np.cumsum(judged[::-1], axis=0)[::-1]  # judged rows at or below each row
+    lowest = judged & (from_bottom <= rows)
+    return int((lowest & consistent[looks]).sum()), int(lowest.sum())
 
 
 def _floor_disparity(geometry: RigGeometry, height: int) -> np.ndarray:
