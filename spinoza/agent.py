@@ -520,8 +520,7 @@ class Agent:
     def _turn_command(self, error: float, tolerance: float) -> Command:
         if abs(error) <= tolerance:
             return Command(0.0, 0.0)
-        cfg = self.stages.control
-        return Command(0.0, max(-cfg.max_turn, min(cfg.max_turn, cfg.turn_gain * error)))
+        return Command(0.0, control.turn_rate(error, self.stages.control))
 
     def _turn_towards(self, point: tuple[float, float]) -> Command:
         pose = self.T_odom_robot

@@ -151,13 +151,15 @@ def run(
                     events[cell].append((frames, int(previous[cell]), int(now[cell]), causes[k]))
         previous = now.copy()
     summary = monitor.summary(sim)
-    summary["false_free_depth"] = false_free_depth(agent.classes(), truth, res)
+    classes = agent.classes()
+    summary["false_free_depth"] = false_free_depth(classes, truth, res)
+    summary["near_offset"] = near_offset
     fields = (
         "update", "guard", "miss_step", "clear_margin", "floor_bound", "guarded_cells", "floor_clears",
     )  # fmt: skip
     summary["grid"] = {k: getattr(cfg, k) for k in fields}
     if attribute:
-        summary["attribution"] = _report(agent.classes(), truth, events, cfg.clear_threshold)
+        summary["attribution"] = _report(classes, truth, events, cfg.clear_threshold)
     return summary
 
 
@@ -261,7 +263,6 @@ def main() -> None:
     summary = run(
         args.world, args.seed, args.truth_sensor, _grid_config(args.grid), args.attribute, args.near_offset
     )
-    summary["near_offset"] = args.near_offset
     keep = (
         "scenario", "seed", "views", "grid", "near_offset", "mode", "explored_fraction", "map_accuracy",
         "false_free_cells", "false_free_depth", "false_obstacle_cells", "collisions", "sim_time",

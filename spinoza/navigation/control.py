@@ -100,6 +100,12 @@ def arc_keeps_clear(
     return bool(np.all(clearance >= min(minimum, float(clearance[0]))))
 
 
+def turn_rate(heading_error: float, config: ControlConfig) -> float:
+    """The turn rate (rad/s) that turns out ``heading_error`` (rad) on the spot: ``turn_gain`` times
+    it, within ``max_turn``."""
+    return max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
+
+
 def lookahead_point(pose: Pose2, path: np.ndarray, lookahead: float) -> tuple[float, float]:
     """The first point of ``path`` (float[N, 2], world m) at least ``lookahead`` from the robot,
     searching from the path point nearest the robot; the path's end if none."""
@@ -169,26 +175,24 @@ def follow(
     if len(path) == 0:
         return Command(0.0, 0.0, arrived=True)
     goal = path[-1]
-    if math.hypot(goal[0] - pose.x, goal[1] - pose.y) <= config.goal_tolerance:
+    to_end = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
+    if to_end <= config.goal_tolerance:
         return Command(0.0, 0.0, arrived=True)
     tx, ty = lookahead_point(pose, path, config.lookahead)
     heading_error = wrap_angle(math.atan2(ty - pose.y, tx - pose.x) - pose.theta)
     if abs(heading_error) > config.turn_in_place:
-        w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
-        return Command(0.0, w)
+        return Command(0.0, turn_rate(heading_error, config))
     # slow down near obstacles, stop inside the stopping distance; near the path's end the robot needs
     # only the way that is left plus the corridor margin (else a goal near a wall is never reached)
     needed = config.stop_distance
     if to_goal:  # the way left to arrive (within the goal tolerance), and the margin
-        to_arrive = math.hypot(goal[0] - pose.x, goal[1] - pose.y) - config.goal_tolerance
-        needed = min(needed, to_arrive + config.corridor_margin)
+        needed = min(needed, to_end - config.goal_tolerance + config.corridor_margin)
     if min(free_ahead, unseen_ahead) <= needed:
-        if not to_goal and math.hypot(goal[0] - pose.x, goal[1] - pose.y) <= needed + config.goal_tolerance:
+        if not to_goal and to_end <= needed + config.goal_tolerance:
             # a frontier's end the stop keeps the robot from is as good as reached: it looks from here
             # (else it stood for ever 0.13 m from one before a wall, `office` seed 1)
             return Command(0.0, 0.0, arrived=True)
-        w = max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error))
-        return Command(0.0, w, blocked=True, unseen=free_ahead > needed)
+        return Command(0.0, turn_rate(heading_error, config), blocked=True, unseen=free_ahead > needed)
     scale = min(
         1.0, (free_ahead - config.stop_distance) / max(config.slow_distance - config.stop_distance, 1e-9)
     )
@@ -206,4 +210,4 @@ def follow(
     if abs(heading_error) <= config.straight_error:
         slowest = ARC_SLOWDOWNS[-1]  # along the path: the planner's clearance holds, creep on
         return Command(v * slowest, w * slowest)
-    return Command(0.0, max(-config.max_turn, min(config.max_turn, config.turn_gain * heading_error)))
+    return Command(0.0, turn_rate(heading_error, config))

@@ -96,8 +96,7 @@ class Perceiver:
     ) -> None:
         if views not in VIEW_SETS:
             raise ValueError(f"views must be one of {sorted(VIEW_SETS)}, got {views!r}")
-        if not 0 < near_offset <= 0.5:
-            raise ValueError(f"near_offset must be in (0, 0.5] px, got {near_offset!r}")
+        stereo.require_near_offset(near_offset)  # at the edge: before the first frame
         self.rig = rig
         self.views = views
         self.config = config

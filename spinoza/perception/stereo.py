@@ -1148,6 +1148,12 @@ def _supported_max(disparity, min_support, tolerance, out_d, out_row):
                 break
 
 
+def require_near_offset(near_offset: float) -> None:
+    """ValueError unless ``near_offset`` (px, :func:`planar_map`) lies in (0, 0.5]."""
+    if not 0 < near_offset <= 0.5:
+        raise ValueError(f"near_offset must be in (0, 0.5] px, got {near_offset!r}")
+
+
 def planar_map(
     result: StereoResult,
     geometry: RigGeometry,
@@ -1186,8 +1192,7 @@ def planar_map(
         raise ValueError(f"min_support must be at least 1 pixel, got {min_support}")
     if surface_spread is not None and not surface_spread >= 0:
         raise ValueError(f"surface_spread must be >= 0 px or None, got {surface_spread}")
-    if not 0 < near_offset <= 0.5:
-        raise ValueError(f"near_offset must be in (0, 0.5] px, got {near_offset}")
+    require_near_offset(near_offset)
     width = disparity.shape[1]
     chosen = np.empty(width, dtype=np.float32)
     row = np.empty(width, dtype=np.int64)
