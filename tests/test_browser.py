@@ -283,6 +283,8 @@ def test_the_walkers_are_drawn_where_the_simulation_has_them_and_follow_them(ser
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         page = open_dashboard(browser, server, "people")
+        # the robot's tracks of the walkers are drawn over them; this test is of the truth's walkers
+        page.uncheck("#show-tracks")
         explore_then_pause(server, 8.0)
         seen = []
         for shot in (WEB / "people.png", ARTIFACTS / "people_later.png"):
@@ -432,6 +434,13 @@ def draws_a_state_s_track(page: Any, size: tuple[float, float]) -> None:
     ]
     assert all(near(x, y) for x, y in ring), f"the track's ring is missing (see {shot})"
     assert near(centre[0] + 1.0, centre[1]) and near(*end), f"the predicted path is missing (see {shot})"
+    # the legend's checkbox hides the tracks, and shows them again
+    page.uncheck("#show-tracks")
+    page.wait_for_timeout(300)
+    page.screenshot(path=str(shot))
+    image = cv2.imread(str(shot))
+    assert not any(near(x, y) for x, y in [*ring, end]), f"tracks drawn though hidden (see {shot})"
+    page.check("#show-tracks")
     assert not near(centre[0], centre[1] + 1.0), f"track colour away from the track (see {shot})"
 
 

@@ -412,7 +412,7 @@
         mapCtx.stroke();
       }
       if (truth) drawMovers();
-      drawTracks(state.tracks || []);
+      if ($("show-tracks").checked) drawTracks(state.tracks || []);
       if (state.pose) {
         const p = state.pose;
         const [rx, ry] = toCanvas(p.x, p.y);
@@ -880,6 +880,7 @@
   window.setInterval(refreshImages, IMAGES_MS);
   window.setInterval(renderStatus, 1000);  // a notice expires even when the state does not change
   $("show-truth").addEventListener("change", requestDraw);
+  $("show-tracks").addEventListener("change", requestDraw);
   // for tests: the status line's wording, what the map last drew of the true world, the last state,
   // and drawing a given state (as if the stream had sent it)
   window.spinozaDashboard = {
