@@ -221,6 +221,32 @@ def test_driving_into_a_standing_mover_is_the_robots_fault() -> None:
     assert world.collisions_caused_by_robot == 1
 
 
+def test_a_walker_shoving_a_standing_robot_into_another_is_not_the_robots_fault() -> None:
+    # the first walker pushes the robot (start (1, 2), radius 0.2) west into the second, who stands:
+    # the robot's body then closes in on the second at the walker's speed, its drive does not
+    pusher = {"shape": {"type": "circle", "radius": 0.25}, "path": [[2.0, 2.0], [0.9, 2.0]], "speed": 0.5}
+    stander = {"shape": {"type": "circle", "radius": 0.25}, "path": [[0.45, 2.0]], "speed": 0.0}
+    world = room(robot={"start": [1.2, 2.0, 0.0]}, movers=[pusher, stander])
+    drive(world, 0.0, 0.0, 3.0)
+    assert world.collisions_movers >= 2  # (the squeezed robot's contacts may begin more than once)
+    assert world.collisions_caused_by_robot == 0
+
+
+def test_a_walker_shoving_a_standing_robot_into_a_wall_is_not_the_robots_fault() -> None:
+    pusher = {"shape": {"type": "circle", "radius": 0.25}, "path": [[1.2, 2.0], [0.1, 2.0]], "speed": 0.5}
+    world = room(robot={"start": [0.5, 2.0, 0.0]}, movers=[pusher])
+    drive(world, 0.0, 0.0, 3.0)
+    assert world.collisions_static == 1
+    assert world.collisions_caused_by_robot == 0
+
+
+def test_driving_into_a_wall_is_the_robots_fault() -> None:
+    world = room()
+    drive(world, 0.5, 0.0, 14.0)
+    assert world.collisions_static == 1
+    assert world.collisions_caused_by_robot == 1
+
+
 def _walker(**fields: object) -> dict[str, object]:
     return {
         "shape": {"type": "circle", "radius": 0.25},

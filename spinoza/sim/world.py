@@ -11,9 +11,12 @@ Decisions written down here:
 * The robot is a dynamic, frictionless circle driven by the commanded unicycle velocity (clamped to the
   limits and to bounded accelerations) through velocity joints, so pymunk resolves contacts properly.
 * A collision is the start of a contact between the robot and any wall, obstacle or mover; it is
-  counted once per contact, separately for static geometry and movers. The robot caused it when it
-  hit something static, or closed in on the mover faster than the mover on it (and faster than
-  :data:`ROBOT_CAUSED_SPEED`) at contact.
+  counted once per contact, separately for static geometry and movers. The robot caused it when its
+  own drive (the commanded-and-limited velocity its wheels give it, not the velocity of its body)
+  closed in on the other thing faster than :data:`ROBOT_CAUSED_SPEED` and faster than that thing
+  closed in on it (walls and obstacles never do). A walker that shoves a standing robot into a wall
+  or into another walker gives the robot's body a velocity, but the robot did not move by its own
+  motion: those contacts are the walker's.
 * Movers are kinematic bodies walking their waypoints at constant speed; ``loop`` closes the path,
   otherwise they walk back and forth. A mover with ``start_after`` or ``pauses`` walks a timetable
   (:func:`_timetable`): it stands at ``path[0]`` until ``start_after``, then repeats rounds of
@@ -236,7 +239,7 @@ class World:
         self.time = 0.0
         self.collisions_static = 0
         self.collisions_movers = 0
-        self.collisions_caused_by_robot = 0  # static contacts and mover contacts the robot drove into
+        self.collisions_caused_by_robot = 0  # contacts the robot's own drive closed in on
         self.static_version = 0
         self.world_token = next(_WORLD_TOKENS)
         self._solids_cache: tuple[int, tuple[Solid, ...]] | None = None
@@ -292,22 +295,36 @@ class World:
     # -- collisions -------------------------------------------------------------------------------
     def _count_static(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         self.collisions_static += 1
-        self.collisions_caused_by_robot += 1
+        if self._drive_closing(arbiter) > ROBOT_CAUSED_SPEED:
+            self.collisions_caused_by_robot += 1
 
     def _count_mover(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         self.collisions_movers += 1
-        # who caused it: the robot, if it was closing in on the mover faster than the mover on it (and
-        # faster than the drift a contact can have); a robot that is walked into did not
         robot_body = self._robot
         mover_body = next(b for b in arbiter.bodies if b is not robot_body)
-        towards = mover_body.position - robot_body.position
-        distance = towards.length
-        if distance > 0:
-            normal = towards / distance
-            robot_closing = robot_body.velocity.dot(normal)
-            mover_closing = -mover_body.velocity.dot(normal)
-            if robot_closing > ROBOT_CAUSED_SPEED and robot_closing > mover_closing:
-                self.collisions_caused_by_robot += 1
+        normal = self._contact_normal(arbiter)
+        robot_closing = self._drive_closing(arbiter)
+        mover_closing = -mover_body.velocity.dot(normal)
+        if robot_closing > ROBOT_CAUSED_SPEED and robot_closing > mover_closing:
+            self.collisions_caused_by_robot += 1
+
+    def _contact_normal(self, arbiter: pymunk.Arbiter) -> pymunk.Vec2d:
+        """The unit vector from the robot's centre towards a contact's first point."""
+        centre = self._robot.position
+        points = arbiter.contact_point_set.points
+        if points:
+            towards = points[0].point_a - centre
+            if towards.length < 1e-9:
+                towards = points[0].point_b - centre
+        else:  # (pymunk gives a begun contact its points; the other body's centre is the fallback)
+            other = next(b for b in arbiter.bodies if b is not self._robot)
+            towards = other.position - centre
+        return towards / towards.length if towards.length > 0 else pymunk.Vec2d(0.0, 0.0)
+
+    def _drive_closing(self, arbiter: pymunk.Arbiter) -> float:
+        """m/s: how fast the robot's own drive closes in on a contact (the control body's velocity,
+        which the wheels give; a shove by a walker moves the body, not the drive)."""
+        return float(self._control.velocity.dot(self._contact_normal(arbiter)))
 
     def contact_bearings(self) -> list[float]:
         """The robot's bump ring: the directions (rad, world frame, from the robot's centre) of every
