@@ -205,10 +205,10 @@ def test_rearranged_is_explored_while_its_furniture_moves_and_sees_every_change(
 @pytest.mark.xfail(
     strict=True,
     reason="measured on the scenario's seed with the defaults (README, 'A world that changes'): the "
-    "crate dropped at 90 s took up to 14 frames in view to be blocked, the other changes at most 3-6 "
-    "(a cell of the first move still wrong after 4, one of the table's after 6); final map accuracy "
-    "0.939, 573 false free cells, most of them in changed places no view reached (the crate's inside, "
-    "furniture moved onto floor the robot had seen clear)",
+    "chair moved at 100 s took up to 7 frames in view to be right, the other changes at most 3-6 "
+    "(a cell of the first move still wrong after 4, one of the table's and one of the crate's after "
+    "6); final map accuracy 0.939, 565 false free cells, most of them in changed places no view "
+    "reached (the crate's inside, furniture moved onto floor the robot had seen clear)",
 )
 def test_rearranged_map_takes_each_change_within_6_frames_in_view_and_ends_accurate(
     rearranged: tuple[Simulation, dict[str, Any]],
