@@ -10,6 +10,7 @@ import json
 import math
 import os
 import re
+import warnings
 from pathlib import Path
 from typing import Any, get_args
 
@@ -205,6 +206,17 @@ def test_world_with_too_many_grid_cells() -> None:
     assert message == (
         "bad.json: size: the world needs 625000000 grid cells at 0.01 m, "
         f"more than the limit of {MAX_GRID_CELLS}"
+    )
+
+
+def test_a_coordinate_beyond_the_bound_is_refused_before_any_geometry() -> None:
+    # 1e300 squared overflows: the polygon's area and crossing tests must never see it
+    huge = {"type": "polygon", "points": [[4, 4], [1e300, 4], [5, 6]]}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        message = refused(world(obstacles=[huge]))
+    assert message == (
+        "bad.json: obstacles[0].points[1][0]: Input should be less than or equal to 10000 (got 1e+300)"
     )
 
 

@@ -31,7 +31,8 @@ Decisions beyond DESIGN 4, written down here:
   adds beyond :data:`MAX_OBSTACLES`. How they are applied (and what happens to a later one that
   would land on the robot wherever it then is) is :mod:`spinoza.simulation`'s.
 * ``robot.odometry_noise`` is ``[sigma_translation per metre, sigma_rotation per radian]``.
-* Limits: :data:`MAX_WORLD_SIDE` metres per side, :data:`MAX_GRID_CELLS` grid cells,
+* Limits: :data:`MAX_WORLD_SIDE` metres per side, coordinates within :data:`MAX_COORDINATE` m of
+  the origin, :data:`MAX_GRID_CELLS` grid cells,
   :data:`MAX_OBSTACLES` obstacles, :data:`MAX_MOVERS` movers, :data:`MAX_WALL_SEGMENTS` wall segments,
   :data:`MAX_EVENTS` events, :data:`MAX_PAUSE` s for a start delay or a pause;
   a scenario file is a regular file of at most :data:`MAX_SCENARIO_BYTES` bytes, nested at most
@@ -57,6 +58,9 @@ from spinoza import geometry
 from spinoza.validation import format_validation_error
 
 MAX_WORLD_SIDE = 250.0
+# m: the most any coordinate may be from the origin, far beyond any world's side, so that the
+# validators' areas and cross products (squares of coordinates) stay finite
+MAX_COORDINATE = 1e4
 MAX_GRID_CELLS = 4096 * 4096
 MAX_OBSTACLES = 2000
 MAX_MOVERS = 100
@@ -90,7 +94,8 @@ TextureName = Literal[
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 Unit = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
-Point2 = tuple[Finite, Finite]
+Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE, allow_inf_nan=False)]
+Point2 = tuple[Coordinate, Coordinate]
 Height = Annotated[float, Field(gt=0, le=MAX_HEIGHT, allow_inf_nan=False)]
 Side = Annotated[float, Field(gt=0, le=MAX_OBSTACLE_SIDE, allow_inf_nan=False)]
 
