@@ -395,8 +395,7 @@ class Agent:
             self.tracks = tracking.update(self.tracks, detections, observation.time, pose, len(ok), tracker)
             held = self.tracks.readings_held
         floor_range: np.ndarray | None = planar.floor_range
-        bounded = self.stages.grid.update == "guarded" and self.stages.grid.floor_bound != "off"
-        if bounded and self.last.stereo is not None:
+        if self.stages.grid.bounds_floor and self.last.stereo is not None:
             floor, judged = stereo.floor_foot(self.last.stereo, self.perceiver.rig.geometry)
             self.floor_foot = (self.floor_foot[0] + floor, self.floor_foot[1] + judged)
             if not self._floor_textured():

@@ -131,9 +131,9 @@ UPDATE_RULES: Final = ("paper", "guarded")
 Guard = Literal["off", "beyond_range", "all"]
 GUARDS: Final = ("off", "beyond_range", "all")
 FloorBound = Literal["off", "beyond_range", "all"]
+FLOOR_BOUNDS: Final = ("off", "beyond_range", "all")
 GuardedCells = Literal["all", "unknown"]
 GUARDED_CELLS: Final = ("all", "unknown")
-FLOOR_BOUNDS: Final = ("off", "beyond_range", "all")
 _NO_GUARD: Final = VALUE_MAX + 1  # a guard value no cell reaches: rays clear through everything
 
 
@@ -216,6 +216,11 @@ class GridConfig:
     guard_margin: float = 0.0
     guarded_cells: GuardedCells = "all"
     floor_clears: bool = False
+
+    @property
+    def bounds_floor(self) -> bool:
+        """Whether :func:`update` bounds rays by the floor seen (the guarded rule with a floor bound)."""
+        return self.update == "guarded" and self.floor_bound != "off"
 
     def __post_init__(self) -> None:
         if self.floor_bound not in FLOOR_BOUNDS:
@@ -702,7 +707,7 @@ def update(
             raise ValueError(f"{name}[{i}] = {float(shown[name][i])!r} {reason} (valid readings only)")
     bound = np.full(b.shape, np.inf)  # m along each ray beyond which it clears nothing
     soft_bound = np.full(b.shape, np.inf)  # m beyond which it clears only known cells
-    if cfg.update == "guarded" and cfg.floor_bound != "off" and floor_range is not None:
+    if cfg.bounds_floor and floor_range is not None:
         floor = _column_array("floor_range", floor_range, b.shape)
         index = np.flatnonzero(ok & ~(floor >= 0))
         if index.size:

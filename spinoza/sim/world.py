@@ -295,7 +295,7 @@ class World:
     # -- collisions -------------------------------------------------------------------------------
     def _count_static(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         self.collisions_static += 1
-        if self._drive_closing(arbiter) > ROBOT_CAUSED_SPEED:
+        if self._drive_closing(self._contact_normal(arbiter)) > ROBOT_CAUSED_SPEED:
             self.collisions_caused_by_robot += 1
 
     def _count_mover(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
@@ -303,7 +303,7 @@ class World:
         robot_body = self._robot
         mover_body = next(b for b in arbiter.bodies if b is not robot_body)
         normal = self._contact_normal(arbiter)
-        robot_closing = self._drive_closing(arbiter)
+        robot_closing = self._drive_closing(normal)
         mover_closing = -mover_body.velocity.dot(normal)
         if robot_closing > ROBOT_CAUSED_SPEED and robot_closing > mover_closing:
             self.collisions_caused_by_robot += 1
@@ -321,10 +321,11 @@ class World:
             towards = other.position - centre
         return towards / towards.length if towards.length > 0 else pymunk.Vec2d(0.0, 0.0)
 
-    def _drive_closing(self, arbiter: pymunk.Arbiter) -> float:
-        """m/s: how fast the robot's own drive closes in on a contact (the control body's velocity,
-        which the wheels give; a shove by a walker moves the body, not the drive)."""
-        return float(self._control.velocity.dot(self._contact_normal(arbiter)))
+    def _drive_closing(self, normal: pymunk.Vec2d) -> float:
+        """m/s: how fast the robot's own drive closes in along ``normal`` (:meth:`_contact_normal`):
+        the control body's velocity, which the wheels give; a shove by a walker moves the body, not
+        the drive."""
+        return float(self._control.velocity.dot(normal))
 
     def contact_bearings(self) -> list[float]:
         """The robot's bump ring: the directions (rad, world frame, from the robot's centre) of every
