@@ -45,7 +45,7 @@ from spinoza.geometry import Pose2, wrap_angle
 from spinoza.perception import calibration
 from spinoza.perception.frames import CameraRig, RangeScan
 from spinoza.perception.stereo import RigGeometry
-from spinoza.sim.odometry import WheelOdometry
+from spinoza.sim.odometry import WheelOdometry, unicycle_increment
 from spinoza.sim.render import Renderer, Rig, RigConfig, RigFrame, make_rig
 from spinoza.sim.scenario import AddEvent, EventSpec, MoveEvent, Scenario
 from spinoza.sim.world import DT_DEFAULT, EditError, UnknownObstacleError, World
@@ -194,7 +194,7 @@ class Simulation:
             max_speed=scenario.robot.max_speed,
             rig=camera_rig,
         )
-        self.odometry = WheelOdometry(scenario.robot.odometry_noise, self.rng)
+        self.odometry = WheelOdometry(scenario.robot.odometry_model, self.rng)
         self._T_prev = start
         self.steps = 0
         self.distance_travelled = 0.0
@@ -221,6 +221,15 @@ class Simulation:
         self.wall_time += time.perf_counter() - t0
         return observation
 
+    def _slipping_drive(self, world: World) -> Pose2 | None:
+        """The motion the drive gave the wheels over the last period (robot frame) while the robot
+        touches something, for the odometry's slip; None when it touches nothing (or the model has
+        no slip: the contact query is skipped)."""
+        if not self.odometry.model.slip or not world.contact_bearings():
+            return None
+        v, w = world.robot_velocity()
+        return unicycle_increment(v, w, self.config.dt)
+
     def advance(self, command: Command, timed: bool = True) -> Observation:
         """Apply ``command`` for one control period; the observation of the new state."""
         world = self._require_world()
@@ -229,7 +238,7 @@ class Simulation:
         self._apply_due_events()
         true_pose = world.robot_pose()
         self.distance_travelled += math.hypot(true_pose.x - self._T_prev.x, true_pose.y - self._T_prev.y)
-        increment = self.odometry.increment(self._T_prev, true_pose)
+        increment = self.odometry.increment(self._T_prev, true_pose, self._slipping_drive(world))
         self._T_prev = true_pose
         self.min_clearance = min(
             self.min_clearance, world.clearance((true_pose.x, true_pose.y)) - world.robot_radius

@@ -30,7 +30,9 @@ Decisions beyond DESIGN 4, written down here:
   an event at time 0 that would land on the robot's start, more than :data:`MAX_EVENTS` events, or
   adds beyond :data:`MAX_OBSTACLES`. How they are applied (and what happens to a later one that
   would land on the robot wherever it then is) is :mod:`spinoza.simulation`'s.
-* ``robot.odometry_noise`` is ``[sigma_translation per metre, sigma_rotation per radian]``.
+* ``robot.odometry`` is the wheel odometry's error model (:class:`OdometrySpec`; ``"ideal"``, the
+  default, or ``"realistic"``, :data:`REALISTIC_ODOMETRY`); ``robot.odometry_noise``
+  ``[sigma_translation per metre, sigma_rotation per radian]`` its older spelling (one or the other).
 * Limits: :data:`MAX_WORLD_SIDE` metres per side, coordinates within :data:`MAX_COORDINATE` m of
   the origin, :data:`MAX_GRID_CELLS` grid cells,
   :data:`MAX_OBSTACLES` obstacles, :data:`MAX_MOVERS` movers, :data:`MAX_WALL_SEGMENTS` wall segments,
@@ -130,7 +132,93 @@ class _Textured(_Model):
         return _texture(value)
 
 
+# a random error's sigma after one metre driven or one radian turned (its variance grows with the
+# distance or the angle); at most 1 m or rad
+PerUnit = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
+# a systematic error, a fraction (UMBmark's E_d - 1 and E_b - 1): at most 10 %
+Systematic = Annotated[float, Field(ge=-0.1, le=0.1, allow_inf_nan=False)]
+
+
+class OdometrySpec(_Model):
+    """``robot.odometry``: the wheel odometry's errors (:mod:`spinoza.sim.odometry`).
+
+    ``model``: ``"ideal"`` reports the true motion (the paper's assumption; every other field must
+    then be 0) or ``"drift"``. Random errors, their variance proportional to the distance driven
+    (or the angle turned), so the sigma after ``d`` metres is ``sigma * sqrt(d)`` whatever the
+    control rate: ``translation`` (m along the way after 1 m), ``lateral`` (m across it after 1 m),
+    ``rotation_per_metre`` (rad of heading after 1 m driven), ``rotation_per_radian`` (rad after
+    1 rad turned). Systematic errors (Borenstein and Feng's UMBmark terms): ``wheel_mismatch``, the
+    right wheel's diameter over the left's less 1 (E_d - 1), and ``wheelbase_error``, the true
+    wheelbase over the nominal ``wheelbase`` (m) less 1 (E_b - 1). ``slip``: while the robot touches
+    something its wheels report the motion the drive gave them, not the body's.
+    """
+
+    model: Literal["ideal", "drift"] = "ideal"
+    translation: PerUnit = 0.0
+    lateral: PerUnit = 0.0
+    rotation_per_metre: PerUnit = 0.0
+    rotation_per_radian: PerUnit = 0.0
+    wheel_mismatch: Systematic = 0.0
+    wheelbase_error: Systematic = 0.0
+    wheelbase: Annotated[float, Field(gt=0, le=4.0, allow_inf_nan=False)] = 0.34
+    slip: bool = False
+
+    @model_validator(mode="after")
+    def _ideal_has_no_errors(self) -> OdometrySpec:
+        if self.model == "ideal":
+            errors = [name for name in _ODOMETRY_ERRORS if getattr(self, name)]
+            if errors:
+                raise ValueError(
+                    f"an ideal odometry has no errors, but {', '.join(errors)} given (use model 'drift')"
+                )
+        return self
+
+    @property
+    def ideal(self) -> bool:
+        return self.model == "ideal"
+
+
+_ODOMETRY_ERRORS = (
+    "translation",
+    "lateral",
+    "rotation_per_metre",
+    "rotation_per_radian",
+    "wheel_mismatch",
+    "wheelbase_error",
+    "slip",
+)
+
+# `"odometry": "realistic"`: a well-kept indoor differential-drive base: 2 % of the distance and
+# 2 degrees per metre random (sigma after 1 m), 1 % lateral, 1 % of the angle turned, and a 0.5 %
+# wheel mismatch with a 0.5 % wheelbase error (UMBmark's systematic terms; README, "Odometry")
+REALISTIC_ODOMETRY = OdometrySpec(
+    model="drift",
+    translation=0.02,
+    lateral=0.01,
+    rotation_per_metre=math.radians(2.0),
+    rotation_per_radian=0.01,
+    wheel_mismatch=0.005,
+    wheelbase_error=0.005,
+    slip=True,
+)
+
+
+def _odometry(value: Any) -> Any:
+    if value == "ideal":
+        return OdometrySpec()
+    if value == "realistic":
+        return REALISTIC_ODOMETRY
+    if isinstance(value, str):
+        raise ValueError(f"odometry must be 'ideal', 'realistic' or an object, not {value!r}")
+    return value
+
+
 class RobotSpec(_Model):
+    """``odometry``: the wheel odometry's error model (:class:`OdometrySpec`, or ``"ideal"`` /
+    ``"realistic"``); ``odometry_noise`` ``[sigma per metre, sigma per radian]`` is its older
+    spelling, the model ``drift`` with ``translation`` and ``rotation_per_radian`` (give one of the
+    two, not both)."""
+
     start: tuple[Finite, Finite, Finite] = (1.0, 1.0, 0.0)
     radius: Annotated[float, Field(gt=0, le=2.0, allow_inf_nan=False)] = 0.2
     max_speed: Annotated[float, Field(gt=0, le=2.0, allow_inf_nan=False)] = 0.5
@@ -138,6 +226,26 @@ class RobotSpec(_Model):
         Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)],
         Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)],
     ] = (0.0, 0.0)
+    odometry: OdometrySpec = OdometrySpec()
+
+    @field_validator("odometry", mode="before")
+    @classmethod
+    def _named_odometry(cls, value: Any) -> Any:
+        return _odometry(value)
+
+    @model_validator(mode="after")
+    def _one_odometry(self) -> RobotSpec:
+        if any(self.odometry_noise) and not self.odometry.ideal:
+            raise ValueError("give robot.odometry or robot.odometry_noise, not both")
+        return self
+
+    @property
+    def odometry_model(self) -> OdometrySpec:
+        """The odometry's error model, ``odometry_noise`` read as its ``drift`` equivalent."""
+        translation, rotation = self.odometry_noise
+        if translation or rotation:
+            return OdometrySpec(model="drift", translation=translation, rotation_per_radian=rotation)
+        return self.odometry
 
 
 class FloorSpec(_Textured):
