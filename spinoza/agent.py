@@ -35,10 +35,11 @@ from spinoza.mapping import grid, tracking
 from spinoza.mapping.costmap import CostmapConfig, ShortTermLayer
 from spinoza.mapping.grid import GridConfig, OccupancyGrid
 from spinoza.mapping.tracking import TrackerConfig, Tracks
-from spinoza.navigation import control, planning, yielding
+from spinoza.navigation import control, looking, planning, yielding
 from spinoza.navigation.control import Command, ControlConfig
 from spinoza.navigation.explore import LOOK_HEADING_TOLERANCE, ExplorationStep, Explorer
 from spinoza.navigation.goto import GoalNavigator, GotoConfig, Unreachable, travel_multiplier
+from spinoza.navigation.looking import LastInView, LookConfig, Lookout
 from spinoza.navigation.yielding import YieldConfig
 from spinoza.perception import stereo
 from spinoza.perception.frames import CameraRig, Perceiver, Perception, RangeScan, Views, planar_from_scan
@@ -167,6 +168,15 @@ class AgentConfig:
     # the planner routes around where moving tracks are predicted to be over PREDICTION_TIMES (their
     # discs in the costmap's short-term layer); off: README, "Moving things"
     plan_around_tracks: bool = False
+    # columns: a run of at least this many columns that see neither a surface nor the floor
+    # (stereo.blind_columns) puts readings at the rig's nearest range along them into the short-term
+    # layer: something stands nearer than stereo reaches (0: off; 25 measured, README "Moving
+    # things": alone it moved the walker contacts between seeds, 10 on 6 seeds against 10 on 8)
+    blind_run: int = 0
+    # before driving forward, turn to look at the cells the arc closes in on that were not in view for
+    # a while (spinoza.navigation.looking; None: off; with blind_run 25, 3 walker contacts on 40
+    # seeds against 10, at about 1.5x the time, and `stripes` unfinished: README "Moving things")
+    looking: LookConfig | None = None
 
 
 @dataclass(frozen=True)
@@ -196,6 +206,10 @@ class StageConfigs:
     @classmethod
     def derive(cls, config: AgentConfig, spec: RobotSpec) -> StageConfigs:
         """ValueError naming the parameter when the combination is invalid."""
+        if not (isinstance(config.blind_run, int) and config.blind_run >= 0):
+            raise ValueError(
+                f"AgentConfig.blind_run must be a whole number of columns >= 0, not {config.blind_run!r}"
+            )
         rate = config.floor_texture_rate
         if not 0.0 <= rate <= 1.0:
             raise ValueError(f"AgentConfig.floor_texture_rate must be a share in [0, 1], not {rate!r}")
@@ -252,6 +266,7 @@ class Agent:
         self.floor_foot = (0, 0)  # (floor pixels, judged pixels) at the images' foot so far
         self.yielding_time = 0.0  # s spent yielding to a track
         self._yielded_at: float | None = None  # the time of the last command, if it yielded
+        self.lookout = self._new_lookout()
 
     def act(self, observation: Observation) -> Command:
         """One control period: :meth:`observe`, then :meth:`command`."""
@@ -323,6 +338,8 @@ class Agent:
             self.stages = stages
             self.perceiver = perceiver
             self.explorer.config = stages.planner
+            if self.lookout is None or self.lookout.config != config.looking:
+                self.lookout = self._new_lookout()
             if self.navigator is not None:
                 self.navigator.config = stages.goto
 
@@ -355,6 +372,18 @@ class Agent:
         return self.explorer.step
 
     # -- internals -----------------------------------------------------------------------------------
+    def _new_lookout(self) -> Lookout | None:
+        if self.config.looking is None:
+            return None
+        return Lookout(
+            self.config.looking, LastInView.never(self.grid.shape, self.grid.resolution, self.grid.origin)
+        )
+
+    @property
+    def looking_time(self) -> float:
+        """s the robot spent turning to look before driving (0 with looking off)."""
+        return 0.0 if self.lookout is None else self.lookout.looking_time
+
     def _require_spec(self) -> RobotSpec:
         if self.spec is None:
             raise RuntimeError("call reset(spec) first")
@@ -418,6 +447,8 @@ class Agent:
         if tracker is not None:
             self.seen_free = tracking.count_seen_free(self.seen_free, before.values, self.grid.values)
         readings = points[ok]
+        if observation.images is not None and self.config.blind_run > 0:
+            readings = np.concatenate([readings, self._blind_readings(planar, pose)])
         keep = self.stages.costmap.short_term_keep
         remembered = self.costmap.short_term
         seen = costmaps.seen_again(
@@ -428,11 +459,35 @@ class Agent:
             SEEN_AGAIN_ANGLE,
             SEEN_AGAIN_RANGE,
         )
-        short_term = remembered.add(readings, observation.time, keep, seen)
+        out_of_view, keep_out_of_view = None, 0.0
+        lookout = self.lookout
+        if lookout is not None:
+            _, bearings = stereo.column_bearings(self.perceiver.rig.geometry, len(planar.valid), 1.0)
+            lookout.see(
+                pose, (float(bearings.min()), float(bearings.max())), observation.time, self.tracks.tracks
+            )
+            if lookout.wary(pose, observation.time):
+                # beside the view nothing can see a reading's place again: remembered until the look
+                # would turn to see it (spinoza.navigation.looking)
+                out_of_view = ~looking.in_view(remembered.points, pose, lookout.view)
+                keep_out_of_view = lookout.config.max_age
+        short_term = remembered.add(readings, observation.time, keep, seen, out_of_view, keep_out_of_view)
         if tracker is not None:
             short_term = short_term.with_predicted(self._predicted_discs(pose, observation.time))
         self.costmap = costmaps.build(self.grid, self.stages.grid, short_term, self.stages.costmap)
         self.frames += 1
+
+    def _blind_readings(self, planar: stereo.PlanarMap, pose: Pose2) -> np.ndarray:
+        """float64[K, 2] (m, odom frame): a point at the rig's nearest range along each blind column
+        (:func:`stereo.blind_columns`)."""
+        blind = stereo.blind_columns(planar, self.config.blind_run)
+        if not blind.any():
+            return np.zeros((0, 2))
+        rng, bearing = stereo.column_bearings(
+            self.perceiver.rig.geometry, len(blind), self.config.stereo.disparities - 0.5
+        )
+        heading = pose.theta + bearing[blind]
+        return np.column_stack([pose.x + rng[blind] * np.cos(heading), pose.y + rng[blind] * np.sin(heading)])
 
     def _predicted_discs(self, pose: Pose2, now: float) -> np.ndarray:
         """The moving tracks' predicted discs (:func:`tracking.predicted_discs`), less those that
@@ -505,6 +560,20 @@ class Agent:
                 self.yielding_time += self.time - self._yielded_at
             self._yielded_at = self.time if verdict.yielding else None
             command = verdict.command
+            yielded = verdict.yielding
+        else:
+            yielded = False
+        if self.lookout is not None and not command.arrived and not yielded:
+            error = control.path_heading_error(pose, self.path_world, self.stages.control)
+            command = self.lookout.guard(
+                command,
+                pose,
+                self.time,
+                self.stages.control.robot_radius,
+                self.costmap.blocked,
+                error,
+                self.stages.control,
+            )
         if command.arrived:
             if self.mode == Mode.GOTO and self.approaching and self.goal is not None:
                 return self._turn_towards(self.goal)  # as near as the map lets it: look at the goal

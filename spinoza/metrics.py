@@ -443,6 +443,7 @@ class Monitor:
             "min_clearance": round(sim.min_clearance, 4),
             "min_walker_clearance": round(sim.min_mover_clearance, 4) if scenario.movers else None,
             "yielding_time": round(agent.yielding_time, 2),
+            "looking_time": round(agent.looking_time, 2),
             "frames": agent.frames,
             "unknown_left": report.as_dict() if report is not None else None,
             "events": [record.as_dict() for record in sim.event_log],

@@ -86,6 +86,16 @@ def test_short_term_readings_expire_after_their_keep_time() -> None:
     assert newest_only.points.size == 0
 
 
+def test_a_reading_out_of_view_lives_its_longer_keep_time() -> None:
+    layer = ShortTermLayer().add(np.array([[1.5, 1.5], [2.5, 1.5]]), 0.0, keep=1.0)
+    beside = np.array([True, False])  # the first is out of the view
+    kept = layer.add(np.zeros((0, 2)), 3.0, 1.0, None, beside, 4.0)
+    assert kept.points.tolist() == [[1.5, 1.5]]
+    assert len(layer.add(np.zeros((0, 2)), 4.5, 1.0, None, beside, 4.0).points) == 0
+    # a shorter keep out of view changes nothing
+    assert len(layer.add(np.zeros((0, 2)), 3.0, 1.0, None, beside, 0.5).points) == 0
+
+
 def test_marked_short_term_readings_block_their_cells() -> None:
     layer = ShortTermLayer().add(np.array([[3.5, 1.5]]), 0.0, keep=0.0)
     grid = occupancy(["....?", ".....", "....."])

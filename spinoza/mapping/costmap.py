@@ -91,12 +91,22 @@ class ShortTermLayer:
         return replace(self, predicted=np.asarray(discs, dtype=float).reshape(-1, 3))
 
     def add(
-        self, points: np.ndarray, stamp: float, keep: float, seen: np.ndarray | None = None
+        self,
+        points: np.ndarray,
+        stamp: float,
+        keep: float,
+        seen: np.ndarray | None = None,
+        out_of_view: np.ndarray | None = None,
+        keep_out_of_view: float = 0.0,
     ) -> ShortTermLayer:
         """This layer with ``points`` (float[K, 2], odometry frame) seen at ``stamp`` added, and every
         older reading dropped that is older than ``stamp - keep`` or marked in ``seen`` (bool[N], one
-        per reading of this layer: the new frame saw its place again, see :func:`seen_again`)."""
+        per reading of this layer: the new frame saw its place again, see :func:`seen_again`); a
+        reading marked in ``out_of_view`` (bool[N]: outside the view, where no frame can see its place
+        again) lives up to ``keep_out_of_view`` (s) when that is longer."""
         alive = self.stamps >= stamp - keep
+        if out_of_view is not None:
+            alive |= out_of_view & (self.stamps >= stamp - keep_out_of_view)
         if seen is not None:
             alive &= ~seen
         return ShortTermLayer(

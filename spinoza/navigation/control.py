@@ -117,6 +117,12 @@ def lookahead_point(pose: Pose2, path: np.ndarray, lookahead: float) -> tuple[fl
     return float(path[index, 0]), float(path[index, 1])
 
 
+def path_heading_error(pose: Pose2, path: np.ndarray, config: ControlConfig) -> float:
+    """The heading error (rad, (-pi, pi]) to the lookahead point of ``path`` (float[N, 2], not empty)."""
+    tx, ty = lookahead_point(pose, path, config.lookahead)
+    return wrap_angle(math.atan2(ty - pose.y, tx - pose.x) - pose.theta)
+
+
 def obstacle_ahead(
     bearing: np.ndarray, distance: np.ndarray, valid: np.ndarray, config: ControlConfig
 ) -> float:
@@ -179,7 +185,7 @@ def follow(
     if to_end <= config.goal_tolerance:
         return Command(0.0, 0.0, arrived=True)
     tx, ty = lookahead_point(pose, path, config.lookahead)
-    heading_error = wrap_angle(math.atan2(ty - pose.y, tx - pose.x) - pose.theta)
+    heading_error = path_heading_error(pose, path, config)
     if abs(heading_error) > config.turn_in_place:
         return Command(0.0, turn_rate(heading_error, config))
     # slow down near obstacles, stop inside the stopping distance; near the path's end the robot needs

@@ -1425,3 +1425,30 @@ def floor_range(seen: np.ndarray, geometry: RigGeometry, height: int) -> np.ndar
     cols = np.arange(width, dtype=np.float64)
     entry, _ = _range_bearing(geometry, cols, np.full(width, height - 1.0), np.full(width, d_lowest))
     return np.maximum(entry, seen)
+
+
+def blind_columns(planar: PlanarMap, min_run: int) -> np.ndarray:
+    """bool[W]: the columns that see neither a surface nor the floor (no valid reading and no floor run
+    from the image's lowest rows, :func:`floor_run`), in runs of at least ``min_run`` adjacent ones.
+
+    The floor at the lowest row lies about 1 m out; a column whose lowest rows show neither it nor a
+    surface stereo can range looks at something nearer than its disparity range reaches
+    (f b / disparities, 0.39 m on the default rig) or a blank one within that metre. A person within
+    0.4 m of the cameras fills most of the view this way; a stray unmatched column does not, hence
+    the run."""
+    if min_run < 1:
+        raise ValueError(f"min_run must be at least 1 column, got {min_run}")
+    blind = ~planar.valid & (planar.floor_seen == 0)
+    out = np.zeros_like(blind)
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], blind.astype(np.int8), [0]))))
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        if stop - start >= min_run:
+            out[start:stop] = True
+    return out
+
+
+def column_bearings(geometry: RigGeometry, width: int, disparity: float) -> tuple[np.ndarray, np.ndarray]:
+    """Range (m) and bearing (rad, robot frame) of each of ``width`` columns' point at the horizon row
+    (``cy``) at ``disparity`` (px), float64[W] each."""
+    xs = np.arange(width, dtype=np.float64)
+    return _range_bearing(geometry, xs, np.full(width, geometry.cy), np.full(width, float(disparity)))
