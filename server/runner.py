@@ -495,7 +495,7 @@ class Runner:
         outcome = (s.mode, s.status, s.goal)
         if force_metrics or outcome != self._outcome or now - self._metrics_at >= METRICS_PERIOD:
             self._outcome = outcome
-            metrics = plain(self._monitor.summary(sim))
+            metrics = plain(self._monitor.summary(sim, fresh=False))
             # the robot's own figure is simulated time over compute time; here what matters is the
             # speed achieved against the wall clock, over the last SPEED_WINDOW seconds
             metrics["compute_real_time_factor"] = metrics.get("real_time_factor")

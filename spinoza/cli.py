@@ -270,7 +270,9 @@ def cmd_stereo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _write_run_outputs(out: Path, sim: Simulation, trajectory: list[tuple[float, ...]]) -> list[str]:
+def _write_run_outputs(
+    out: Path, sim: Simulation, trajectory: list[tuple[float, ...]], monitor: metrics.Monitor
+) -> list[str]:
     agent = sim.agent
     assert agent is not None
     try:
@@ -282,7 +284,10 @@ def _write_run_outputs(out: Path, sim: Simulation, trajectory: list[tuple[float,
     with open(out / "trajectory.csv", "w", encoding="utf-8") as f:
         f.write("t,x,y,theta,odom_x,odom_y,odom_theta\n")
         f.writelines(",".join(f"{v:.4f}" for v in row) + "\n" for row in trajectory)
-    written = [pgm.name, yaml_path.name, "map.png", "trajectory.csv"]
+    true, odometry = monitor.trajectories()
+    true.write_tum(out / "true.tum")
+    odometry.write_tum(out / "odometry.tum")
+    written = [pgm.name, yaml_path.name, "map.png", "trajectory.csv", "true.tum", "odometry.tum"]
     last = agent.last
     if last is not None:
         images = last.images if last.images else (sim.truth.frame.images if sim.truth is not None else {})
@@ -343,7 +348,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             bar.refresh()
     summary = monitor.summary(sim)
     if args.out:
-        summary["written"] = _write_run_outputs(Path(args.out), sim, trajectory)
+        summary["written"] = _write_run_outputs(Path(args.out), sim, trajectory, monitor)
     if args.json:
         _print_json(summary)
     else:
@@ -538,7 +543,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--resolution", type=float, help="metres per pixel or cell of a map file")
     run.add_argument("--json", action="store_true", help="print the final metrics as one JSON object")
-    run.add_argument("--out", help="directory for the map (PGM+YAML, PNG), trajectory (CSV) and last images")
+    run.add_argument(
+        "--out",
+        help="directory for the map (PGM+YAML, PNG), trajectory (CSV; true and odometry TUM) and last images",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--rig", help=rig_help)
     run.set_defaults(func=cmd_run)

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from spinoza import trajectories
 from spinoza.geometry import Pose2
 from spinoza.mapping import grid
 from spinoza.perception.stereo import RigGeometry
@@ -314,6 +315,12 @@ class MapChange:
         }
 
 
+# poses a Monitor keeps (a pose per frame: 14 h at 2 Hz); beyond, it keeps every other one
+MAX_POSES = 100_000
+# new poses after which a Monitor works its trajectory errors out again when not asked to be fresh
+TRAJECTORY_EVERY = 20
+
+
 class Monitor:
     """Accumulates a run's metrics (DESIGN 6) from the outside of the loop: after every step it looks
     at the agent's newest frame beside that frame's truth, and at the world (its walls and obstacles
@@ -328,12 +335,19 @@ class Monitor:
         self._truth: np.ndarray | None = None  # the truth raster at the agent's resolution
         self._near_truth: np.ndarray | None = None
         self._edits_seen = 0
+        # (t s, true x m, y m, theta rad, odometry x, y, theta) at reset and at every frame since (evo's
+        # RPE takes 0.36 s over 12000 poses, a 600 s run's control steps; the frames are a tenth)
+        self.poses: list[tuple[float, float, float, float, float, float, float]] = []
+        self._pose_frames = -1  # the agent's frame count at the newest pose
+        self._trajectory_errors: tuple[int, dict[str, object] | None] = (0, None)  # (poses, errors)
 
     def observe(self, sim: Simulation) -> None:
         """Call after reset and after every step."""
         agent, truth = sim.agent, sim.truth
         if agent is None:
             return
+        if sim.world is not None:
+            self._record(sim.world.time, agent.frames, sim.T_world_robot, agent.T_odom_robot)
         perception = agent.last
         new_frame = agent.frames != self._frames_seen and perception is not None and truth is not None
         self._follow_changes(sim, new_frame)
@@ -355,6 +369,47 @@ class Monitor:
             true_range = np.hypot(forward, left)
             ok = np.isfinite(true_range)
             self.range_errors.extend(np.abs(planar.range[cols][ok] - true_range[ok]).tolist())
+
+    def _record(self, time: float, frames: int, true: Pose2, odometry: Pose2) -> None:
+        if self.poses and time < self.poses[-1][0]:
+            self.poses.clear()  # a new run
+        elif self.poses and (frames == self._pose_frames or time == self.poses[-1][0]):
+            return  # no new frame since the newest pose
+        self._pose_frames = frames
+        true, odometry = true.wrapped(), odometry.wrapped()
+        self.poses.append((time, true.x, true.y, true.theta, odometry.x, odometry.y, odometry.theta))
+        if len(self.poses) > MAX_POSES:  # a long live run: every other pose, the first and newest kept
+            self.poses = [*self.poses[:-1:2], self.poses[-1]]
+
+    def trajectories(self) -> tuple[trajectories.Trajectory, trajectories.Trajectory]:
+        """The true and the odometry trajectory so far (world frame = odometry frame at the start)."""
+        rows = np.asarray(self.poses, dtype=np.float64).reshape(-1, 7)
+        return (
+            trajectories.Trajectory(rows[:, 0].copy(), rows[:, 1:4].copy()),
+            trajectories.Trajectory(rows[:, 0].copy(), rows[:, 4:7].copy()),
+        )
+
+    def trajectory_errors(self, fresh: bool = True) -> dict[str, object] | None:
+        """evo's errors of the odometry trajectory against the truth (:func:`trajectories.errors`),
+        with the tool's version; None before two poses. ``fresh``: over every pose so far; else
+        worked out again only once :data:`TRAJECTORY_EVERY` new poses came (the live service asks
+        twice a second)."""
+        count, cached = self._trajectory_errors
+        if len(self.poses) < 2:
+            return None
+        if (
+            cached is not None
+            and len(self.poses) - count < TRAJECTORY_EVERY
+            and (count == len(self.poses) or not fresh)
+        ):
+            return cached
+        true, odometry = self.trajectories()
+        result: dict[str, object] = {
+            "odometry": trajectories.errors(true, odometry),
+            "tool": f"evo {trajectories.evo_version()}",
+        }
+        self._trajectory_errors = (len(self.poses), result)
+        return result
 
     def _follow_changes(self, sim: Simulation, new_frame: bool) -> None:
         """Start a :class:`MapChange` when the world's walls and obstacles differ from those seen last.
@@ -406,8 +461,9 @@ class Monitor:
             change.seen[pending[view]] = True
             change.take_right(right)
 
-    def summary(self, sim: Simulation) -> dict[str, object]:
-        """The final metrics as one JSON-ready object."""
+    def summary(self, sim: Simulation, fresh: bool = True) -> dict[str, object]:
+        """The final metrics as one JSON-ready object; ``fresh`` False lets the trajectory errors be
+        up to :data:`TRAJECTORY_EVERY` poses old (a live view asking often)."""
         world, scenario, agent = sim.world, sim.scenario, sim.agent
         assert world is not None and scenario is not None and agent is not None
         occupancy = agent.grid
@@ -443,6 +499,7 @@ class Monitor:
             "min_clearance": round(sim.min_clearance, 4),
             "min_walker_clearance": round(sim.min_mover_clearance, 4) if scenario.movers else None,
             "yielding_time": round(agent.yielding_time, 2),
+            "trajectory": self.trajectory_errors(fresh),
             "looking_time": round(agent.looking_time, 2),
             "frames": agent.frames,
             "unknown_left": report.as_dict() if report is not None else None,

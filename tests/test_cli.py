@@ -150,6 +150,14 @@ def test_run_to_a_goal_prints_metrics_and_writes_the_map(
         assert (tmp_path / name).is_file()
     rows = (tmp_path / "trajectory.csv").read_text().splitlines()
     assert rows[0].startswith("t,x,y,theta") and len(rows) > 10
+    # the ideal odometry is the truth: evo finds no error; the TUM files hold a pose per step and reset
+    assert summary["trajectory"]["odometry"]["ate_rms_m"] == 0.0
+    assert summary["trajectory"]["tool"].startswith("evo ")
+    for name in ("true.tum", "odometry.tum"):
+        # a header, then a pose at reset and at each frame (every 10th of the CSV's control steps)
+        lines = (tmp_path / name).read_text().splitlines()
+        assert lines[0].startswith("#") and lines[1].startswith("0.0000 ")
+        assert len(lines) - 1 == summary["frames"]
 
 
 def test_run_refuses_a_goal_outside_the_world_and_a_negative_seed(capsys: pytest.CaptureFixture[str]) -> None:
