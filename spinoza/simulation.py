@@ -13,9 +13,9 @@ the map update and re-plan follow each frame at once, and the next command follo
 :meth:`Simulation.advance` is the same step with the command given from outside: the Gymnasium
 environment (:mod:`spinoza.env`) drives it so, with no agent inside.
 
-The scenario's timed ``events`` (move, remove or add an obstacle) are truth and are applied here, to
-the world, as its clock reaches them: an event of time ``T`` is applied at the end of the first
-control period whose end time reaches ``T`` (within :data:`EVENT_TIME_TOLERANCE`), after that
+The scenario's timed ``events`` (move, remove or add an obstacle; jolt the robot) are truth and are
+applied here, to the world, as its clock reaches them: an event of time ``T`` is applied at the end
+of the first control period whose end time reaches ``T`` (within :data:`EVENT_TIME_TOLERANCE`), after that
 period's physics and before its observation is rendered, so the next frame already shows the
 change; an event at time 0 is applied by :meth:`Simulation.reset`, before the first frame. Events
 due together are applied in list order. The agent is not told: it sees the change, or not, in its
@@ -23,7 +23,8 @@ images. An event the world refuses when its time comes (the obstacle would overl
 the robot now stands, or a REST client already deleted it) is skipped, not retried: the run goes on
 and :attr:`Simulation.event_log` records it with the world's reason, as it records every applied one
 (with the world's obstacle id). A skip cannot be ruled out when the file is loaded, since where the
-robot will be at ``T`` depends on the run.
+robot will be at ``T`` depends on the run. A jolt moves the robot's true pose after the period's
+odometry increment is taken, so the wheels report none of it (a jolt onto something is skipped).
 
 The agent never sees the truth: it is given a :class:`~spinoza.agent.RobotSpec` at the start and an
 observation per step, nothing else. What the simulation knows of the agent's last frame
@@ -47,7 +48,7 @@ from spinoza.perception.frames import CameraRig, RangeScan
 from spinoza.perception.stereo import RigGeometry
 from spinoza.sim.odometry import WheelOdometry, unicycle_increment
 from spinoza.sim.render import Renderer, Rig, RigConfig, RigFrame, make_rig
-from spinoza.sim.scenario import AddEvent, EventSpec, MoveEvent, Scenario
+from spinoza.sim.scenario import AddEvent, EventSpec, JoltEvent, MoveEvent, Scenario
 from spinoza.sim.world import DT_DEFAULT, EditError, UnknownObstacleError, World
 
 SCAN_MAX_RANGE = 20.0  # m: the reference range sensor's reach
@@ -206,6 +207,7 @@ class Simulation:
         self.event_log: list[EventRecord] = []
         self._next_event = 0
         self._apply_due_events()
+        self._T_prev = self.world.robot_pose()  # a jolt at time 0 is not motion the wheels felt
         observation = self._observe(IDENTITY, frame=True)
         if self.agent is not None:
             self.agent.reset(self.spec)
@@ -235,10 +237,11 @@ class Simulation:
         world = self._require_world()
         t0 = time.perf_counter()
         world.step(command.v, command.w, self.config.dt)
+        driven = world.robot_pose()  # before the events: the wheels feel no jolt
+        self.distance_travelled += math.hypot(driven.x - self._T_prev.x, driven.y - self._T_prev.y)
+        increment = self.odometry.increment(self._T_prev, driven, self._slipping_drive(world))
         self._apply_due_events()
         true_pose = world.robot_pose()
-        self.distance_travelled += math.hypot(true_pose.x - self._T_prev.x, true_pose.y - self._T_prev.y)
-        increment = self.odometry.increment(self._T_prev, true_pose, self._slipping_drive(world))
         self._T_prev = true_pose
         self.min_clearance = min(
             self.min_clearance, world.clearance((true_pose.x, true_pose.y)) - world.robot_radius
@@ -291,6 +294,13 @@ class Simulation:
 
     def _apply_event(self, index: int, event: EventSpec) -> EventRecord:
         world = self._require_world()
+        if isinstance(event, JoltEvent):
+            forward, left, degrees = event.offset
+            try:
+                world.jolt_robot(forward, left, math.radians(degrees))
+            except EditError as refusal:
+                return EventRecord(index, world.time, event.action, None, skipped=str(refusal))
+            return EventRecord(index, world.time, event.action, None)
         obstacle_id = None if isinstance(event, AddEvent) else world.scenario_obstacle_ids[event.obstacle]
         try:
             if isinstance(event, AddEvent):

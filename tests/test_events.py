@@ -4,6 +4,7 @@ map follows each change (spinoza.metrics.MapChange) on hand-made rooms, and the 
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -12,7 +13,7 @@ from conftest import explore
 
 from spinoza import metrics
 from spinoza.agent import AgentConfig, Command
-from spinoza.sim.scenario import Scenario, parse_scenario
+from spinoza.sim.scenario import Scenario, ScenarioError, parse_scenario
 from spinoza.simulation import Simulation, SimulationConfig
 
 BOX = {"type": "box", "center": [2.5, 2.0], "size": [0.4, 0.6], "height": 1.0, "texture": "wood"}
@@ -253,3 +254,49 @@ def test_in_crowd_the_robot_drives_into_nobody_and_explores(seed: int) -> None:
     assert summary["collisions_caused_by_robot"] == 0
     assert summary["status"] == "explored"
     assert summary["explored_fraction"] >= 0.95
+
+
+# -- a jolt moves the robot, not its odometry --------------------------------------------------------
+
+
+def test_a_jolt_moves_the_true_pose_in_the_robots_frame_and_the_odometry_feels_none_of_it() -> None:
+    jolt = {"time": 1.0, "action": "jolt", "offset": [0.3, 0.0, 10.0]}
+    sim = Simulation.with_agent(SimulationConfig(truth_sensor=True), AgentConfig())
+    sim.reset(room(jolt), seed=1)
+    assert sim.agent is not None
+    for _ in range(30):  # idle: the robot stands at (1, 2) facing east
+        sim.step()
+    true, believed = sim.T_world_robot, sim.agent.T_odom_robot
+    assert (true.x, true.y, true.theta) == pytest.approx((1.3, 2.0, math.radians(10.0)), abs=1e-6)
+    assert (believed.x, believed.y, believed.theta) == pytest.approx((1.0, 2.0, 0.0), abs=1e-6)
+    assert [(r.action, r.skipped) for r in sim.event_log] == [("jolt", None)]
+
+
+def test_a_jolt_onto_an_obstacle_is_skipped_with_the_reason_and_moves_nothing() -> None:
+    # the box's face is 1.3 m ahead: a 1.2 m jolt would put the robot's disc into it
+    sim = Simulation()
+    sim.reset(room({"time": 0.5, "action": "jolt", "offset": [1.2, 0.0, 0.0]}), seed=1)
+    for _ in range(20):
+        sim.advance(Command(0.0, 0.0))
+    (record,) = sim.event_log
+    assert record.skipped is not None and "on something" in record.skipped
+    assert (sim.T_world_robot.x, sim.T_world_robot.y) == pytest.approx((1.0, 2.0), abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("offset", "named"),
+    [
+        ([0.3, 0.0], "offset"),
+        ([2.5, 0.0, 0.0], "offset"),
+        ([0.0, 0.0, 200.0], "offset"),
+        ([0.1, float("nan"), 0], "offset"),
+    ],
+)
+def test_a_bad_jolt_is_refused_with_what_is_wrong(offset: list[float], named: str) -> None:
+    with pytest.raises(ScenarioError, match=named):
+        room({"time": 1.0, "action": "jolt", "offset": offset})
+
+
+def test_a_world_whose_only_events_are_jolts_is_static() -> None:
+    assert room({"time": 1.0, "action": "jolt", "offset": [0.1, 0.0, 0.0]}).static
+    assert not room({"time": 1.0, "action": "remove", "obstacle": 0}).static

@@ -20,16 +20,18 @@ Decisions beyond DESIGN 4, written down here:
   and the waypoints between are arrived at on the way out and on the way back.
 * ``events``: timed edits of the obstacles while the robot runs (:class:`MoveEvent`,
   :class:`RemoveEvent`, :class:`AddEvent`, told apart by ``action``: ``"move"``, ``"remove"``,
-  ``"add"``), truth only: the robot learns of them only by seeing the world change. An event
-  addresses a scenario obstacle by its index in ``obstacles`` (the file's own order, which a reader
-  can count; the world's ids are an implementation detail, and REST-added obstacles have none in the
-  file); an obstacle added by an event is not addressed by later events. Events are listed in time
-  order (a file out of order is refused, not sorted, so the file reads as what happens); equal times
-  are applied in list order. Refused: a time that is negative or not finite, an index out of range,
-  an obstacle moved or removed after an earlier event removed it, a new centre outside the world,
-  an event at time 0 that would land on the robot's start, more than :data:`MAX_EVENTS` events, or
-  adds beyond :data:`MAX_OBSTACLES`. How they are applied (and what happens to a later one that
-  would land on the robot wherever it then is) is :mod:`spinoza.simulation`'s.
+  ``"add"``), and jolts of the robot (:class:`JoltEvent`, ``"jolt"``: its true pose moves by an
+  offset of at most :data:`MAX_JOLT` m and 180 degrees, its odometry does not), truth only: the
+  robot learns of them only by seeing the world change. An event addresses a scenario obstacle by
+  its index in ``obstacles`` (the file's own order, which a reader can count; the world's ids are an
+  implementation detail, and REST-added obstacles have none in the file); an obstacle added by an
+  event is not addressed by later events. Events are listed in time order (a file out of order is
+  refused, not sorted, so the file reads as what happens); equal times are applied in list order.
+  Refused: a time that is negative or not finite, an index out of range, an obstacle moved or
+  removed after an earlier event removed it, a new centre outside the world, an event at time 0 that
+  would land on the robot's start, more than :data:`MAX_EVENTS` events, or adds beyond
+  :data:`MAX_OBSTACLES`. How they are applied (and what happens to a later one that would land on
+  the robot wherever it then is) is :mod:`spinoza.simulation`'s.
 * ``robot.odometry`` is the wheel odometry's error model (:class:`OdometrySpec`; ``"ideal"``, the
   default, or ``"realistic"``, :data:`REALISTIC_ODOMETRY`); ``robot.odometry_noise``
   ``[sigma_translation per metre, sigma_rotation per radian]`` its older spelling (one or the other).
@@ -428,6 +430,7 @@ def overlaps_disc(
 
 
 EventTime = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+MAX_JOLT = 2.0  # m a jolt event may move the robot along each of its axes
 ObstacleIndex = Annotated[int, Field(ge=0, lt=MAX_OBSTACLES)]
 
 
@@ -459,7 +462,21 @@ class AddEvent(_Model):
     obstacle: ObstacleSpec
 
 
-EventSpec = Annotated[MoveEvent | RemoveEvent | AddEvent, Field(discriminator="action")]
+class JoltEvent(_Model):
+    """At ``time`` s, a kidnap-like jolt: the robot's true pose moves by ``offset`` (forward m, left m,
+    counter-clockwise degrees, in its own frame then), as if knocked or carried; its wheels feel none
+    of it, so its odometry does not either (issue 13's test of localisation)."""
+
+    time: EventTime
+    action: Literal["jolt"]
+    offset: tuple[
+        Annotated[float, Field(ge=-MAX_JOLT, le=MAX_JOLT, allow_inf_nan=False)],
+        Annotated[float, Field(ge=-MAX_JOLT, le=MAX_JOLT, allow_inf_nan=False)],
+        Annotated[float, Field(ge=-180.0, le=180.0, allow_inf_nan=False)],
+    ]
+
+
+EventSpec = Annotated[MoveEvent | RemoveEvent | AddEvent | JoltEvent, Field(discriminator="action")]
 
 
 class Scenario(_Model):
@@ -542,8 +559,8 @@ class Scenario(_Model):
 
     @property
     def static(self) -> bool:
-        """Whether nothing in the world moves: no movers and no events."""
-        return not self.movers and not self.events
+        """Whether nothing in the world moves: no movers and no events that edit the obstacles."""
+        return not self.movers and all(isinstance(event, JoltEvent) for event in self.events)
 
     def _check_events(self) -> None:
         width, height = self.size
@@ -555,6 +572,8 @@ class Scenario(_Model):
                     f"events[{k}].time: {event.time:g} s is before events[{k - 1}]'s {before:g} s "
                     "(list the events in time order)"
                 )
+            if isinstance(event, JoltEvent):
+                continue  # where the robot then is, the simulation sees (it skips a jolt into something)
             if isinstance(event, AddEvent):
                 added += 1
                 if len(self.obstacles) + added > MAX_OBSTACLES:

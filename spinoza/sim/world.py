@@ -454,6 +454,24 @@ class World:
         self.edits.append(ObstacleEdit(self.time, "remove", obstacle_id))
         return removed
 
+    def jolt_robot(self, forward: float, left: float, turn: float) -> None:
+        """Move the robot's true pose by (``forward`` m, ``left`` m, ``turn`` rad) in its own frame at
+        once, as a knock or a carry would (a scenario's jolt event); its drive goes on as it was.
+        EditError, and nothing moves, when it would land outside the world or on a wall, an obstacle
+        or a walker."""
+        new = self.robot_pose().compose(Pose2(forward, left, turn))
+        width, height = self.size
+        radius = self.robot_radius
+        if not (radius <= new.x <= width - radius and radius <= new.y <= height - radius):
+            raise EditError(f"the jolt would put the robot at ({new.x:.2f}, {new.y:.2f}), outside the world")
+        point = (new.x, new.y)
+        if self.clearance(point) <= radius or self.mover_clearance(point) <= radius:
+            raise EditError(f"the jolt would put the robot on something at ({new.x:.2f}, {new.y:.2f})")
+        self._robot.position = self._control.position = point
+        self._robot.angle = new.theta
+        self._control.angle += turn  # the drive's joints hold velocities only: its angle is kept in step
+        self._space.reindex_shapes_for_body(self._robot)
+
     # -- stepping ----------------------------------------------------------------------------------
     def robot_pose(self) -> Pose2:
         """The robot's true pose (truth: metrics and tests only)."""
