@@ -1,4 +1,5 @@
-"""Plane geometry shared by the scenario validator, the world and the renderer.
+"""Plane geometry shared by the scenario validator, the world, the renderer and the agent (poses,
+angles, the unicycle's arc, which the follower plans with and the odometry's slip reports).
 
 Pure functions over numpy arrays; all coordinates are metres in the world frame (x east, y north).
 Polygons are ``float64[N, 2]`` vertex arrays, counter-clockwise unless stated, without a repeated
@@ -20,6 +21,11 @@ def wrap_angle(angle: float) -> float:
     """``angle`` (rad) wrapped to (-pi, pi]."""
     wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi  # in [-pi, pi)
     return math.pi if wrapped == -math.pi else wrapped
+
+
+def wrap_angles(angles: np.ndarray) -> np.ndarray:
+    """``angles`` (rad, an array) wrapped to [-pi, pi), elementwise."""
+    return (angles + np.pi) % (2.0 * np.pi) - np.pi
 
 
 @dataclass(frozen=True)
@@ -194,3 +200,18 @@ def triangulate(polygon: np.ndarray) -> list[np.ndarray]:
             break
     triangles.append(poly[index])
     return triangles
+
+
+def unicycle_arc(pose: Pose2, v: float, w: float, times: np.ndarray) -> np.ndarray:
+    """float64[T, 2]: the robot's centre at ``times`` (float[T], s from now) under the unicycle
+    ``(v, w)``."""
+    if abs(w) < 1e-9:
+        heading = np.full(times.shape, pose.theta)
+        return np.column_stack([pose.x + v * times * np.cos(heading), pose.y + v * times * np.sin(heading)])
+    heading = pose.theta + w * times
+    return np.column_stack(
+        [
+            pose.x + v / w * (np.sin(heading) - math.sin(pose.theta)),
+            pose.y - v / w * (np.cos(heading) - math.cos(pose.theta)),
+        ]
+    )

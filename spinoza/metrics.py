@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 
 from spinoza import trajectories
-from spinoza.geometry import Pose2
+from spinoza.geometry import Pose2, wrap_angles
 from spinoza.mapping import grid
 from spinoza.perception.stereo import RigGeometry
 from spinoza.sim.world import World
@@ -232,8 +232,7 @@ def cells_in_view(
     lo = cells[:, ::-1].astype(float) * resolution  # each cell's lower-left corner (x, y)
     delta = lo + 0.5 * resolution - np.array([ox, oy])
     distance = np.hypot(delta[:, 0], delta[:, 1])
-    bearing = np.arctan2(delta[:, 1], delta[:, 0]) - T_world_robot.theta
-    bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
+    bearing = wrap_angles(np.arctan2(delta[:, 1], delta[:, 0]) - T_world_robot.theta)
     reach = resolution * math.sqrt(0.5)  # half the cell's diagonal: the whole cell must be in view
     spread = np.arcsin(np.minimum(reach / np.maximum(distance, 1e-12), 1.0))
     view = (distance + reach <= max_range) & (np.abs(bearing) + spread <= half_fov)

@@ -38,12 +38,6 @@ class Trajectory:
                 f"poses must be [N, 3] with N stamps, got {self.poses.shape} and {self.stamps.shape}"
             )
 
-    @classmethod
-    def of(cls, rows: list[tuple[float, float, float, float]]) -> Trajectory:
-        """From (t s, x m, y m, theta rad) rows."""
-        array = np.asarray(rows, dtype=np.float64).reshape(-1, 4)
-        return cls(array[:, 0].copy(), array[:, 1:].copy())
-
     def tum(self) -> str:
         """The TUM text: one ``t x y z qx qy qz qw`` line per pose (z = 0, a yaw quaternion)."""
         half = self.poses[:, 2] / 2.0

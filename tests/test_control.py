@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from spinoza.geometry import Pose2
+from spinoza.geometry import Pose2, unicycle_arc
 from spinoza.navigation import control
 
 CONFIG = control.ControlConfig()
@@ -106,7 +106,7 @@ def test_an_arc_that_cuts_towards_an_obstacle_is_driven_slower_or_not_at_all() -
     free = control.follow(pose, path, CONFIG)
     checked = control.follow(pose, path, CONFIG, clearance_at=clearance_beyond(0.7))
     assert checked.v == pytest.approx(free.v / 2) and checked.w == pytest.approx(free.w / 2)
-    arc = control.unicycle_arc(pose, checked.v, checked.w, control.ARC_TIMES)
+    arc = unicycle_arc(pose, checked.v, checked.w, control.ARC_TIMES)
     assert np.all(0.7 - arc[:, 0] >= CONFIG.robot_radius + CONFIG.arc_margin)
     # the wall at 0.3 m: no speed keeps clear, and 0.3 rad off the path's heading the robot turns
     # on the spot

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spinoza.geometry import Pose2, wrap_angle
+from spinoza.geometry import Pose2, unicycle_arc, wrap_angle
 
 # points (float[T, 2], m) -> their distance (float[T], m) from the nearest obstacle
 Clearance = Callable[[np.ndarray], np.ndarray]
@@ -72,21 +72,6 @@ class Command:
     blocked: bool = False
     arrived: bool = False
     unseen: bool = False
-
-
-def unicycle_arc(pose: Pose2, v: float, w: float, times: np.ndarray) -> np.ndarray:
-    """float64[T, 2]: the robot's centre at ``times`` (float[T], s from now) under the unicycle
-    ``(v, w)``."""
-    if abs(w) < 1e-9:
-        heading = np.full(times.shape, pose.theta)
-        return np.column_stack([pose.x + v * times * np.cos(heading), pose.y + v * times * np.sin(heading)])
-    heading = pose.theta + w * times
-    return np.column_stack(
-        [
-            pose.x + v / w * (np.sin(heading) - math.sin(pose.theta)),
-            pose.y - v / w * (np.cos(heading) - math.cos(pose.theta)),
-        ]
-    )
 
 
 def arc_keeps_clear(

@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spinoza.geometry import Pose2
+from spinoza.geometry import Pose2, unicycle_arc, wrap_angles
 from spinoza.mapping.tracking import Track
-from spinoza.navigation.control import ARC_TIMES, Command, ControlConfig, turn_rate, unicycle_arc
+from spinoza.navigation.control import ARC_TIMES, Command, ControlConfig, turn_rate
 from spinoza.validation import require_positive
 
 NEVER = -math.inf  # the last-in-view time of a cell never in view
@@ -108,8 +108,7 @@ class LastInView:
 def _relative(pose: Pose2, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distance (m) and bearing (rad, robot frame) of the cell centres of a window, float64[R', C']."""
     dx, dy = xs[None, :] - pose.x, ys[:, None] - pose.y
-    heading = np.arctan2(dy, dx) - pose.theta
-    return np.hypot(dx, dy), (heading + math.pi) % (2.0 * math.pi) - math.pi
+    return np.hypot(dx, dy), wrap_angles(np.arctan2(dy, dx) - pose.theta)
 
 
 def in_view(points: np.ndarray, pose: Pose2, view: tuple[float, float]) -> np.ndarray:

@@ -23,10 +23,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from spinoza.geometry import Pose2
+from spinoza.geometry import Pose2, unicycle_arc
 from spinoza.mapping.costmap import Costmap
 from spinoza.mapping.tracking import Tracks
-from spinoza.navigation.control import Command, unicycle_arc
+from spinoza.navigation.control import Command
 from spinoza.validation import require_non_negative, require_positive
 
 

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from spinoza.geometry import Pose2, wrap_angle
+from spinoza.geometry import Pose2, unicycle_arc, wrap_angle
 from spinoza.sim.scenario import OdometrySpec
 
 
@@ -72,7 +72,5 @@ class WheelOdometry:
 
 def unicycle_increment(v: float, w: float, dt: float) -> Pose2:
     """The motion ``T_prev_now`` of the unicycle ``(v m/s, w rad/s)`` over ``dt`` s (an arc)."""
-    turn = w * dt
-    if abs(turn) < 1e-12:
-        return Pose2(v * dt, 0.0, 0.0)
-    return Pose2(v / w * math.sin(turn), v / w * (1.0 - math.cos(turn)), turn)
+    ((x, y),) = unicycle_arc(Pose2(0.0, 0.0, 0.0), v, w, np.array([dt]))
+    return Pose2(float(x), float(y), w * dt)
