@@ -214,13 +214,15 @@ def serve(
     viser_port: int | None = DEFAULT_VISER_PORT,
     policy: Policy | None = None,
     sock: socket.socket | None = None,
+    config: AgentConfig | None = None,
 ) -> None:
     """Run the service with uvicorn until interrupted; ``rig``: a rig file (default the shipped one);
     viser on ``viser_port`` (None: no viser); ``policy``: :mod:`server.security`'s rules (default: the
     loopback ones); ``sock``: the listening socket of (host, port) from :func:`bind` (default: bound
-    here). The port is bound before the app is built, so a taken one fails at once with ServeError, as
-    does a non-loopback ``host`` without a token. Prints :func:`start_message` at once, and the URLs
-    once the simulation has started, just before the server takes requests."""
+    here); ``config``: the robot's parameters, passed to :func:`create_app` (default: AgentConfig's,
+    the localiser off). The port is bound before the app is built, so a taken one fails at once with
+    ServeError, as does a non-loopback ``host`` without a token. Prints :func:`start_message` at once,
+    and the URLs once the simulation has started, just before the server takes requests."""
     import uvicorn
 
     from server.warmup import uncached_kernels
@@ -245,7 +247,7 @@ def serve(
     try:
         app = create_app(
             scenario, seed=seed, speed=speed, rig=rig, viser_port=viser_port, viser_host=host, policy=policy,
-            on_ready=ready,
+            on_ready=ready, config=config,
         )  # fmt: skip
         uvicorn.Server(uvicorn_config(app, host, port)).run(sockets=[sock])
     finally:

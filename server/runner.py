@@ -34,7 +34,8 @@ import numpy as np
 
 from server import figures, tracks
 from spinoza import imageio
-from spinoza.agent import AgentConfig, Mode
+from spinoza.agent import AgentConfig, AgentState, Mode
+from spinoza.geometry import Pose2
 from spinoza.mapping.costmap import Costmap
 from spinoza.mapping.grid import GridConfig, OccupancyGrid
 from spinoza.metrics import Monitor
@@ -209,6 +210,49 @@ def plain(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+def pose_json(pose: Pose2) -> dict[str, float]:
+    """A pose as plain JSON ``{"x", "y", "theta"}`` (m, m, rad), its heading wrapped to (-pi, pi]."""
+    wrapped = pose.wrapped()
+    return {"x": float(wrapped.x), "y": float(wrapped.y), "theta": float(wrapped.theta)}
+
+
+def localisation_json(state: AgentState) -> dict[str, Any]:
+    """The ``localisation`` of the state (:class:`server.schemas.LocalisationOut`): the robot's belief
+    of where it is, never the truth, in ROS REP-105's frames (map, odom, base_link).
+
+    ``odometry_pose`` is ``T_odom_robot`` (the odometry integrated), ``corrected_pose`` is
+    ``T_map_robot`` (where the robot believes it is and maps), ``T_map_odom`` the correction between
+    them. With the localiser off the agent reports ``T_map_robot`` as ``T_odom_robot`` and
+    ``T_map_odom`` as the identity, so the poses are equal and the correction zeros; ``status`` is
+    ``"off"`` and the match's figures are zero. The covariance (x m, y m, theta rad) is None unless
+    all of its entries are finite (it is NaN before any search ran).
+    """
+    report = state.localisation
+    poses = {
+        "odometry_pose": pose_json(state.T_odom_robot),
+        "corrected_pose": pose_json(state.T_map_robot),
+        "T_map_odom": pose_json(state.T_map_odom),
+    }
+    if report is None:
+        off = {"status": "off", "lost": False, "score": 0.0, "covariance": None}
+        counts = {"readings": 0, "matched_frames": 0, "frames": 0, "failures": 0}
+        return {"enabled": False, **poses, **off, **counts}
+    covariance = np.asarray(report.covariance, dtype=np.float64)
+    finite = covariance.shape == (3, 3) and bool(np.isfinite(covariance).all())
+    return {
+        "enabled": True,
+        **poses,
+        "status": str(report.status),
+        "lost": bool(report.lost),
+        "score": float(report.score),
+        "covariance": covariance.tolist() if finite else None,
+        "readings": int(report.readings),
+        "matched_frames": int(report.matched_frames),
+        "frames": int(report.frames),
+        "failures": int(report.failures),
+    }
 
 
 class Runner:
@@ -514,6 +558,8 @@ class Runner:
             "status": str(s.status),
             "unreachable": None if s.unreachable is None else str(s.unreachable),
             "pose": {"x": pose.x, "y": pose.y, "theta": pose.theta},
+            # the robot's belief of its pose (odometry, corrected), beside the true one above
+            "localisation": localisation_json(s),
             "velocity": {"v": velocity[0], "w": velocity[1]},
             "goal": None if s.goal is None else list(s.goal),
             "distance_remaining": s.distance_remaining,

@@ -14,6 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, RootModel, StrictBool
 from server.runner import PARAMS
 from server.tracks import PREDICTION_TIMES, TRACKS_DESCRIPTION
 from server.truth import TRUTH_DESCRIPTION
+from spinoza.mapping.scan_match import MATCH_STATUSES
 from spinoza.sim.scenario import ObstacleSpec
 
 MAX_SPEED = 50.0  # simulated seconds per real second, at most
@@ -90,9 +91,9 @@ class Viewer(BaseModel):
 
 
 class Pose(BaseModel):
-    x: float
-    y: float
-    theta: float
+    x: float  # m
+    y: float  # m
+    theta: float  # rad, wrapped to (-pi, pi]
 
 
 class Velocity(BaseModel):
@@ -102,7 +103,8 @@ class Velocity(BaseModel):
 
 class TrackOut(BaseModel):
     """One moving thing as the ROBOT believes it is (its tracker's estimate, not the truth; the true
-    walkers are ``GET /api/world/movers``). Odometry frame, as the map and the path."""
+    walkers are ``GET /api/world/movers``). Map frame, as the map and the path (the odometry frame
+    while the localiser is off)."""
 
     id: int = Field(description="unique in the run")
     x: float = Field(description="m, its filtered centre at `stamp`")
@@ -119,6 +121,57 @@ class TrackOut(BaseModel):
     )
 
 
+# "off": no localiser; "none": it has seen no frame yet; then the last match's (scan_match.MATCH_STATUSES)
+LOCALISATION_STATUSES = ("off", "none", *MATCH_STATUSES)
+
+LOCALISATION_DESCRIPTION = (
+    "The robot's belief of where it is, not the truth (the state's `pose` is the true pose, for display): "
+    "its odometry and, when its localiser runs, the odometry corrected by matching each frame's readings "
+    "against the surfaces it has mapped. Frames as ROS REP-105's: map, odom and base_link (the robot). "
+    "With the localiser off, `enabled` is false, the corrected pose is the odometry pose, `T_map_odom` "
+    "is zeros, `status` is `off` and the match's figures are zero."
+)
+
+
+class LocalisationOut(BaseModel):
+    """The robot's belief of its pose (not the truth), in ROS REP-105's frames map, odom and
+    base_link; ``GET /api/state``'s ``localisation``."""
+
+    enabled: bool = Field(description="whether the robot's localiser runs (false: odometry alone)")
+    odometry_pose: Pose = Field(
+        description="T_odom_base_link: the robot's pose as its odometry integrates it (the robot's belief)"
+    )
+    corrected_pose: Pose = Field(
+        description="T_map_base_link = T_map_odom * T_odom_base_link: the pose the robot believes it has "
+        "and maps, plans and drives at (the robot's belief); the odometry pose when the localiser is off"
+    )
+    T_map_odom: Pose = Field(
+        description="the localiser's correction from the odom frame to the map frame (zeros when off)"
+    )
+    status: str = Field(
+        description="the last frame's match: " + ", ".join(LOCALISATION_STATUSES) + " (off: no localiser; "
+        "none: no frame seen yet; matched: the correction was updated; few_readings, no_map, poor: it was "
+        "kept)"
+    )
+    lost: bool = Field(
+        description="after poor matches in a row: the localiser searches without its odometry prior"
+    )
+    score: float = Field(description="the last match's mean likelihood of the readings, 0..1 (0 when off)")
+    covariance: list[list[float]] | None = Field(
+        description="3x3 covariance of the last match's search over (x m, y m, theta rad); null when off, "
+        "before any search, or when an entry is not finite"
+    )
+    readings: int = Field(description="readings that took part in the last match")
+    matched_frames: int = Field(description="frames whose match updated the correction")
+    frames: int = Field(
+        description="frames the localiser has seen since the reset: the state's `frames` (0 when off)"
+    )
+    failures: int = Field(
+        description="times the localiser gave a search up, lost, and let the odometry's pose stand "
+        "(0 when off)"
+    )
+
+
 class StateResponse(BaseModel):
     """The simulation as ``GET /api/state`` and ``WS /api/stream`` report it."""
 
@@ -132,6 +185,7 @@ class StateResponse(BaseModel):
     # why a goal was given up: goal_blocked | goal_enclosed | robot_enclosed | goal_unseen (None otherwise)
     unreachable: str | None = None
     pose: Pose  # true pose (display), heading wrapped to (-pi, pi]
+    localisation: LocalisationOut = Field(description=LOCALISATION_DESCRIPTION)
     velocity: Velocity
     goal: tuple[float, float] | None
     distance_remaining: float

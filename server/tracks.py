@@ -1,10 +1,11 @@
 """The robot's tracks of moving things as plain values: the ``tracks`` of ``GET /api/state`` (and
 ``WS /api/stream``), which the dashboard and the viser view draw.
 
-These are the robot's BELIEF, not the truth: what its tracker
-(:mod:`spinoza.mapping.tracking`) made of its own planar maps, in the odometry frame (the frame of its
-map and path). The true walkers are ``GET /api/world/movers``, marked as truth. Only confirmed tracks
-are listed (seen in two frames at least; a single frame's detection may be stereo's noise).
+These are the robot's BELIEF, not the truth: what its tracker (:mod:`spinoza.mapping.tracking`)
+made of its own planar maps, in the map frame (the frame of its map and path: the odometry frame
+while the localiser is off). The true walkers are ``GET /api/world/movers``, marked as truth. Only
+confirmed tracks are listed (seen in two frames at least; a single frame's detection may be
+stereo's noise).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from spinoza.mapping.tracking import Track, Tracks
 
 TRACKS_DESCRIPTION = (
     "The robot's belief, not the truth: the moving things its tracker follows from its own planar maps "
-    "(odometry frame, as the map and the path), confirmed tracks only. The true walkers are "
+    "(map frame, as the map and the path), confirmed tracks only. The true walkers are "
     "GET /api/world/movers."
 )
 PREDICTION_TIMES = (0.5, 1.0, 1.5, 2.0)  # s after the state's time at which the centre is predicted

@@ -13,7 +13,12 @@ Scene (world frame: x east, y north, z up, metres):
 * ``/world/walls``, ``/world/obstacles``, ``/world/movers`` the true world (toggle), for comparison;
 * ``/robot`` at the true pose, with ``/robot/cameras/{ref,left,top}`` frustums showing each image;
 * ``/perception/cloud`` the stereo point cloud and ``/perception/planar`` the planar map, both placed
-  at the *odometry* pose the grid was updated at (what the robot believes, not the truth);
+  at the *corrected* pose the grid was updated at (what the robot believes, not the truth; the
+  odometry pose while the localiser is off);
+* ``/poses/{true,odometry,corrected}/marker`` an arrow at each of three poses, and
+  ``/poses/{...}/trail`` its trail through its last positions (toggle): the true pose (the state's
+  ``pose``), and the robot's beliefs, its odometry pose and its corrected pose (the state's
+  ``localisation``); amber, magenta and blue;
 * ``/plan/path``, ``/plan/goal``; ``/edit/{id}`` a drag handle on every obstacle;
 * ``/tracks/{id}`` each confirmed track of the robot's tracker (its belief, not the truth): its disc's
   outline (cyan moving, violet standing) and its predicted path to 2 s ahead (toggle).
@@ -28,6 +33,8 @@ import math
 import threading
 from collections.abc import Callable
 from concurrent.futures import TimeoutError as FutureTimeout
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from typing import Any
 
 import cv2
@@ -65,6 +72,18 @@ ROBOT_RGB = (240, 190, 40)
 TRACK_MOVING_RGB = (0, 190, 210)  # the robot's tracks: apart from the true walkers' blue
 TRACK_STANDING_RGB = (140, 60, 220)
 TRACK_Z = 0.05  # m: the tracks' outlines and predictions float just above the floor
+TRUE_POSE_RGB = (250, 165, 0)  # amber, as the robot's body stands at the true pose
+ODOMETRY_POSE_RGB = (225, 0, 150)  # magenta
+CORRECTED_POSE_RGB = (40, 70, 235)  # blue, darker than the true walkers'
+POSE_RGB = {"true": TRUE_POSE_RGB, "odometry": ODOMETRY_POSE_RGB, "corrected": CORRECTED_POSE_RGB}
+POSE_NAMES = tuple(POSE_RGB)
+# m: the markers and trails float above the floor's layers and the tracks, each pose a little higher
+# than the one before, so that equal poses (odometry and corrected with the localiser off) do not flicker
+POSE_Z = {"true": 0.07, "odometry": 0.08, "corrected": 0.09}
+POSE_ARROW = 0.4  # m: a marker's arrow, long enough to reach out of the robot's body (0.2 m round)
+POSE_RING = 0.08  # m: the radius of the ring on a marker's position
+TRAIL_LENGTH = 600  # positions kept in a trail
+TRAIL_STEP = 0.05  # m: a position nearer the trail's last one than this is not added (a robot standing)
 
 FLOOR_LAYERS = ("occupancy", "distance", "cost")
 FLOOR_Z = {"occupancy": 0.002, "distance": 0.004, "cost": 0.006}  # m: no z-fighting between layers
@@ -196,6 +215,68 @@ def track_segments(track: dict[str, Any], z: float = TRACK_Z) -> np.ndarray:
     return np.concatenate([xy, np.full((*xy.shape[:2], 1), z)], axis=2).astype(np.float32)
 
 
+def pose_marker_segments(z: float, arrow: float = POSE_ARROW, ring: float = POSE_RING) -> np.ndarray:
+    """The lines of a pose marker in the pose's own frame (x forward): a ring of ``ring`` m round the
+    origin and an arrow of ``arrow`` m along +x with two barbs, all at height ``z``.
+    float32[CIRCLE_SEGMENTS + 3, 2, 3] (m)."""
+    angles = np.linspace(0.0, 2 * math.pi, CIRCLE_SEGMENTS + 1)
+    circle = np.column_stack([ring * np.cos(angles), ring * np.sin(angles)])
+    barb = 0.3 * arrow
+    lines = [
+        *np.stack([circle[:-1], circle[1:]], axis=1),
+        [(0.0, 0.0), (arrow, 0.0)],
+        [(arrow, 0.0), (arrow - barb, 0.5 * barb)],
+        [(arrow, 0.0), (arrow - barb, -0.5 * barb)],
+    ]
+    xy = np.asarray(lines, dtype=np.float64)
+    return np.concatenate([xy, np.full((*xy.shape[:2], 1), z)], axis=2).astype(np.float32)
+
+
+@dataclass(frozen=True, eq=False)
+class Trail:
+    """The last positions of one pose, oldest first: ``points`` float64[N, 2] (m, N <= the limit it
+    was extended with), ``time`` the simulated s of the last position offered (None: none yet)."""
+
+    points: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((0, 2)))
+    time: float | None = None
+
+    def after(
+        self, time: float, point: tuple[float, float], limit: int = TRAIL_LENGTH, step: float = TRAIL_STEP
+    ) -> Trail:
+        """The trail with the position ``point`` at ``time`` added: its last ``limit`` positions.
+
+        A time before the last one is a new run (the simulation was reset): the trail starts again at
+        ``point``. A point within ``step`` m of the last position is not added (a robot standing or
+        turning in place would fill the trail with one place)."""
+        if self.time is not None and time < self.time:
+            return Trail(np.array([point], dtype=np.float64), time)
+        if len(self.points) and math.dist(self.points[-1], point) < step:
+            return Trail(self.points, time)
+        points = np.concatenate([self.points, np.array([point], dtype=np.float64)])[-limit:]
+        return Trail(points, time)
+
+    def segments(self, z: float) -> np.ndarray:
+        """The lines joining the positions in order, at height ``z``: float32[max(N - 1, 0), 2, 3] (m)."""
+        xy = np.stack([self.points[:-1], self.points[1:]], axis=1)
+        return np.concatenate([xy, np.full((*xy.shape[:2], 1), z)], axis=2).astype(np.float32)
+
+
+def state_poses(state: dict[str, Any]) -> dict[str, Pose2]:
+    """The poses the view marks, from a state of the runner: ``true`` its ``pose`` (the truth), and the
+    robot's beliefs ``odometry`` and ``corrected``, from its ``localisation`` (:data:`POSE_NAMES`; a
+    state without them gives only those it has)."""
+    found = {
+        "true": state.get("pose"),
+        "odometry": (state.get("localisation") or {}).get("odometry_pose"),
+        "corrected": (state.get("localisation") or {}).get("corrected_pose"),
+    }
+    return {
+        name: Pose2(float(pose["x"]), float(pose["y"]), float(pose["theta"]))
+        for name, pose in found.items()
+        if pose is not None
+    }
+
+
 def yaw_wxyz(theta: float) -> tuple[float, float, float, float]:
     """The quaternion (w, x, y, z) of a rotation by ``theta`` (rad) about +z."""
     return (math.cos(theta / 2), 0.0, 0.0, math.sin(theta / 2))
@@ -245,6 +326,65 @@ class TrackMarks:
     def set_visible(self, visible: bool) -> None:
         self.visible = visible
         for handle in list(self.handles.values()):  # (viser's thread calls this; the view's draws)
+            handle.visible = visible
+
+
+class PoseMarks:
+    """The true, odometry and corrected poses in the scene (:data:`POSE_NAMES`): for each, a marker
+    ``/poses/{name}/marker`` (:func:`pose_marker_segments`, moved to the pose) and its trail
+    ``/poses/{name}/trail`` (:class:`Trail`), in its colour of :data:`POSE_RGB`. :meth:`draw` follows
+    a state; the trails start again when the simulation is reset (its time goes back, or the world
+    is another one)."""
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
+        self.markers: dict[str, viser.LineSegmentsHandle] = {}
+        self.trail_lines: dict[str, viser.LineSegmentsHandle] = {}
+        self.trails: dict[str, Trail] = {name: Trail() for name in POSE_NAMES}
+        self.visible = True
+        self._world_token: int | None = None
+
+    def draw(self, state: dict[str, Any], world_token: int) -> None:
+        if world_token != self._world_token:
+            # a reset the view saw too late for the time to have gone back (a new world, a new run)
+            self._world_token = world_token
+            self.trails = {name: Trail() for name in POSE_NAMES}
+        time = float(state.get("time", 0.0))
+        for name, pose in state_poses(state).items():
+            self._place_marker(name, pose)
+            trail = self.trails[name].after(time, (pose.x, pose.y))
+            if trail.points is not self.trails[name].points:  # (after() keeps the array when unchanged)
+                self._draw_trail(name, trail)
+            self.trails[name] = trail
+
+    def _place_marker(self, name: str, pose: Pose2) -> None:
+        marker = self.markers.get(name)
+        if marker is None:
+            marker = self.scene.add_line_segments(
+                f"/poses/{name}/marker",
+                pose_marker_segments(POSE_Z[name]),
+                POSE_RGB[name],
+                thickness=0.025,
+                visible=self.visible,
+            )
+            self.markers[name] = marker
+        marker.position = (pose.x, pose.y, 0.0)
+        marker.wxyz = yaw_wxyz(pose.theta)
+
+    def _draw_trail(self, name: str, trail: Trail) -> None:
+        segments = trail.segments(POSE_Z[name])
+        if len(segments) == 0:
+            handle = self.trail_lines.pop(name, None)
+            if handle is not None:
+                handle.remove()
+            return
+        self.trail_lines[name] = self.scene.add_line_segments(
+            f"/poses/{name}/trail", segments, POSE_RGB[name], thickness=0.015, visible=self.visible
+        )
+
+    def set_visible(self, visible: bool) -> None:
+        self.visible = visible
+        for handle in [*self.markers.values(), *self.trail_lines.values()]:  # (viser's thread calls this)
             handle.visible = visible
 
 
@@ -326,6 +466,7 @@ class Viz:
         self._drawn: dict[str, Any] = {}  # what each part was last drawn from, to skip unchanged parts
         self._handles: dict[int, viser.TransformControlsHandle] = {}
         self.tracks = TrackMarks(self.server.scene)
+        self.poses = PoseMarks(self.server.scene)
         self._build_gui()
         self.server.scene.on_click()(self._on_floor_click)
 
@@ -440,10 +581,18 @@ class Viz:
                 hint="what the robot's tracker believes moves: outline cyan moving, violet standing, "
                 "and its predicted path to 2 s ahead",
             )
+            self._show_poses = gui.add_checkbox(
+                "Poses: true, odometry, corrected",
+                initial_value=True,
+                hint="arrows and trails: amber the true pose, magenta the robot's odometry pose, blue its "
+                "corrected pose (where it believes it is and maps; the odometry pose when its localiser "
+                "is off)",
+            )
             self._floor = gui.add_dropdown("Floor shows", FLOOR_LAYERS, initial_value="occupancy")
         self._show_world.on_update(lambda _: self._apply_visibility())
         self._show_cloud.on_update(lambda _: self._apply_visibility())
         self._show_tracks.on_update(lambda _: self._apply_visibility())
+        self._show_poses.on_update(lambda _: self._apply_visibility())
         self._floor.on_update(lambda _: self._show_floor_layer())
         blank = np.zeros((120, 128, 3), dtype=np.uint8)
         with gui.add_folder("Images"):
@@ -477,6 +626,7 @@ class Viz:
         for control in self._handles.values():
             control.visible = self._show_handles.value
         self.tracks.set_visible(self._show_tracks.value)
+        self.poses.set_visible(self._show_poses.value)
         for layer in FLOOR_LAYERS:
             texture = self._drawn.get(f"/floor/{layer}")
             if texture is not None:
@@ -509,6 +659,7 @@ class Viz:
             if self._drawn.get("robot_key") != (world.world_token, state.get("time")):
                 self._drawn["robot_key"] = (world.world_token, state.get("time"))
                 self._draw_robot(data, state)
+                self.poses.draw(state, world.world_token)
                 self._status.content = self._status_text(state)
             plan_key = (world.world_token, str(state.get("path")), str(state.get("goal")))
             if self._drawn.get("plan_key") != plan_key:
@@ -550,10 +701,23 @@ class Viz:
             else "",
             f"false free cells {false_free}" if false_free is not None else "",
             f"collisions {state.get('collisions')}",
+            Viz._localisation_text(state.get("localisation") or {}),
         ]
         if state.get("error"):
             lines.append(f"**error**: {state['error']}")
         return "  \n".join(line for line in lines if line)
+
+    @staticmethod
+    def _localisation_text(localisation: dict[str, Any]) -> str:
+        """One status line of the robot's localiser, empty when it is off."""
+        if not localisation.get("enabled"):
+            return ""
+        lost = ", **lost**" if localisation.get("lost") else ""
+        score = float(localisation.get("score") or 0.0)
+        return (
+            f"localisation **{localisation.get('status')}**{lost}, score {score:.2f}, "
+            f"matched {localisation.get('matched_frames')} of {localisation.get('frames')} frames"
+        )
 
     def _texture(self, name: str, image: np.ndarray, data: Published, z: float) -> None:
         rows, cols = data.grid.shape
@@ -697,7 +861,7 @@ class Viz:
             self._images[name].image = _rgb(self.runner.image(name))
         if perception.stereo is not None:
             points, _ = stereo_points(
-                perception.stereo.disparity, data.rig, data.fx_baseline, perception.T_odom_robot
+                perception.stereo.disparity, data.rig, data.fx_baseline, perception.T_map_robot
             )
         else:
             points = np.zeros((0, 3), dtype=np.float32)
@@ -707,7 +871,7 @@ class Viz:
         planar = perception.planar
         self._drawn["/perception/planar"] = scene.add_point_cloud(
             "/perception/planar",
-            planar_points(planar.bearing, planar.range, planar.valid, perception.T_odom_robot),
+            planar_points(planar.bearing, planar.range, planar.valid, perception.T_map_robot),
             PLANAR_RGB,
             point_size=0.06,
             point_shape="circle",

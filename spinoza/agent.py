@@ -5,13 +5,17 @@ An :class:`Agent` knows only what the robot could know: what it was told of itse
 extent, where it starts) and, every control period, an :class:`Observation` (the time, the odometry
 increment, and every ``frame_every`` periods the rig's images or a range scan). It owns the
 perception, the occupancy grid, the costmap, the goal navigator, the explorer, the path follower
-and its pose estimate ``T_odom_robot``. Its modules import nothing of the simulation; an
+and its pose estimates: ``T_odom_robot``, the odometry integrated, and ``T_map_robot =
+T_map_odom * T_odom_robot``, corrected by the localiser when it runs
+(:mod:`spinoza.mapping.localisation`; ROS REP-105's frames map, odom and base_link). The map, the
+goal and the path are in the map frame. Its modules import nothing of the simulation; an
 import-linter contract in ``pyproject.toml`` says so, and ``make test`` checks it.
 
 Per frame, in data-flow order (DESIGN 3): perception (stereo and the planar map, or a scan), the
-grid update at the odometry pose, one costmap (:func:`spinoza.mapping.costmap.build`), then the
-re-plan of the goto or the exploration. Every control period the follower turns the path into a
-command, the safety stop reading the costmap's short-term layer.
+localiser's correction (when on), the grid update at the corrected pose, one costmap
+(:func:`spinoza.mapping.costmap.build`), then the re-plan of the goto or the exploration. Every
+control period the follower turns the path into a command, the safety stop reading the costmap's
+short-term layer.
 
 Modes (:class:`Mode`): ``idle``, ``goto``, ``explore``, ``done`` (exploration finished). Status
 (:class:`Status`): ``moving``, ``reached``, ``unreachable``, ``explored``, ``stopped``. A goto keeps
@@ -31,9 +35,10 @@ import numpy as np
 
 from spinoza.geometry import Pose2, wrap_angle
 from spinoza.mapping import costmap as costmaps
-from spinoza.mapping import grid, tracking
+from spinoza.mapping import grid, scan_match, tracking
 from spinoza.mapping.costmap import CostmapConfig, ShortTermLayer
 from spinoza.mapping.grid import GridConfig, OccupancyGrid
+from spinoza.mapping.localisation import LocalisationConfig, LocalisationReport, Localiser
 from spinoza.mapping.tracking import TrackerConfig, Tracks
 from spinoza.navigation import control, looking, planning, yielding
 from spinoza.navigation.control import Command, ControlConfig
@@ -177,6 +182,10 @@ class AgentConfig:
     # a while (spinoza.navigation.looking; None: off; with blind_run 25, 3 walker contacts on 40
     # seeds against 10, at about 1.5x the time, and `stripes` unfinished: README "Moving things")
     looking: LookConfig | None = None
+    # the odometry corrected by matching each frame's readings against the surfaces mapped so far
+    # (spinoza.mapping.localisation; None: off, the map is built at the odometry pose, as the paper
+    # did; README "Odometry and localisation")
+    localisation: LocalisationConfig | None = None
 
 
 @dataclass(frozen=True)
@@ -188,9 +197,12 @@ class AgentState:
     goal: tuple[float, float] | None
     unreachable: Unreachable | None
     T_odom_robot: Pose2
+    T_map_odom: Pose2
+    T_map_robot: Pose2
     path: list[tuple[float, float]]
     distance_remaining: float
     frames: int
+    localisation: LocalisationReport | None = None
 
 
 @dataclass(frozen=True)
@@ -249,6 +261,8 @@ class Agent:
         self.grid = OccupancyGrid.empty(spec.map_size, self.stages.grid)
         self.costmap = costmaps.build(self.grid, self.stages.grid, ShortTermLayer(), self.stages.costmap)
         self.T_odom_robot = spec.T_odom_start
+        self.localiser = self._new_localiser(Pose2(0.0, 0.0, 0.0))
+        self._T_map_odom = Pose2(0.0, 0.0, 0.0)  # the correction while the localiser is off
         self.time = 0.0
         self.mode = Mode.IDLE
         self.status = Status.STOPPED
@@ -281,7 +295,7 @@ class Agent:
         if observation.bumps and self.config.tracker is not None:
             self.tracks = tracking.bumped(
                 self.tracks,
-                self.T_odom_robot,
+                self.T_map_robot,
                 observation.bumps,
                 observation.time,
                 self.stages.control.robot_radius,
@@ -340,6 +354,12 @@ class Agent:
             self.explorer.config = stages.planner
             if self.lookout is None or self.lookout.config != config.looking:
                 self.lookout = self._new_lookout()
+            current = self.localiser.config if self.localiser is not None else None
+            if current != config.localisation:
+                # a new localiser starts from the correction so far: the pose does not jump
+                T_map_odom = self.T_map_odom
+                self.localiser = self._new_localiser(T_map_odom)
+                self._T_map_odom = T_map_odom
             if self.navigator is not None:
                 self.navigator.config = stages.goto
 
@@ -351,10 +371,25 @@ class Agent:
             goal=self.goal,
             unreachable=self.unreachable,
             T_odom_robot=self.T_odom_robot,
+            T_map_odom=self.T_map_odom,
+            T_map_robot=self.T_map_robot,
             path=[(float(x), float(y)) for x, y in self.path_world],
             distance_remaining=self._distance_remaining(),
             frames=self.frames,
+            localisation=None if self.localiser is None else self.localiser.report(),
         )
+
+    @property
+    def T_map_odom(self) -> Pose2:  # noqa: N802 (the frame names are the point)
+        """The correction from the odometry frame to the map frame (identity while never localised)."""
+        return self._T_map_odom if self.localiser is None else self.localiser.T_map_odom
+
+    @property
+    def T_map_robot(self) -> Pose2:  # noqa: N802
+        """The robot's pose in the map frame: the odometry pose, corrected."""
+        if self.localiser is None and self._T_map_odom == Pose2(0.0, 0.0, 0.0):
+            return self.T_odom_robot  # exactly the odometry pose (no rounding of a composition)
+        return self.T_map_odom.compose(self.T_odom_robot)
 
     def classes(self) -> np.ndarray:
         """The grid's classes (int8[R, C]: grid.BLOCKED, CLEAR, UNKNOWN)."""
@@ -372,6 +407,12 @@ class Agent:
         return self.explorer.step
 
     # -- internals -----------------------------------------------------------------------------------
+    def _new_localiser(self, T_map_odom: Pose2) -> Localiser | None:
+        config = self.config.localisation
+        if config is None or self.spec is None:
+            return None
+        return Localiser(config, self.spec.map_size, self.spec.resolution, self.spec.radius, T_map_odom)
+
     def _new_lookout(self) -> Lookout | None:
         if self.config.looking is None:
             return None
@@ -395,7 +436,7 @@ class Agent:
         return judged >= FLOOR_FOOT_MIN and floor >= self.config.floor_texture_rate * judged
 
     def _perceive(self, observation: Observation) -> None:
-        pose = self.T_odom_robot
+        pose = self.T_map_robot
         if observation.scan is not None:
             planar = planar_from_scan(observation.scan, self.perceiver.rig.geometry)
             self.last = Perception({}, None, planar, pose)
@@ -403,6 +444,13 @@ class Agent:
             assert observation.images is not None
             self.last = self.perceiver.perceive(observation.images, pose)
         planar = self.last.planar
+        localiser = self.localiser
+        if localiser is not None:
+            samples = scan_match.readings(
+                planar.bearing, planar.range, planar.range_near, planar.valid, localiser.config.match
+            )
+            pose = localiser.correct(self.T_odom_robot, samples)
+            self.last = dataclasses.replace(self.last, T_map_robot=pose)
         ok = planar.valid & np.isfinite(planar.range)
         heading = pose.theta + np.where(ok, planar.bearing, 0.0)
         rng = np.where(ok, planar.range, 0.0)
@@ -446,6 +494,9 @@ class Agent:
         )
         if tracker is not None:
             self.seen_free = tracking.count_seen_free(self.seen_free, before.values, self.grid.values)
+        if localiser is not None:
+            surface = ok if held is None else ok & ~held  # a walker is no surface to match against
+            localiser.map_surfaces(pose, planar.bearing, planar.range, surface)
         readings = points[ok]
         if observation.images is not None and self.config.blind_run > 0:
             readings = np.concatenate([readings, self._blind_readings(planar, pose)])
@@ -499,7 +550,7 @@ class Agent:
         return discs[away]
 
     def _start_cell(self) -> tuple[int, int]:
-        return self.costmap.world_to_cell(self.T_odom_robot.x, self.T_odom_robot.y)
+        return self.costmap.world_to_cell(self.T_map_robot.x, self.T_map_robot.y)
 
     def _clear_path(self) -> None:
         self.path_world = np.zeros((0, 2))
@@ -537,7 +588,7 @@ class Agent:
             return self._turn_towards(self.goal)  # no plan yet: look where the goal is
         if self.mode not in (Mode.GOTO, Mode.EXPLORE) or len(self.path_world) == 0:
             return Command(0.0, 0.0)
-        pose = self.T_odom_robot
+        pose = self.T_map_robot
         free, _ = control.points_ahead(pose, self.costmap.short_term.points, self.stages.control)
         to_goal = self.mode == Mode.GOTO  # a goal, or the standable cell nearest it: both to be reached
         unseen, unseen_cell = self._unseen_ahead(pose)
@@ -591,14 +642,14 @@ class Agent:
         return Command(0.0, control.turn_rate(error, self.stages.control))
 
     def _turn_towards(self, point: tuple[float, float]) -> Command:
-        pose = self.T_odom_robot
+        pose = self.T_map_robot
         error = wrap_angle(math.atan2(point[1] - pose.y, point[0] - pose.x) - pose.theta)
         return self._turn_command(error, self.stages.control.turn_in_place / 2)
 
     def _look_at(self, cell: tuple[int, int]) -> Command:
         """At the frontier: turn to face the unknown target; once facing it, the next frame is a look."""
         x, y = self.costmap.cell_to_world(*cell)
-        pose = self.T_odom_robot
+        pose = self.T_map_robot
         error = self.explorer.look_heading_error(math.atan2(y - pose.y, x - pose.x), pose.theta)
         return self._turn_command(error, LOOK_HEADING_TOLERANCE)
 
@@ -635,7 +686,7 @@ class Agent:
     def _distance_remaining(self) -> float:
         if len(self.path_world) == 0:
             return 0.0
-        pose = self.T_odom_robot
+        pose = self.T_map_robot
         p = np.array([pose.x, pose.y])
         nearest = int(np.argmin(np.hypot(*(self.path_world - p).T)))
         rest = self.path_world[nearest:]

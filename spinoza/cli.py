@@ -31,6 +31,7 @@ from spinoza.agent import AgentConfig, Mode, Status
 from spinoza.calibrate import CalibrationError
 from spinoza.conventions import CAMERA_NAMES
 from spinoza.mapping import grid
+from spinoza.mapping.localisation import LocalisationConfig
 from spinoza.navigation import planning
 from spinoza.perception import calibration, stereo
 from spinoza.perception.calibration import RigFileError
@@ -282,12 +283,21 @@ def _write_run_outputs(
     pgm, yaml_path = grid.to_ros(agent.grid, out / "map", "trinary", agent.stages.grid)
     imageio.write_png(out / "map.png", grid.to_png(agent.grid))
     with open(out / "trajectory.csv", "w", encoding="utf-8") as f:
-        f.write("t,x,y,theta,odom_x,odom_y,odom_theta\n")
+        f.write("t,x,y,theta,odom_x,odom_y,odom_theta,map_x,map_y,map_theta\n")
         f.writelines(",".join(f"{v:.4f}" for v in row) + "\n" for row in trajectory)
-    true, odometry = monitor.trajectories()
+    true, odometry, corrected = monitor.trajectories()
     true.write_tum(out / "true.tum")
     odometry.write_tum(out / "odometry.tum")
-    written = [pgm.name, yaml_path.name, "map.png", "trajectory.csv", "true.tum", "odometry.tum"]
+    corrected.write_tum(out / "corrected.tum")
+    written = [
+        pgm.name,
+        yaml_path.name,
+        "map.png",
+        "trajectory.csv",
+        "true.tum",
+        "odometry.tum",
+        "corrected.tum",
+    ]
     last = agent.last
     if last is not None:
         images = last.images if last.images else (sim.truth.frame.images if sim.truth is not None else {})
@@ -312,7 +322,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     goal = _floats(args.goal, 2, "--goal") if args.goal is not None else None
     _calibration(scenario, args.rig)  # a bad rig file is refused before anything runs
     sim = Simulation.with_agent(
-        SimulationConfig(truth_sensor=args.truth_sensor, rig_file=args.rig), AgentConfig(views=args.views)
+        SimulationConfig(truth_sensor=args.truth_sensor, rig_file=args.rig),
+        AgentConfig(views=args.views, localisation=LocalisationConfig() if args.localise else None),
     )
     sim.reset(scenario, args.seed)
     agent = sim.agent
@@ -336,8 +347,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         while agent.mode in (Mode.GOTO, Mode.EXPLORE) and world.time < limit - 1e-9:
             sim.step()
             monitor.observe(sim)
-            p, o = world.robot_pose().wrapped(), agent.T_odom_robot.wrapped()
-            trajectory.append((world.time, p.x, p.y, p.theta, o.x, o.y, o.theta))
+            p, o, m = world.robot_pose().wrapped(), agent.T_odom_robot.wrapped(), agent.T_map_robot.wrapped()
+            trajectory.append((world.time, p.x, p.y, p.theta, o.x, o.y, o.theta, m.x, m.y, m.theta))
             if int(world.time) > shown:
                 bar.update(int(world.time) - shown)
                 shown = int(world.time)
@@ -475,6 +486,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             viser_port=viser_port,
             policy=policy,
             sock=sock,
+            config=AgentConfig(localisation=LocalisationConfig()) if args.localise else None,
         )
     except ServeError as error:
         raise CliError(str(error)) from None
@@ -539,6 +551,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--views", choices=["trinocular", "binocular"], default="trinocular")
     run.add_argument(
+        "--localise",
+        action="store_true",
+        help="correct the odometry by matching each frame against the surfaces mapped so far",
+    )
+    run.add_argument(
         "--truth-sensor", action="store_true", help="REFERENCE ONLY: an ideal range sensor, no stereo"
     )
     run.add_argument("--resolution", type=float, help="metres per pixel or cell of a map file")
@@ -576,6 +593,11 @@ def build_parser() -> argparse.ArgumentParser:
     serve_parser.add_argument("--rig", help=rig_help)
     serve_parser.add_argument("--viser-port", type=int, default=8080, help="the viser 3-D view's port")
     serve_parser.add_argument("--no-viser", action="store_true", help="run without the viser view")
+    serve_parser.add_argument(
+        "--localise",
+        action="store_true",
+        help="correct the odometry by matching each frame against the surfaces mapped so far",
+    )
     serve_parser.add_argument(
         "--allow-origin",
         action="append",

@@ -334,9 +334,10 @@ class Monitor:
         self._truth: np.ndarray | None = None  # the truth raster at the agent's resolution
         self._near_truth: np.ndarray | None = None
         self._edits_seen = 0
-        # (t s, true x m, y m, theta rad, odometry x, y, theta) at reset and at every frame since (evo's
-        # RPE takes 0.36 s over 12000 poses, a 600 s run's control steps; the frames are a tenth)
-        self.poses: list[tuple[float, float, float, float, float, float, float]] = []
+        # (t s, true x m, y m, theta rad, odometry x, y, theta, corrected x, y, theta) at reset and at
+        # every frame since (evo's RPE takes 0.36 s over 12000 poses, a 600 s run's control steps; the
+        # frames are a tenth)
+        self.poses: list[tuple[float, ...]] = []
         self._pose_frames = -1  # the agent's frame count at the newest pose
         self._trajectory_errors: tuple[int, dict[str, object] | None] = (0, None)  # (poses, errors)
 
@@ -346,7 +347,9 @@ class Monitor:
         if agent is None:
             return
         if sim.world is not None:
-            self._record(sim.world.time, agent.frames, sim.T_world_robot, agent.T_odom_robot)
+            self._record(
+                sim.world.time, agent.frames, sim.T_world_robot, agent.T_odom_robot, agent.T_map_robot
+            )
         perception = agent.last
         new_frame = agent.frames != self._frames_seen and perception is not None and truth is not None
         self._follow_changes(sim, new_frame)
@@ -369,30 +372,49 @@ class Monitor:
             ok = np.isfinite(true_range)
             self.range_errors.extend(np.abs(planar.range[cols][ok] - true_range[ok]).tolist())
 
-    def _record(self, time: float, frames: int, true: Pose2, odometry: Pose2) -> None:
+    def _record(self, time: float, frames: int, true: Pose2, odometry: Pose2, corrected: Pose2) -> None:
         if self.poses and time < self.poses[-1][0]:
             self.poses.clear()  # a new run
         elif self.poses and (frames == self._pose_frames or time == self.poses[-1][0]):
             return  # no new frame since the newest pose
         self._pose_frames = frames
-        true, odometry = true.wrapped(), odometry.wrapped()
-        self.poses.append((time, true.x, true.y, true.theta, odometry.x, odometry.y, odometry.theta))
+        true, odometry, corrected = true.wrapped(), odometry.wrapped(), corrected.wrapped()
+        self.poses.append(
+            (
+                time,
+                true.x,
+                true.y,
+                true.theta,
+                odometry.x,
+                odometry.y,
+                odometry.theta,
+                corrected.x,
+                corrected.y,
+                corrected.theta,
+            )
+        )
         if len(self.poses) > MAX_POSES:  # a long live run: every other pose, the first and newest kept
             self.poses = [*self.poses[:-1:2], self.poses[-1]]
 
-    def trajectories(self) -> tuple[trajectories.Trajectory, trajectories.Trajectory]:
-        """The true and the odometry trajectory so far (world frame = odometry frame at the start)."""
-        rows = np.asarray(self.poses, dtype=np.float64).reshape(-1, 7)
+    def trajectories(
+        self,
+    ) -> tuple[trajectories.Trajectory, trajectories.Trajectory, trajectories.Trajectory]:
+        """The true, the odometry and the corrected trajectory so far (``T_map_robot``: the odometry
+        corrected by the localiser; the odometry itself when it is off). The world frame is the map
+        and the odometry frame at the start."""
+        rows = np.asarray(self.poses, dtype=np.float64).reshape(-1, 10)
+        stamps = rows[:, 0]
         return (
-            trajectories.Trajectory(rows[:, 0].copy(), rows[:, 1:4].copy()),
-            trajectories.Trajectory(rows[:, 0].copy(), rows[:, 4:7].copy()),
+            trajectories.Trajectory(stamps.copy(), rows[:, 1:4].copy()),
+            trajectories.Trajectory(stamps.copy(), rows[:, 4:7].copy()),
+            trajectories.Trajectory(stamps.copy(), rows[:, 7:10].copy()),
         )
 
     def trajectory_errors(self, fresh: bool = True) -> dict[str, object] | None:
-        """evo's errors of the odometry trajectory against the truth (:func:`trajectories.errors`),
-        with the tool's version; None before two poses. ``fresh``: over every pose so far; else
-        worked out again only once :data:`TRAJECTORY_EVERY` new poses came (the live service asks
-        twice a second)."""
+        """evo's errors of the odometry and the corrected trajectories against the truth
+        (:func:`trajectories.errors`), with the tool's version; None before two poses. ``fresh``:
+        over every pose so far; else worked out again only once :data:`TRAJECTORY_EVERY` new poses
+        came (the live service asks twice a second)."""
         count, cached = self._trajectory_errors
         if len(self.poses) < 2:
             return None
@@ -402,9 +424,10 @@ class Monitor:
             and (count == len(self.poses) or not fresh)
         ):
             return cached
-        true, odometry = self.trajectories()
+        true, odometry, corrected = self.trajectories()
         result: dict[str, object] = {
             "odometry": trajectories.errors(true, odometry),
+            "corrected": trajectories.errors(true, corrected),
             "tool": f"evo {trajectories.evo_version()}",
         }
         self._trajectory_errors = (len(self.poses), result)
@@ -499,6 +522,15 @@ class Monitor:
             "min_walker_clearance": round(sim.min_mover_clearance, 4) if scenario.movers else None,
             "yielding_time": round(agent.yielding_time, 2),
             "trajectory": self.trajectory_errors(fresh),
+            # the localiser's own account (None when off): it says when it gave a search up
+            "localisation": None
+            if state.localisation is None
+            else {
+                "matched_frames": state.localisation.matched_frames,
+                "frames": state.localisation.frames,
+                "failures": state.localisation.failures,
+                "lost": state.localisation.lost,
+            },
             "looking_time": round(agent.looking_time, 2),
             "frames": agent.frames,
             "unknown_left": report.as_dict() if report is not None else None,

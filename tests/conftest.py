@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import socket
 import threading
 import time
@@ -11,10 +12,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import httpx
+import numpy as np
 import pytest
 
 from spinoza import metrics
 from spinoza.agent import Agent, AgentConfig, Mode
+from spinoza.geometry import Pose2
+from spinoza.mapping import scan_match
 from spinoza.sim.scenario import Scenario, load_scenario
 from spinoza.simulation import Simulation, SimulationConfig
 
@@ -115,3 +119,43 @@ def explore(
     sim.reset(load_scenario(scenario) if isinstance(scenario, str) else scenario, seed)
     agent.start_exploring()
     return sim, run(sim, limit).summary(sim)
+
+
+# -- synthetic rooms for the scan matcher and the localiser (issue 13) ------------------------------
+
+FB = 7.63  # px m: the shipped rig's focal length times baseline (range = FB / disparity)
+
+
+def room_ranges(pose: Pose2, bearings: np.ndarray, walls: list[tuple[str, float]]) -> np.ndarray:
+    """The range (m) along each bearing (rad, robot frame) from ``pose`` to the nearest of the
+    infinite axis-aligned ``walls`` (("x", x0): the line x = x0; ("y", y0): y = y0); inf if none."""
+    out = np.full(len(bearings), np.inf)
+    for i, b in enumerate(bearings):
+        dx, dy = math.cos(pose.theta + b), math.sin(pose.theta + b)
+        for axis, at in walls:
+            d, p = (dx, pose.x) if axis == "x" else (dy, pose.y)
+            if abs(d) > 1e-12 and (t := (at - p) / d) > 0:
+                out[i] = min(out[i], t)
+    return out
+
+
+def wall_points(
+    walls: list[tuple[str, float]], extent: tuple[float, float], step: float = 0.02
+) -> np.ndarray:
+    """Surface points (m) every ``step`` along each wall over ``extent`` of the other axis."""
+    along = np.arange(extent[0], extent[1] + 1e-9, step)
+    parts = [
+        np.column_stack([np.full_like(along, at), along])
+        if axis == "x"
+        else np.column_stack([along, np.full_like(along, at)])
+        for axis, at in walls
+    ]
+    return np.concatenate(parts)
+
+
+def exact_readings(
+    ranges: np.ndarray, bearings: np.ndarray, config: scan_match.MatchConfig
+) -> scan_match.Readings:
+    """Readings whose disparity is exact (near edge at d + 0.5 as the planar map gives it)."""
+    near = FB / (FB / ranges + 0.5)
+    return scan_match.readings(bearings, ranges, near, np.isfinite(ranges), config)

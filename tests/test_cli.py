@@ -152,8 +152,11 @@ def test_run_to_a_goal_prints_metrics_and_writes_the_map(
     assert rows[0].startswith("t,x,y,theta") and len(rows) > 10
     # the ideal odometry is the truth: evo finds no error; the TUM files hold a pose per step and reset
     assert summary["trajectory"]["odometry"]["ate_rms_m"] == 0.0
+    # no localiser: the map was built at the odometry pose, so the corrected trajectory is the same
+    assert summary["trajectory"]["corrected"] == summary["trajectory"]["odometry"]
+    assert summary["localisation"] is None
     assert summary["trajectory"]["tool"].startswith("evo ")
-    for name in ("true.tum", "odometry.tum"):
+    for name in ("true.tum", "odometry.tum", "corrected.tum"):
         # a header, then a pose at reset and at each frame (every 10th of the CSV's control steps)
         lines = (tmp_path / name).read_text().splitlines()
         assert lines[0].startswith("#") and lines[1].startswith("0.0000 ")

@@ -5,6 +5,8 @@ Tests never time things; this module does, for ``spinoza bench``. Each target re
 * ``plan``: the planner's stages at 1024x1024 beside scipy's Dijkstra and scikit-image's
   ``MCP_Geometric`` (see :mod:`spinoza.bench.plan`), and the grid's 128-column update.
 * ``loop``: exploring ``lab`` headless: frames per wall-second and the wall time.
+* ``localise``: the localiser's milliseconds per stereo frame exploring ``lab`` with the realistic
+  odometry, beside the rest of the agent's frame in the same run, and the grid's size.
 * ``serve``: a bounded load check of ``spinoza serve`` on loopback (50 clients polling the state at
   10 Hz for 20 s): p99 latency and the simulation's real-time factor.
 * ``stereo``: our matcher (trinocular and binocular, with validation) against ``cv2.StereoBM``
@@ -263,6 +265,70 @@ def bench_loop(frames: int = 30) -> dict[str, Any]:
     }
 
 
+LOCALISE_FRAMES = 120  # frames timed at least (a minute of exploring)
+
+
+def bench_localise(frames: int = 30) -> dict[str, Any]:
+    """The localiser's cost per stereo frame exploring ``lab`` with the realistic odometry: its
+    correction (the surface map's likelihood field and the scan match) and its surface map's update,
+    beside the rest of the agent's frame (stereo, the grid, the costmap, the re-plan) in the same
+    run, with the grid's size."""
+    from spinoza.agent import AgentConfig, Mode
+    from spinoza.mapping.localisation import LocalisationConfig
+    from spinoza.sim.scenario import REALISTIC_ODOMETRY
+    from spinoza.simulation import Simulation
+
+    base = load_scenario("lab")
+    scenario = base.model_copy(
+        update={"robot": base.robot.model_copy(update={"odometry": REALISTIC_ODOMETRY})}
+    )
+    sim = Simulation.with_agent(None, AgentConfig(localisation=LocalisationConfig()))
+    sim.reset(scenario)
+    agent = sim.agent
+    assert agent is not None and agent.localiser is not None and sim.world is not None
+    localiser = agent.localiser
+    spent = {"correct": 0.0, "surfaces": 0.0}
+    correct, map_surfaces = localiser.correct, localiser.map_surfaces
+
+    def timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def run(*args: Any) -> Any:
+            t0 = time.perf_counter()
+            out = fn(*args)
+            spent[name] += time.perf_counter() - t0
+            return out
+
+        return run
+
+    localiser.correct = timed("correct", correct)  # type: ignore[method-assign]
+    localiser.map_surfaces = timed("surfaces", map_surfaces)  # type: ignore[method-assign]
+    agent.start_exploring()
+    sim.step()  # the first frames compile and fill caches: not timed
+    per_frame: list[tuple[float, float]] = []  # (localiser ms, whole frame ms)
+    wanted = max(frames, LOCALISE_FRAMES)
+    while agent.mode == Mode.EXPLORE and len(per_frame) < wanted:
+        before, spent_before = agent.frames, sum(spent.values())
+        t0 = time.perf_counter()
+        sim.step()
+        took = time.perf_counter() - t0
+        if agent.frames != before:
+            per_frame.append(((sum(spent.values()) - spent_before) * 1000.0, took * 1000.0))
+    local = np.array([p[0] for p in per_frame])
+    whole = np.array([p[1] for p in per_frame])
+    report = localiser.report()
+    return {
+        "scenario": "lab (realistic odometry)",
+        "grid_cells": list(agent.grid.shape),
+        "frames_timed": len(per_frame),
+        "localise_ms_mean": round(float(local.mean()), 2),
+        "localise_ms_p95": round(float(np.percentile(local, 95)), 2),
+        "localise_ms_max": round(float(local.max()), 2),
+        "frame_ms_mean_without_localise": round(float((whole - local).mean()), 2),
+        "localise_share_of_frame": round(float(local.sum() / whole.sum()), 3),
+        "matched_frames": report.matched_frames,
+        "frames": report.frames,
+    }
+
+
 LOAD_CLIENTS = 50
 LOAD_RATE_HZ = 10.0
 LOAD_SECONDS = 20.0
@@ -387,6 +453,7 @@ TARGETS: dict[str, Callable[..., dict[str, Any]]] = {
     "stereo": bench_stereo,
     "plan": bench_plan,
     "loop": bench_loop,
+    "localise": bench_localise,
     "goals": bench_goals,
     "serve": bench_serve,
 }

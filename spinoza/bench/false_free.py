@@ -169,7 +169,7 @@ def _attribute(
     agent, ft, world = sim.agent, sim.truth, sim.world
     assert agent is not None and agent.last is not None and world is not None
     p = agent.last.planar
-    pose = agent.last.T_odom_robot
+    pose = agent.last.T_map_robot
     ok = p.valid
     headings = pose.theta + np.where(ok, p.bearing, 0.0)
     t_clear = np.where(ok, np.where(p.range_near <= max_range, p.range_near, max_range), -1.0)

@@ -65,13 +65,13 @@ class RangeScan:
 @dataclass(frozen=True)
 class Perception:
     """One frame as the agent perceived it: the ``images`` the stereo stage saw (rectified; empty
-    for a scan), the stereo ``result`` (None for a scan), the ``planar`` map, and the odometry pose
-    ``T_odom_robot`` it was mapped at."""
+    for a scan), the stereo ``result`` (None for a scan), the ``planar`` map, and the pose
+    ``T_map_robot`` it was mapped at (the odometry pose, corrected by the localiser when it runs)."""
 
     images: Mapping[str, np.ndarray]
     stereo: StereoResult | None
     planar: PlanarMap
-    T_odom_robot: Pose2
+    T_map_robot: Pose2
 
 
 def stereo_views(
@@ -107,7 +107,7 @@ class Perceiver:
         """The images as the stereo stage needs them (raw ones warped through the rig's tables)."""
         return images if self._tables is None else calibration.rectify(dict(images), self._tables)
 
-    def perceive(self, images: Mapping[str, np.ndarray], T_odom_robot: Pose2) -> Perception:
+    def perceive(self, images: Mapping[str, np.ndarray], T_map_robot: Pose2) -> Perception:
         """Stereo and the planar map of one frame of the rig's images (uint8[H, W] per camera)."""
         rectified = self.rectified(images)
         reference, views = stereo_views(rectified, self.views, self.rig.view_offsets)
@@ -116,7 +116,7 @@ class Perceiver:
         if self.rig.optical_yaw != 0.0:
             # the planar map's bearings are about the optical axis; it points optical_yaw off forward
             planar = dataclasses.replace(planar, bearing=planar.bearing + self.rig.optical_yaw)
-        return Perception(rectified, result, planar, T_odom_robot)
+        return Perception(rectified, result, planar, T_map_robot)
 
 
 def planar_from_scan(scan: RangeScan, geometry: RigGeometry) -> PlanarMap:

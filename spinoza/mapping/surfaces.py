@@ -1,0 +1,122 @@
+"""The localiser's own map of surfaces (issue 13): where the readings fell, to a fraction of a cell.
+
+The occupancy grid (:mod:`spinoza.mapping.grid`) marks each reading's whole range interval: right for
+planning (the surface is somewhere in it) and too coarse to match against (a wall is a band of
+cells). A :class:`SurfaceMap` keeps, per cell of the same lattice:
+
+* ``evidence``, an occupancy grid of the readings' *points* (each reading's interval shrunk to its
+  range, :func:`spinoza.mapping.grid.update` with ``range_near = range_far = range``), out to
+  ``max_range``: the cell a reading falls in steps up, the cells its ray crosses before it step down;
+* ``sums``, the running mean of the points that fell in the cell (their x and y, m, map frame), over
+  about the last :data:`MEAN_HITS` of them, so that the surface is where the readings put it and
+  follows a map that the localiser corrects.
+
+:meth:`SurfaceMap.points_near` gives the surface points (the means of the blocked cells) within a
+window, and :meth:`SurfaceMap.unknown_near` the cells never seen there: what
+:func:`spinoza.mapping.scan_match.likelihood_field` is made of. Both read a window only, so their cost
+does not grow with the map.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+
+from spinoza.geometry import Pose2
+from spinoza.mapping import grid
+from spinoza.mapping.grid import BLOCKED_THRESHOLD, CLEAR_THRESHOLD, GridConfig, OccupancyGrid
+
+# hits a cell's mean point averages over (older ones fade by (MEAN_HITS - 1) / MEAN_HITS per hit)
+MEAN_HITS: Final = 20
+
+
+@dataclass(frozen=True)
+class SurfaceMap:
+    """``evidence`` the points' occupancy grid; ``sums`` float64[R, C, 3] (sum x m, sum y m, weight)
+    per cell of it (module docstring)."""
+
+    evidence: OccupancyGrid
+    sums: np.ndarray
+
+    @classmethod
+    def empty(cls, size_m: tuple[float, float], config: GridConfig) -> SurfaceMap:
+        evidence = OccupancyGrid.empty(size_m, config)
+        return cls(evidence, np.zeros((*evidence.shape, 3)))
+
+    def _window(self, centre: tuple[float, float], reach: float) -> tuple[int, int, int, int]:
+        rows, cols = self.evidence.shape
+        r0, c0 = self.evidence.world_to_cell(centre[0] - reach, centre[1] - reach)
+        r1, c1 = self.evidence.world_to_cell(centre[0] + reach, centre[1] + reach)
+        return max(r0, 0), min(r1 + 1, rows), max(c0, 0), min(c1 + 1, cols)
+
+    def points_near(self, centre: tuple[float, float], reach: float) -> np.ndarray:
+        """float64[P, 2] (m, map frame): the mean points of the blocked cells within the square of
+        half-side ``reach`` (m) about ``centre``."""
+        r0, r1, c0, c1 = self._window(centre, reach)
+        if r0 >= r1 or c0 >= c1:
+            return np.zeros((0, 2))
+        sums = self.sums[r0:r1, c0:c1]
+        blocked = (self.evidence.values[r0:r1, c0:c1] >= BLOCKED_THRESHOLD) & (sums[..., 2] > 0)
+        chosen = sums[blocked]
+        return chosen[:, :2] / chosen[:, 2:3]
+
+    def unknown_near(
+        self, centre: tuple[float, float], reach: float
+    ) -> tuple[np.ndarray, tuple[float, float]]:
+        """bool[R', C']: the cells never seen (neither clear nor blocked) within the square of
+        half-side ``reach`` about ``centre``, and the world position (m) of its first cell's corner."""
+        r0, r1, c0, c1 = self._window(centre, reach)
+        res = self.evidence.resolution
+        origin = (self.evidence.origin[0] + c0 * res, self.evidence.origin[1] + r0 * res)
+        values = self.evidence.values[max(r0, 0) : max(r1, r0), max(c0, 0) : max(c1, c0)]
+        return (values > CLEAR_THRESHOLD) & (values < BLOCKED_THRESHOLD), origin
+
+
+def update(
+    surfaces: SurfaceMap,
+    pose: Pose2,
+    bearing: np.ndarray,
+    range_: np.ndarray,
+    valid: np.ndarray,
+    config: GridConfig,
+) -> SurfaceMap:
+    """The map after one frame's readings (float64[N] bearing rad, robot frame; range m; bool[N]
+    valid: those to use) seen from ``pose`` (``T_map_robot``): the evidence stepped, the points within
+    ``config.max_range`` averaged into their cells, and the cells that turned clear forgotten."""
+    rng = np.where(valid, range_, 0.0)
+    evidence = grid.update(surfaces.evidence, pose, np.where(valid, bearing, 0.0), rng, rng, valid, config)
+    sums = surfaces.sums.copy()
+    hit = valid & (rng <= config.max_range)
+    heading = pose.theta + bearing[hit]
+    x = pose.x + rng[hit] * np.cos(heading)
+    y = pose.y + rng[hit] * np.sin(heading)
+    res = evidence.resolution
+    rows = np.floor((y - evidence.origin[1]) / res).astype(np.int64)
+    cols = np.floor((x - evidence.origin[0]) / res).astype(np.int64)
+    inside = (rows >= 0) & (rows < evidence.shape[0]) & (cols >= 0) & (cols < evidence.shape[1])
+    rows, cols, x, y = rows[inside], cols[inside], x[inside], y[inside]
+    fade = (MEAN_HITS - 1) / MEAN_HITS
+    for r, c, px, py in zip(rows, cols, x, y, strict=True):
+        cell = sums[r, c]
+        if cell[2] >= MEAN_HITS - 1:
+            cell *= fade
+        cell += (px, py, 1.0)
+    # cells the frame's rays turned clear forget their points (a moved box, an early wrong pose)
+    reach = config.max_range + res
+    r0, c0 = evidence.world_to_cell(pose.x - reach, pose.y - reach)
+    r1, c1 = evidence.world_to_cell(pose.x + reach, pose.y + reach)
+    r0, c0 = max(r0, 0), max(c0, 0)
+    r1, c1 = min(r1 + 1, evidence.shape[0]), min(c1 + 1, evidence.shape[1])
+    if r0 < r1 and c0 < c1:
+        cleared = evidence.values[r0:r1, c0:c1] <= CLEAR_THRESHOLD
+        window = sums[r0:r1, c0:c1]
+        window[cleared] = 0.0
+    return SurfaceMap(evidence, sums)
+
+
+def window_reach(config_max_range: float, linear_window: float, sigma: float) -> float:
+    """m: the half-side of the window a match needs (the readings' reach, the search, the splat)."""
+    return config_max_range + linear_window + 3.0 * sigma + math.ulp(1.0)
