@@ -158,9 +158,7 @@ class Localiser:
         self._T_odom_last = T_odom_robot
         predicted = self.T_map_odom.compose(T_odom_robot)
         m = cfg.match
-        reach = surfaces.window_reach(
-            m.max_range, m.lost_linear_window if self.lost else m.linear_window, m.sigma
-        )
+        reach = scan_match.window_reach(m, self.lost)
         centre = (predicted.x, predicted.y)
         unknown, corner = self.surfaces.unknown_near(centre, reach)
         likelihood = scan_match.likelihood_field(

@@ -17,9 +17,10 @@ covariance and its score out. It keeps no state (:mod:`spinoza.mapping.localisat
   surface not yet mapped says nothing of the pose.
 * **Coarse search**: every heading within ``angular_window`` of the prediction, in steps that move
   the farthest reading by at most half a coarse step, and every translation within
-  ``linear_window`` in steps of ``coarse_step`` (whole field cells: one nearest-cell lookup per
-  reading and candidate). A candidate's log-probability is ``temper * sum_i log(L_i + floor)``
-  plus the odometry prior ``-(|dt|^2 / sigma_t^2 + dtheta^2 / sigma_theta^2) / 2``.
+  ``linear_window`` in steps of ``coarse_step`` (whole field cells: one lookup of ``log(L +
+  floor)`` per reading, at its range, and candidate). A candidate's log-probability is
+  ``temper * sum_i log(L_i + floor)`` plus the odometry prior
+  ``-(|dt|^2 / sigma_t^2 + dtheta^2 / sigma_theta^2) / 2``.
   ``temper = min(1, effective_readings / N)``: neighbouring readings' errors are not independent
   (one surface, one disparity bias), and treating 128 of them as independent lets a few readings
   that land on a mapped cell outvote the odometry.
@@ -51,7 +52,7 @@ MatchStatus = Literal["matched", "few_readings", "no_map", "poor", "ambiguous", 
 # "gave_up" is the localiser's: a poor match after which it gave its search up
 MATCH_STATUSES: Final = ("matched", "few_readings", "no_map", "poor", "ambiguous", "gave_up")
 # disparity offsets (in disparity_sigma) at which a reading is sampled along its ray: its range is
-# uncertain by its disparity's error, which is metres at 2 m (4 cm per 0.08 px) and millimetres at 1 m
+# uncertain by its disparity's error, 4 cm at 2 m per 0.08 px and 1 cm at 1 m
 SAMPLE_OFFSETS: Final = (2.0, 1.0, 0.0, -1.0, -2.0)
 
 
@@ -278,6 +279,13 @@ def _splat(u: np.ndarray, v: np.ndarray, res: float, rows: int, cols: int, sigma
                 if value > out[r, c]:
                     out[r, c] = value
     return out
+
+
+def window_reach(config: MatchConfig, lost: bool) -> float:
+    """m: the half-side of the field a match needs: the readings' reach, the search window (the lost
+    one when ``lost``) and a splat's."""
+    window = config.lost_linear_window if lost else config.linear_window
+    return config.max_range + window + 3.0 * config.sigma
 
 
 def likelihood_field(

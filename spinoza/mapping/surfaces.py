@@ -19,7 +19,6 @@ does not grow with the map.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Final
 
@@ -115,8 +114,3 @@ def update(
         window = sums[r0:r1, c0:c1]
         window[cleared] = 0.0
     return SurfaceMap(evidence, sums)
-
-
-def window_reach(config_max_range: float, linear_window: float, sigma: float) -> float:
-    """m: the half-side of the window a match needs (the readings' reach, the search, the splat)."""
-    return config_max_range + linear_window + 3.0 * sigma + math.ulp(1.0)
