@@ -214,3 +214,24 @@ def test_turning_the_localiser_on_or_off_mid_run_does_not_move_the_pose() -> Non
     assert (agent.T_map_robot.x, agent.T_map_robot.y, agent.T_map_robot.theta) == pytest.approx(
         (corrected.x, corrected.y, corrected.theta)
     )
+
+
+def test_a_run_with_the_localiser_is_the_same_run_for_the_same_seed() -> None:
+    from spinoza.sim.scenario import REALISTIC_ODOMETRY, load_scenario
+
+    base = load_scenario("lab")
+    drifting = base.model_copy(
+        update={"robot": base.robot.model_copy(update={"odometry": REALISTIC_ODOMETRY})}
+    )
+    runs = []
+    for _ in range(2):
+        sim, agent = new_sim(localisation=LocalisationConfig())
+        sim.reset(drifting, seed=4)
+        agent.start_exploring()
+        poses = []
+        for _ in range(200):  # 10 s, 20 frames
+            sim.step()
+            poses.append((agent.T_map_robot.x, agent.T_map_robot.y, agent.T_map_robot.theta))
+        assert agent.localiser is not None and agent.localiser.matched_frames > 0
+        runs.append(poses)
+    assert runs[0] == runs[1]
