@@ -200,6 +200,11 @@ def floor_hit(
     return origin[0] + t * direction[0], origin[1] + t * direction[1]
 
 
+def at_height(xy: np.ndarray, z: float) -> np.ndarray:
+    """Plane line segments float[S, 2, 2] (m) lifted to height ``z``: float32[S, 2, 3]."""
+    return np.concatenate([xy, np.full((*xy.shape[:2], 1), z)], axis=2).astype(np.float32)
+
+
 def track_segments(track: dict[str, Any], z: float = TRACK_Z) -> np.ndarray:
     """The lines drawn for one track of the state (:func:`server.tracks.track_json`): its disc's
     outline, a polygon of :data:`CIRCLE_SEGMENTS` sides round (x, y) at its radius, then its
@@ -212,7 +217,7 @@ def track_segments(track: dict[str, Any], z: float = TRACK_Z) -> np.ndarray:
     path = np.asarray([[track["x"], track["y"]], *track["predicted"]], dtype=np.float64).reshape(-1, 2)
     segments = [np.stack([line[:-1], line[1:]], axis=1) for line in (ring, path)]
     xy = np.concatenate(segments)
-    return np.concatenate([xy, np.full((*xy.shape[:2], 1), z)], axis=2).astype(np.float32)
+    return at_height(xy, z)
 
 
 def pose_marker_segments(z: float, arrow: float = POSE_ARROW, ring: float = POSE_RING) -> np.ndarray:
@@ -229,7 +234,7 @@ def pose_marker_segments(z: float, arrow: float = POSE_ARROW, ring: float = POSE
         [(arrow, 0.0), (arrow - barb, -0.5 * barb)],
     ]
     xy = np.asarray(lines, dtype=np.float64)
-    return np.concatenate([xy, np.full((*xy.shape[:2], 1), z)], axis=2).astype(np.float32)
+    return at_height(xy, z)
 
 
 @dataclass(frozen=True, eq=False)
@@ -258,7 +263,7 @@ class Trail:
     def segments(self, z: float) -> np.ndarray:
         """The lines joining the positions in order, at height ``z``: float32[max(N - 1, 0), 2, 3] (m)."""
         xy = np.stack([self.points[:-1], self.points[1:]], axis=1)
-        return np.concatenate([xy, np.full((*xy.shape[:2], 1), z)], axis=2).astype(np.float32)
+        return at_height(xy, z)
 
 
 def state_poses(state: dict[str, Any]) -> dict[str, Pose2]:

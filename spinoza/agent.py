@@ -386,9 +386,8 @@ class Agent:
 
     @property
     def T_map_robot(self) -> Pose2:  # noqa: N802
-        """The robot's pose in the map frame: the odometry pose, corrected."""
-        if self.localiser is None and self._T_map_odom == Pose2(0.0, 0.0, 0.0):
-            return self.T_odom_robot  # exactly the odometry pose (no rounding of a composition)
+        """The robot's pose in the map frame: the odometry pose, corrected (composed with the
+        identity, before any correction, it is the odometry pose to the last bit)."""
         return self.T_map_odom.compose(self.T_odom_robot)
 
     def classes(self) -> np.ndarray:

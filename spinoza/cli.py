@@ -504,6 +504,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+LOCALISE_HELP = "correct the odometry by matching each frame against the surfaces mapped so far"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="spinoza", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -553,7 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--localise",
         action="store_true",
-        help="correct the odometry by matching each frame against the surfaces mapped so far",
+        help=LOCALISE_HELP,
     )
     run.add_argument(
         "--truth-sensor", action="store_true", help="REFERENCE ONLY: an ideal range sensor, no stereo"
@@ -596,7 +599,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve_parser.add_argument(
         "--localise",
         action="store_true",
-        help="correct the odometry by matching each frame against the surfaces mapped so far",
+        help=LOCALISE_HELP,
     )
     serve_parser.add_argument(
         "--allow-origin",

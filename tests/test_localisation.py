@@ -68,7 +68,8 @@ def test_the_unknown_cells_near_a_point_are_those_neither_clear_nor_blocked() ->
         np.array([True]),
         config,
     )
-    unknown, corner = seen.unknown_near((0.51, 0.285), 0.1)
+    unknown, corner, cell = seen.unknown_near((0.51, 0.285), 0.1)
+    assert cell == 0.05
     # the cells holding (0.41 .. 0.61, 0.185 .. 0.385): rows 3-7, cols 8-12
     assert corner == pytest.approx((0.4, 0.15))
     assert unknown.shape == (5, 5)

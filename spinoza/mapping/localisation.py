@@ -37,6 +37,8 @@ from spinoza.mapping.surfaces import SurfaceMap
 from spinoza.validation import require_count, require_positive
 
 IDENTITY: Final = Pose2(0.0, 0.0, 0.0)
+# statuses of a search that found no pose to use: they count towards lost and stay out of the map
+REJECTED: Final = ("poor", "ambiguous")
 
 
 @dataclass(frozen=True)
@@ -160,13 +162,12 @@ class Localiser:
         m = cfg.match
         reach = scan_match.window_reach(m, self.lost)
         centre = (predicted.x, predicted.y)
-        unknown, corner = self.surfaces.unknown_near(centre, reach)
         likelihood = scan_match.likelihood_field(
             self.surfaces.points_near(centre, reach),
             centre,
             reach,
             m,
-            (unknown, corner, self.surfaces.evidence.resolution),
+            self.surfaces.unknown_near(centre, reach),
         )
         prior = None if self.lost else (math.sqrt(self._variance[0]), math.sqrt(self._variance[1]))
         result = scan_match.match(likelihood, samples, predicted, prior, m)
@@ -181,7 +182,7 @@ class Localiser:
                 max(float(cov[0, 0] + cov[1, 1]) / 2.0, cfg.linear_floor**2),
                 max(float(cov[2, 2]), cfg.angular_floor**2),
             )
-        elif result.status in ("poor", "ambiguous"):
+        elif result.status in REJECTED:
             self._poor += 1
             if self._poor >= cfg.lost_after + cfg.give_up_after:
                 # no pose found: the odometry's stands, and the search starts again from it
@@ -195,7 +196,7 @@ class Localiser:
     ) -> None:
         """Enter the frame's readings (float64[N] bearing rad, range m; bool[N] those to use) into
         the surface map at ``T_map_robot``, unless the frame's match was poor or ambiguous."""
-        if self.last is not None and self.last.status in ("poor", "ambiguous"):
+        if self.last is not None and self.last.status in REJECTED:
             return
         self.surfaces = surfaces.update(self.surfaces, T_map_robot, bearing, range_, valid, self.grid_config)
 

@@ -344,18 +344,6 @@ def _bilinear(field: np.ndarray, u: float, v: float) -> float:
 
 
 @numba.njit(cache=True, nogil=True)
-def _lookup(field: np.ndarray, u: float, v: float, bilinear: bool) -> float:
-    if bilinear:
-        return _bilinear(field, u, v)
-    rows, cols = field.shape
-    rr = math.floor(v + 0.5)
-    cc = math.floor(u + 0.5)
-    if 0 <= rr < rows and 0 <= cc < cols:
-        return float(field[rr, cc])
-    return 0.0
-
-
-@numba.njit(cache=True, nogil=True)
 def _lattice(
     field: np.ndarray,
     x: np.ndarray,
@@ -365,20 +353,17 @@ def _lattice(
     thetas: np.ndarray,
     u0: float,
     v0: float,
-    shifts_u: np.ndarray,
-    shifts_v: np.ndarray,
-    bilinear: bool,
+    shifts: np.ndarray,
     floor: float,
 ) -> np.ndarray:
-    """Log-likelihoods float64[T, V, U] ([heading, dy, dx]) of the readings (samples ``x, y``,
+    """Log-likelihoods float64[T, S, S] ([heading, dy, dx]) of the readings (samples ``x, y``,
     robot frame, lattice units; reading ``i`` the samples ``starts[i]:starts[i + 1]``) with the robot
-    at lattice coordinates ``(u0 + shifts_u[dx], v0 + shifts_v[dy])`` and heading ``thetas`` (rad):
-    ``sum_i log(L_i + floor)``, ``L_i`` the largest weight times field value over reading i's
-    samples, each looked up at the nearest lattice point or interpolated bilinearly."""
-    nu = shifts_u.size
-    nv = shifts_v.size
-    out = np.zeros((thetas.size, nv, nu))
-    best = np.zeros((nv, nu))
+    at lattice coordinates ``(u0 + shifts[dx], v0 + shifts[dy])`` and heading ``thetas`` (rad):
+    ``sum_i log(L_i + floor)``, ``L_i`` the largest weight times field value (bilinear) over reading
+    i's samples."""
+    n = shifts.size
+    out = np.zeros((thetas.size, n, n))
+    best = np.zeros((n, n))
     for k in range(thetas.size):
         c = math.cos(thetas[k])
         s = math.sin(thetas[k])
@@ -387,13 +372,13 @@ def _lattice(
             for j in range(starts[i], starts[i + 1]):
                 u = u0 + c * x[j] - s * y[j]
                 v = v0 + s * x[j] + c * y[j]
-                for a in range(nv):
-                    for b in range(nu):
-                        value = weight[j] * _lookup(field, u + shifts_u[b], v + shifts_v[a], bilinear)
+                for a in range(n):
+                    for b in range(n):
+                        value = weight[j] * _bilinear(field, u + shifts[b], v + shifts[a])
                         if value > best[a, b]:
                             best[a, b] = value
-            for a in range(nv):
-                for b in range(nu):
+            for a in range(n):
+                for b in range(n):
                     out[k, a, b] += math.log(best[a, b] + floor)
     return out
 
@@ -614,8 +599,6 @@ def match(
         u0 + dx[bb] / res,
         v0 + dy[ab] / res,
         shifts,
-        shifts,
-        True,
         config.floor,
     )
     fine_dx = dx[bb] + shifts * res

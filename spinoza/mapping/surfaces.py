@@ -45,16 +45,10 @@ class SurfaceMap:
         evidence = OccupancyGrid.empty(size_m, config)
         return cls(evidence, np.zeros((*evidence.shape, 3)))
 
-    def _window(self, centre: tuple[float, float], reach: float) -> tuple[int, int, int, int]:
-        rows, cols = self.evidence.shape
-        r0, c0 = self.evidence.world_to_cell(centre[0] - reach, centre[1] - reach)
-        r1, c1 = self.evidence.world_to_cell(centre[0] + reach, centre[1] + reach)
-        return max(r0, 0), min(r1 + 1, rows), max(c0, 0), min(c1 + 1, cols)
-
     def points_near(self, centre: tuple[float, float], reach: float) -> np.ndarray:
         """float64[P, 2] (m, map frame): the mean points of the blocked cells within the square of
         half-side ``reach`` (m) about ``centre``."""
-        r0, r1, c0, c1 = self._window(centre, reach)
+        r0, r1, c0, c1 = _window(self.evidence, centre, reach)
         if r0 >= r1 or c0 >= c1:
             return np.zeros((0, 2))
         sums = self.sums[r0:r1, c0:c1]
@@ -64,14 +58,15 @@ class SurfaceMap:
 
     def unknown_near(
         self, centre: tuple[float, float], reach: float
-    ) -> tuple[np.ndarray, tuple[float, float]]:
+    ) -> tuple[np.ndarray, tuple[float, float], float]:
         """bool[R', C']: the cells never seen (neither clear nor blocked) within the square of
-        half-side ``reach`` about ``centre``, and the world position (m) of its first cell's corner."""
-        r0, r1, c0, c1 = self._window(centre, reach)
+        half-side ``reach`` about ``centre``, the world position (m) of its first cell's corner and
+        the cell size (m): what :func:`spinoza.mapping.scan_match.likelihood_field` takes."""
+        r0, r1, c0, c1 = _window(self.evidence, centre, reach)
         res = self.evidence.resolution
         origin = (self.evidence.origin[0] + c0 * res, self.evidence.origin[1] + r0 * res)
-        values = self.evidence.values[max(r0, 0) : max(r1, r0), max(c0, 0) : max(c1, c0)]
-        return (values > CLEAR_THRESHOLD) & (values < BLOCKED_THRESHOLD), origin
+        values = self.evidence.values[r0:r1, c0:c1]
+        return (values > CLEAR_THRESHOLD) & (values < BLOCKED_THRESHOLD), origin, res
 
 
 def update(
@@ -104,13 +99,16 @@ def update(
             cell *= fade
         cell += (px, py, 1.0)
     # cells the frame's rays turned clear forget their points (a moved box, an early wrong pose)
-    reach = config.max_range + res
-    r0, c0 = evidence.world_to_cell(pose.x - reach, pose.y - reach)
-    r1, c1 = evidence.world_to_cell(pose.x + reach, pose.y + reach)
-    r0, c0 = max(r0, 0), max(c0, 0)
-    r1, c1 = min(r1 + 1, evidence.shape[0]), min(c1 + 1, evidence.shape[1])
-    if r0 < r1 and c0 < c1:
-        cleared = evidence.values[r0:r1, c0:c1] <= CLEAR_THRESHOLD
-        window = sums[r0:r1, c0:c1]
-        window[cleared] = 0.0
+    r0, r1, c0, c1 = _window(evidence, (pose.x, pose.y), config.max_range + res)
+    window = sums[r0:r1, c0:c1]
+    window[evidence.values[r0:r1, c0:c1] <= CLEAR_THRESHOLD] = 0.0
     return SurfaceMap(evidence, sums)
+
+
+def _window(grid: OccupancyGrid, centre: tuple[float, float], reach: float) -> tuple[int, int, int, int]:
+    """(r0, r1, c0, c1): the cells of ``grid`` within the square of half-side ``reach`` (m) about
+    ``centre``, clipped to the grid (empty, r0 >= r1 or c0 >= c1, when it lies outside)."""
+    rows, cols = grid.shape
+    r0, c0 = grid.world_to_cell(centre[0] - reach, centre[1] - reach)
+    r1, c1 = grid.world_to_cell(centre[0] + reach, centre[1] + reach)
+    return max(r0, 0), min(r1 + 1, rows), max(c0, 0), min(c1 + 1, cols)
