@@ -4,8 +4,14 @@ On the simulation's side (it reads the truth every frame), as the other benchmar
 
     python -m spinoza.bench.false_free lab --seed 1 [--truth-sensor] [--grid update=paper] [--attribute]
         [--near-offset 0.25]
+    python -m spinoza.bench.false_free lab,office --seeds 1-5 [--workers 2] [--grid ...]
 
-Prints the run's summary (``metrics.Monitor``) as one JSON line, with ``false_free_depth``: how deep
+A world's exploration time is chaotic (a cell seen a frame later sends the robot elsewhere): compare
+rules over several seeds. With ``--seeds`` every world runs with each seed, on ``--workers``
+processes, and after the runs one line per world sums them (``"world"``: runs, simulated seconds,
+mean explored and accuracy, the false free cells of each run, collisions).
+
+Prints each run's summary (``metrics.Monitor``) as one JSON line, with ``false_free_depth``: how deep
 the false free cells lie inside the obstacles (:func:`false_free_depth`). With ``--attribute`` it
 also diffs the grid per frame against the truth raster: every frame that steps down a truly blocked
 cell is traced back to the planar-map columns whose rays clear that cell, and each such ray is given
@@ -34,6 +40,7 @@ import dataclasses
 import json
 import math
 from collections import Counter, defaultdict
+from concurrent.futures import ProcessPoolExecutor
 
 import cv2
 import numpy as np
@@ -251,24 +258,99 @@ def _report(
     }
 
 
+KEEP = (
+    "scenario", "seed", "views", "grid", "near_offset", "mode", "explored_fraction", "map_accuracy",
+    "false_free_cells", "false_free_depth", "false_obstacle_cells", "collisions", "sim_time",
+    "wall_time", "attribution",
+)  # fmt: skip
+
+
+def _seeds(text: str) -> list[int]:
+    """``"1-5"`` or ``"1,3,7"`` (or both, comma-separated) as a list of seeds."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        first, dash, last = part.partition("-")
+        try:
+            seeds.extend(range(int(first), int(last) + 1) if dash else [int(first)])
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"seeds must look like 1-5 or 1,3,7, not {text!r}") from None
+    if not seeds:
+        raise argparse.ArgumentTypeError(f"no seeds in {text!r}")
+    return seeds
+
+
+def _one(job: tuple[str, int | None, bool, GridConfig, bool, float]) -> dict[str, object]:
+    summary = run(*job)
+    return {k: summary[k] for k in KEEP if k in summary}
+
+
+def _number(value: object) -> float:
+    if not isinstance(value, int | float):
+        raise TypeError(f"not a number: {value!r}")
+    return float(value)
+
+
+def world_totals(rows: list[dict[str, object]]) -> list[dict[str, object]]:
+    """One line per world over its runs: runs, summed simulated seconds, mean explored fraction and
+    map accuracy, each run's false free cells (in the rows' order) and the summed collisions."""
+    out = []
+    for world in dict.fromkeys(str(r["scenario"]) for r in rows):
+        mine = [r for r in rows if r["scenario"] == world]
+        n = len(mine)
+
+        def total(key: str, runs: list[dict[str, object]] = mine) -> float:
+            return sum(_number(r[key]) for r in runs)
+
+        out.append({
+            "world": world,
+            "runs": n,
+            "sim_time": round(total("sim_time"), 1),
+            "explored_fraction": round(total("explored_fraction") / n, 4),
+            "map_accuracy": round(total("map_accuracy") / n, 4),
+            "false_free_cells": [r["false_free_cells"] for r in mine],
+            "collisions": int(total("collisions")),
+        })  # fmt: skip
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("world")
-    parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument("world", help="a world, or several comma-separated (with --seeds)")
+    seeds = parser.add_mutually_exclusive_group()
+    seeds.add_argument("--seed", type=int, default=None)
+    seeds.add_argument("--seeds", type=_seeds, default=None, help="1-5 or 1,3,7: every world with each")
+    parser.add_argument("--workers", type=int, default=1, help="processes for --seeds")
     parser.add_argument("--truth-sensor", action="store_true")
     parser.add_argument("--grid", nargs="*", default=[], help="GridConfig fields, name=value")
     parser.add_argument("--attribute", action="store_true")
     parser.add_argument("--near-offset", type=float, default=AgentConfig.near_offset, help="px (planar map)")
     args = parser.parse_args()
-    summary = run(
-        args.world, args.seed, args.truth_sensor, _grid_config(args.grid), args.attribute, args.near_offset
-    )
-    keep = (
-        "scenario", "seed", "views", "grid", "near_offset", "mode", "explored_fraction", "map_accuracy",
-        "false_free_cells", "false_free_depth", "false_obstacle_cells", "collisions", "sim_time",
-        "wall_time", "attribution",
-    )  # fmt: skip
-    print(json.dumps({k: summary[k] for k in keep if k in summary}, default=str))
+    if args.workers < 1:
+        parser.error(f"--workers must be at least 1, not {args.workers}")
+    config = _grid_config(args.grid)
+    worlds = args.world.split(",")
+    if args.seeds is None:
+        if len(worlds) > 1:
+            parser.error("several worlds need --seeds")
+        print(
+            json.dumps(
+                _one((worlds[0], args.seed, args.truth_sensor, config, args.attribute, args.near_offset)),
+                default=str,
+            )
+        )
+        return
+    jobs = [
+        (w, s, args.truth_sensor, config, args.attribute, args.near_offset)
+        for w in worlds
+        for s in args.seeds
+    ]
+    with ProcessPoolExecutor(args.workers) as pool:
+        rows = []
+        for row in pool.map(_one, jobs):
+            print(json.dumps(row, default=str), flush=True)
+            rows.append(row)
+    for line in world_totals(rows):
+        print(json.dumps(line))
 
 
 if __name__ == "__main__":
