@@ -40,7 +40,7 @@ from spinoza.mapping.costmap import CostmapConfig, ShortTermLayer
 from spinoza.mapping.grid import GridConfig, OccupancyGrid
 from spinoza.mapping.localisation import LocalisationConfig, LocalisationReport, Localiser
 from spinoza.mapping.tracking import TrackerConfig, Tracks
-from spinoza.navigation import control, looking, planning, yielding
+from spinoza.navigation import control, explore, looking, planning, yielding
 from spinoza.navigation.control import Command, ControlConfig
 from spinoza.navigation.explore import LOOK_HEADING_TOLERANCE, ExplorationStep, Explorer
 from spinoza.navigation.goto import GoalNavigator, GotoConfig, Unreachable, travel_multiplier
@@ -186,6 +186,10 @@ class AgentConfig:
     # (spinoza.mapping.localisation; None: off, the map is built at the odometry pose, as the paper
     # did; README "Odometry and localisation")
     localisation: LocalisationConfig | None = None
+    # cells: exploration leaves out regions of standable unknown cells smaller than this (1: every
+    # cell, the paper's rule; 5 cut the guarded grid rule's time cost from +14 % to +5 % over 25
+    # static runs: README, "False free cells"; spinoza.navigation.explore)
+    min_unknown_region: int = explore.MIN_REGION
 
 
 @dataclass(frozen=True)
@@ -269,7 +273,7 @@ class Agent:
         self.goal: tuple[float, float] | None = None
         self.unreachable: Unreachable | None = None
         self.navigator: GoalNavigator | None = None
-        self.explorer = Explorer(self.grid.shape, self.stages.planner)
+        self.explorer = Explorer(self.grid.shape, self.stages.planner, self.config.min_unknown_region)
         self.plan: planning.Plan | None = None
         self.approaching = False  # the path leads to the reachable cell nearest the goal, not to it
         self.path_world = np.zeros((0, 2))
@@ -341,6 +345,7 @@ class Agent:
     def configure(self, config: AgentConfig) -> None:
         """Adopt new parameters mid-run: the map keeps its cells and the next frame re-plans with
         them. ValueError, and nothing changes, when they are invalid."""
+        explore.require_min_region(config.min_unknown_region)
         stages = None if self.spec is None else StageConfigs.derive(config, self.spec)
         perceiver = (
             None
@@ -352,6 +357,7 @@ class Agent:
             self.stages = stages
             self.perceiver = perceiver
             self.explorer.config = stages.planner
+            self.explorer.min_region = config.min_unknown_region
             if self.lookout is None or self.lookout.config != config.looking:
                 self.lookout = self._new_lookout()
             current = self.localiser.config if self.localiser is not None else None

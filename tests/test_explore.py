@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
+from conftest import new_sim
 
 from spinoza.navigation import explore, planning
+from spinoza.sim.scenario import load_scenario
 
 CONFIG = planning.PlannerConfig(resolution=1.0, robot_radius=0.0, safe_distance=1.0, alpha_max=1.0)
 
@@ -62,3 +66,46 @@ def test_excluded_cells_are_no_longer_targets() -> None:
 def test_start_outside_the_grid_is_refused() -> None:
     with pytest.raises(ValueError, match="outside the grid"):
         explore.explore(np.zeros((3, 3), bool), np.zeros((3, 3), bool), (5, 5), CONFIG)
+
+
+def _multiplier(blocked: np.ndarray) -> np.ndarray:
+    return planning.alpha(planning.obstacle_distance(blocked, CONFIG.resolution), CONFIG)
+
+
+def test_a_region_smaller_than_min_region_is_no_source_and_is_reported_too_small() -> None:
+    blocked = np.zeros((10, 10), dtype=bool)
+    unknown = np.zeros((10, 10), dtype=bool)
+    unknown[6, 3:5] = True  # two cells, 3 from the robot
+    unknown[0:3, 7:10] = True  # nine cells, farther
+    multiplier = _multiplier(blocked)
+    every = explore.explore_on(multiplier, unknown, (6, 0), CONFIG)
+    assert every.target == (6, 3)
+    big = explore.explore_on(multiplier, unknown, (6, 0), CONFIG, min_region=3)
+    assert big.target == (2, 7)  # the nearest cell of the nine: 4 rows up, 7 cols right
+    unknown[0:3, 7:10] = False
+    done = explore.explore_on(multiplier, unknown, (6, 0), CONFIG, min_region=3)
+    assert done.done and done.target is None
+    assert done.report == explore.UnknownReport(
+        unknown_cells=2, too_close_to_obstacles=0, enclosed=0, unobservable=0, too_small=2
+    )
+    # a region of exactly min_region cells is a source; regions join diagonally (8-connected)
+    unknown[7, 5] = True
+    assert explore.explore_on(multiplier, unknown, (6, 0), CONFIG, min_region=3).target == (6, 3)
+
+
+@pytest.mark.parametrize("min_region", [0, -1, 2.5, True])
+def test_min_region_must_be_a_whole_number_of_cells_at_least_1(min_region: object) -> None:
+    with pytest.raises(ValueError, match="min_region"):
+        explore.Explorer((10, 10), CONFIG, min_region)  # type: ignore[arg-type]
+
+
+def test_the_agent_takes_min_unknown_region_and_refuses_a_bad_one_changing_nothing() -> None:
+    sim, agent = new_sim(min_unknown_region=5)
+    sim.reset(load_scenario("maze"), seed=1)
+    assert agent.explorer.min_region == 5
+    before = agent.config
+    with pytest.raises(ValueError, match="min_region"):
+        agent.configure(dataclasses.replace(before, min_unknown_region=0))
+    assert agent.config is before and agent.explorer.min_region == 5
+    agent.configure(dataclasses.replace(before, min_unknown_region=1))
+    assert agent.explorer.min_region == 1

@@ -42,7 +42,7 @@ def test_exploration_ends_with_a_report_of_what_is_left(
     assert sim.agent is not None
     unknown = int(np.sum(sim.agent.classes() == grid.UNKNOWN))
     assert report["unknown_cells"] == unknown
-    parts = report["too_close_to_obstacles"] + report["enclosed"] + report["unobservable"]
+    parts = sum(report[k] for k in ("too_close_to_obstacles", "enclosed", "unobservable", "too_small"))
     assert parts == unknown
 
 

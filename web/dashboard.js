@@ -67,6 +67,7 @@
     ["too_close_to_obstacles", "too close to obstacles"],
     ["enclosed", "enclosed"],
     ["unobservable", "unobservable (no texture to see)"],
+    ["too_small", "too small a region to seek"],
   ];
 
   function unknownLeftText(left) {

@@ -126,8 +126,11 @@ def run(
     grid_config: GridConfig,
     attribute: bool,
     near_offset: float = AgentConfig.near_offset,
+    min_unknown_region: int = AgentConfig.min_unknown_region,
 ) -> dict[str, object]:
-    agent_config = AgentConfig(grid=grid_config, near_offset=near_offset)
+    agent_config = AgentConfig(
+        grid=grid_config, near_offset=near_offset, min_unknown_region=min_unknown_region
+    )
     sim = Simulation.with_agent(SimulationConfig(truth_sensor=truth_sensor), agent_config)
     sim.reset(load_scenario(world), seed)
     agent = sim.agent
@@ -161,6 +164,7 @@ def run(
     classes = agent.classes()
     summary["false_free_depth"] = false_free_depth(classes, truth, res)
     summary["near_offset"] = near_offset
+    summary["min_unknown_region"] = min_unknown_region
     fields = (
         "update", "guard", "miss_step", "clear_margin", "floor_bound", "guarded_cells", "floor_clears",
     )  # fmt: skip
@@ -259,8 +263,8 @@ def _report(
 
 
 KEEP = (
-    "scenario", "seed", "views", "grid", "near_offset", "mode", "explored_fraction", "map_accuracy",
-    "false_free_cells", "false_free_depth", "false_obstacle_cells", "collisions", "sim_time",
+    "scenario", "seed", "views", "grid", "near_offset", "min_unknown_region", "mode", "explored_fraction",
+    "map_accuracy", "false_free_cells", "false_free_depth", "false_obstacle_cells", "collisions", "sim_time",
     "wall_time", "attribution",
 )  # fmt: skip
 
@@ -279,7 +283,7 @@ def _seeds(text: str) -> list[int]:
     return seeds
 
 
-def _one(job: tuple[str, int | None, bool, GridConfig, bool, float]) -> dict[str, object]:
+def _one(job: tuple[str, int | None, bool, GridConfig, bool, float, int]) -> dict[str, object]:
     summary = run(*job)
     return {k: summary[k] for k in KEEP if k in summary}
 
@@ -324,6 +328,12 @@ def main() -> None:
     parser.add_argument("--grid", nargs="*", default=[], help="GridConfig fields, name=value")
     parser.add_argument("--attribute", action="store_true")
     parser.add_argument("--near-offset", type=float, default=AgentConfig.near_offset, help="px (planar map)")
+    parser.add_argument(
+        "--min-unknown-region",
+        type=int,
+        default=AgentConfig.min_unknown_region,
+        help="cells: smaller regions of standable unknown cells are no exploration target",
+    )
     args = parser.parse_args()
     if args.workers < 1:
         parser.error(f"--workers must be at least 1, not {args.workers}")
@@ -334,13 +344,23 @@ def main() -> None:
             parser.error("several worlds need --seeds")
         print(
             json.dumps(
-                _one((worlds[0], args.seed, args.truth_sensor, config, args.attribute, args.near_offset)),
+                _one(
+                    (
+                        worlds[0],
+                        args.seed,
+                        args.truth_sensor,
+                        config,
+                        args.attribute,
+                        args.near_offset,
+                        args.min_unknown_region,
+                    )
+                ),
                 default=str,
             )
         )
         return
     jobs = [
-        (w, s, args.truth_sensor, config, args.attribute, args.near_offset)
+        (w, s, args.truth_sensor, config, args.attribute, args.near_offset, args.min_unknown_region)
         for w in worlds
         for s in args.seeds
     ]

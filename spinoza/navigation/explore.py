@@ -10,7 +10,14 @@ says how many unknown cells are left and why each is out of reach:
 * ``enclosed``: far enough from obstacles, but walled off from the robot by blocked cells or by the
   robot-radius margin around them;
 * ``unobservable``: the robot stood next to them, looked, and still could not tell (a textureless
-  surface gives stereo nothing, so the space in front of it stays unknown).
+  surface gives stereo nothing, so the space in front of it stays unknown);
+* ``too_small``: with a ``min_region`` above 1, standable and reachable, but in an 8-connected region
+  of standable unknown cells smaller than that, which exploration leaves out on purpose.
+
+``min_region`` (cells, :data:`MIN_REGION` 1: every cell, the paper's rule) is Yamauchi's minimum
+frontier size: a region of standable unknown cells smaller than it is no source. With the guarded
+grid rule most of an exploration's last minutes went to such cells, one to a few at the foot of a
+wall whose face is still unknown (README, "False free cells": 5 cells measured).
 
 The robot never drives into unknown space while exploring: the path ends at the *frontier*, the last
 cell of the way from which the robot's whole footprint is known, and there the robot looks at the
@@ -39,6 +46,7 @@ Cell = tuple[int, int]
 
 LOOK_HEADING_TOLERANCE = 0.2  # rad: facing an exploration target closely enough to look at it
 LOOK_EXCLUDE_CELLS = 8  # cells (0.4 m at 0.05 m): what one fruitless look rules out around its target
+MIN_REGION = 1  # cells: the smallest region of standable unknown cells that is a source (1: all)
 
 
 @dataclass(frozen=True)
@@ -49,6 +57,7 @@ class UnknownReport:
     too_close_to_obstacles: int
     enclosed: int
     unobservable: int = 0
+    too_small: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {
@@ -56,6 +65,7 @@ class UnknownReport:
             "too_close_to_obstacles": self.too_close_to_obstacles,
             "enclosed": self.enclosed,
             "unobservable": self.unobservable,
+            "too_small": self.too_small,
         }
 
 
@@ -79,6 +89,22 @@ class ExplorationStep:
     report: UnknownReport | None
     wave: np.ndarray = field(compare=False, repr=False)
     multiplier: np.ndarray = field(compare=False, repr=False)
+
+
+def require_min_region(min_region: object) -> None:
+    """ValueError unless ``min_region`` is a whole number of cells >= 1."""
+    if not isinstance(min_region, int) or isinstance(min_region, bool) or min_region < 1:
+        raise ValueError(f"min_region must be a whole number of cells >= 1, not {min_region!r}")
+
+
+def small_regions(cells: np.ndarray, min_region: int) -> np.ndarray:
+    """bool[R, C]: the ``cells`` (bool[R, C]) in 8-connected regions of fewer than ``min_region``."""
+    if min_region <= 1 or not cells.any():
+        return np.zeros_like(cells, dtype=bool)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(cells.astype(np.uint8), connectivity=8)
+    small = stats[:, cv2.CC_STAT_AREA] < min_region
+    small[0] = False  # the background
+    return small[np.asarray(labels, dtype=np.int64)] & cells
 
 
 def disc_mask(shape: tuple[int, ...], center: Cell, radius_cells: float) -> np.ndarray:
@@ -107,9 +133,10 @@ def unknown_report_on(
     resolution: float,
     excluded: np.ndarray | None = None,
     travel_multiplier: np.ndarray | None = None,
+    min_region: int = MIN_REGION,
 ) -> UnknownReport:
     """:func:`unknown_report` over a cost multiplier already computed (float64[R, C]);
-    ``travel_multiplier`` as in :func:`explore_on`."""
+    ``travel_multiplier`` and ``min_region`` as in :func:`explore_on`."""
     standable = np.isfinite(multiplier)
     travel = multiplier if travel_multiplier is None else travel_multiplier
     # the cells the robot can get to from where it stands, unknown cells being passable
@@ -118,7 +145,10 @@ def unknown_report_on(
     looked = np.zeros_like(unknown) if excluded is None else excluded & unknown
     too_close = unknown & ~standable & ~looked
     enclosed = unknown & standable & ~reachable & ~looked
-    return UnknownReport(int(unknown.sum()), int(too_close.sum()), int(enclosed.sum()), int(looked.sum()))
+    too_small = unknown & standable & reachable & ~looked
+    return UnknownReport(
+        int(unknown.sum()), int(too_close.sum()), int(enclosed.sum()), int(looked.sum()), int(too_small.sum())
+    )
 
 
 def explore(
@@ -148,23 +178,26 @@ def explore_on(
     config: planning.PlannerConfig,
     excluded: np.ndarray | None = None,
     travel_multiplier: np.ndarray | None = None,
+    min_region: int = MIN_REGION,
 ) -> ExplorationStep:
     """:func:`explore` over a cost multiplier already computed (float64[R, C], ``inf`` where the
-    robot cannot stand): the sources are the unknown cells where it is finite. ``travel_multiplier``
-    (default ``multiplier``) is the one the wave travels over: the robot's way out of an inflated
-    zone (:func:`spinoza.navigation.escape.escape_multiplier`) is passable there, not a source."""
+    robot cannot stand): the sources are the unknown cells where it is finite, in 8-connected
+    regions of at least ``min_region`` such cells. ``travel_multiplier`` (default ``multiplier``) is
+    the one the wave travels over: the robot's way out of an inflated zone
+    (:func:`spinoza.navigation.escape.escape_multiplier`) is passable there, not a source."""
     cfg = config
     travel = multiplier if travel_multiplier is None else travel_multiplier
     sources = unknown & np.isfinite(multiplier)
     if excluded is not None:
         sources &= ~np.asarray(excluded, dtype=bool)
+    sources &= ~small_regions(sources, min_region)
     wave = planning.wavefront(travel, sources, cfg.resolution)
     row, col = start
     if not (0 <= row < wave.shape[0] and 0 <= col < wave.shape[1]):
         raise ValueError(f"start {start} is outside the grid of shape {wave.shape}")
     path = planning.descend(wave, start, travel, cfg.resolution) if np.isfinite(wave[start]) else None
     if path is None:
-        report = unknown_report_on(multiplier, unknown, start, cfg.resolution, excluded, travel)
+        report = unknown_report_on(multiplier, unknown, start, cfg.resolution, excluded, travel, min_region)
         return ExplorationStep(True, None, [], float("inf"), report, wave, travel)
     # the frontier: the last cell of the way from which the robot's whole footprint is known space
     footprint = math.ceil(cfg.robot_radius / cfg.resolution)
@@ -198,8 +231,12 @@ class Explorer:
     turns to face the target (:meth:`look_command`).
     """
 
-    def __init__(self, shape: tuple[int, int], config: planning.PlannerConfig) -> None:
+    def __init__(
+        self, shape: tuple[int, int], config: planning.PlannerConfig, min_region: int = MIN_REGION
+    ) -> None:
+        require_min_region(min_region)
         self.config = config
+        self.min_region = min_region  # cells (explore_on)
         self.excluded = np.zeros(shape, dtype=bool)  # looked at, still unknown
         self.state = ExplorerState.TRAVELLING
         self.step: ExplorationStep | None = None
@@ -217,7 +254,7 @@ class Explorer:
         self._faced = False
         own = unknown.copy()
         own[start] = False  # the robot stands there: not a target
-        step = explore_on(multiplier, own, start, self.config, self.excluded, travel)
+        step = explore_on(multiplier, own, start, self.config, self.excluded, travel, self.min_region)
         self.step = step
         self.state = ExplorerState.DONE if step.done else ExplorerState.TRAVELLING
         return step
