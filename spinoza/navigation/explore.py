@@ -145,7 +145,7 @@ def unknown_report_on(
     looked = np.zeros_like(unknown) if excluded is None else excluded & unknown
     too_close = unknown & ~standable & ~looked
     enclosed = unknown & standable & ~reachable & ~looked
-    too_small = unknown & standable & reachable & ~looked
+    too_small = small_regions(unknown & standable & ~looked, min_region) & reachable
     return UnknownReport(
         int(unknown.sum()), int(too_close.sum()), int(enclosed.sum()), int(looked.sum()), int(too_small.sum())
     )
