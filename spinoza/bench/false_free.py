@@ -320,9 +320,9 @@ def world_totals(rows: list[dict[str, object]]) -> list[dict[str, object]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("world", help="a world, or several comma-separated (with --seeds)")
-    seeds = parser.add_mutually_exclusive_group()
-    seeds.add_argument("--seed", type=int, default=None)
-    seeds.add_argument("--seeds", type=_seeds, default=None, help="1-5 or 1,3,7: every world with each")
+    seed_group = parser.add_mutually_exclusive_group()
+    seed_group.add_argument("--seed", type=int, default=None)
+    seed_group.add_argument("--seeds", type=_seeds, default=None, help="1-5 or 1,3,7: every world with each")
     parser.add_argument("--workers", type=int, default=1, help="processes for --seeds")
     parser.add_argument("--truth-sensor", action="store_true")
     parser.add_argument("--grid", nargs="*", default=[], help="GridConfig fields, name=value")
@@ -339,31 +339,17 @@ def main() -> None:
         parser.error(f"--workers must be at least 1, not {args.workers}")
     config = _grid_config(args.grid)
     worlds = args.world.split(",")
-    if args.seeds is None:
-        if len(worlds) > 1:
-            parser.error("several worlds need --seeds")
-        print(
-            json.dumps(
-                _one(
-                    (
-                        worlds[0],
-                        args.seed,
-                        args.truth_sensor,
-                        config,
-                        args.attribute,
-                        args.near_offset,
-                        args.min_unknown_region,
-                    )
-                ),
-                default=str,
-            )
-        )
-        return
+    if args.seeds is None and len(worlds) > 1:
+        parser.error("several worlds need --seeds")
+    seeds = [args.seed] if args.seeds is None else args.seeds
     jobs = [
         (w, s, args.truth_sensor, config, args.attribute, args.near_offset, args.min_unknown_region)
         for w in worlds
-        for s in args.seeds
+        for s in seeds
     ]
+    if args.seeds is None:  # one run: its line alone
+        print(json.dumps(_one(jobs[0]), default=str))
+        return
     with ProcessPoolExecutor(args.workers) as pool:
         rows = []
         for row in pool.map(_one, jobs):
