@@ -301,6 +301,50 @@ def test_an_asymmetric_miss_step_clears_by_less() -> None:
     assert out.values[5, 2:9].tolist() == [118] * 4 + [158] * 3
 
 
+# the floor step: a cell its ray leaves within the floor its column sees steps down by floor_step
+SEEN = dataclasses.replace(GUARDED, miss_step=25, floor_step=30)
+
+
+def test_a_cell_the_floor_was_seen_past_is_cleared_in_one_frame_and_one_only_inferred_in_two() -> None:
+    floor_seen = np.array([2.6])  # the column sees the floor over the cells it leaves by 2.6 m
+    once = grid.update(empty10(SEEN), Pose2(2.5, 5.5, 0.0), *THROUGH, SEEN, None, floor_seen)
+    # cols 2..4 (left at 0.5, 1.5, 2.5) by 30 to clear (98); cols 5..7 by 25 (103, unknown); col 8
+    # holds the 6 m point
+    assert once.values[5].tolist() == [128, 128, 98, 98, 98, 103, 103, 103, 128, 128]
+    assert grid.classify(once.values, SEEN)[5, 2:8].tolist() == [grid.CLEAR] * 3 + [grid.UNKNOWN] * 3
+    twice = grid.update(once, Pose2(2.5, 5.5, 0.0), *THROUGH, SEEN, None, floor_seen)
+    assert twice.values[5, 2:8].tolist() == [68, 68, 68, 78, 78, 78]
+    # no floor seen (0, or not given), or floor_step 0: every cell by the miss step
+    off = dataclasses.replace(SEEN, floor_step=0)
+    for config, seen in ((SEEN, np.zeros(1)), (SEEN, None), (off, floor_seen)):
+        out = grid.update(empty10(config), Pose2(2.5, 5.5, 0.0), *THROUGH, config, None, seen)
+        assert out.values[5].tolist() == [128, 128] + [103] * 6 + [128, 128]
+    # a range sensor sees its whole ray (inf): every cleared cell by the floor step
+    laser = grid.update(empty10(SEEN), Pose2(2.5, 5.5, 0.0), *THROUGH, SEEN, None, np.full(1, np.inf))
+    assert laser.values[5].tolist() == [128, 128] + [98] * 6 + [128, 128]
+
+
+def test_the_floor_step_outweighs_a_ray_without_it_and_marking_outweighs_both() -> None:
+    # two rays along row 5: one sees the floor to 4 m, the other none; cols 2..5 get the floor step
+    both = readings((0.0, 7.2, 7.8), (0.0, 7.2, 7.8))
+    out = grid.update(empty10(SEEN), Pose2(2.5, 5.5, 0.0), *both, SEEN, None, np.array([0.0, 4.0]))
+    assert out.values[5].tolist() == [128, 128, 98, 98, 98, 98, 103, 103, 128, 128]
+    # a reading whose interval meets col 4 marks it, whatever floor another ray saw there
+    mark = readings((0.0, 7.2, 7.8), (0.0, 1.6, 2.4))
+    out = grid.update(empty10(SEEN), Pose2(2.5, 5.5, 0.0), *mark, SEEN, None, np.array([4.0, 0.0]))
+    assert out.values[5, 2:6].tolist() == [98, 98, 158, 98]
+    # the paper's rule ignores it
+    paper = dataclasses.replace(PAPER, floor_step=10)
+    out = grid.update(empty10(paper), Pose2(2.5, 5.5, 0.0), *THROUGH, paper, None, np.array([2.6]))
+    assert out.values[5].tolist() == [128, 128] + [98] * 6 + [128, 128]
+
+
+@pytest.mark.parametrize("seen", [[-1.0], [math.nan]])
+def test_a_bad_floor_seen_for_the_floor_step_is_refused_naming_it(seen: list[float]) -> None:
+    with pytest.raises(ValueError, match="floor_seen"):
+        grid.update(empty10(SEEN), Pose2(2.5, 5.5, 0.0), *THROUGH, SEEN, None, np.array(seen))
+
+
 # the floor bound: a ray clears no cell beyond where its column sees the floor
 FLOOR = dataclasses.replace(GUARDED, guard="off", floor_bound="beyond_range")
 
@@ -555,6 +599,8 @@ def test_bad_readings_are_refused_naming_the_field(reading: tuple[float, float, 
         ({"blocked_threshold": 120}, "blocked_threshold"),
         ({"update": "octomap"}, "update"),
         ({"miss_step": 0}, "miss_step"),
+        ({"floor_step": -1}, "floor_step"),
+        ({"floor_step": 256}, "floor_step"),
         ({"clear_margin": -0.1}, "clear_margin"),
         ({"guard": "some"}, "guard"),
         ({"floor_bound": "some"}, "floor_bound"),

@@ -167,6 +167,7 @@ def run(
     summary["min_unknown_region"] = min_unknown_region
     fields = (
         "update", "guard", "miss_step", "clear_margin", "floor_bound", "guarded_cells", "floor_clears",
+        "floor_step",
     )  # fmt: skip
     summary["grid"] = {k: getattr(cfg, k) for k in fields}
     if attribute:

@@ -59,6 +59,13 @@ ray. Marking is never bounded. A range sensor's planar map has ``floor_range = i
 first knowledge that a cell is free needs the stronger evidence, an update of a known cell the
 paper's.
 
+With ``update="guarded"`` a ``floor_step`` (0: off) is how far a cell steps down when its ray leaves
+it within the floor its column sees without a break from the image's foot (``floor_seen``, see
+:func:`spinoza.perception.stereo.floor_run`): the floor seen past a cell is direct evidence that
+nothing stands on it, so one frame of it may clear an unknown cell (``floor_step = step``), while a
+cell only inferred free (in front of a reading, or nearer than the floor's entry into the image)
+still needs the two frames of ``miss_step``. A range sensor sees its whole ray (``floor_seen = inf``).
+
 The maximum mapping range (:data:`MAX_RANGE`, 2 m), like Nav2's ``obstacle_max_range``: a stereo range
 is ``Z = f b / d``, so a disparity error of ``dd`` px is a range error of ``Z^2 dd / (f b)``. On
 Spinoza's rig (128 px across an 80 deg field, ``f = 64 / tan 40 deg = 76.3 px``, ``b = 0.10 m``,
@@ -124,6 +131,7 @@ ROS_FREE_THRESH: Final = 0.196
 _UNTOUCHED: Final = 0
 _CLEARED: Final = 1
 _MARKED: Final = 2
+_CLEARED_FLOOR: Final = 3  # cleared by a ray that saw the floor past the cell (floor_step)
 
 RosMode = Literal["trinary", "scale"]
 UpdateRule = Literal["paper", "guarded"]
@@ -183,6 +191,8 @@ class GridConfig:
             before its near point, as by the paper's rule, so a phantom band still erodes at once,
             while the inside of an obstacle, never seen, needs a ray with the floor in view and no
             blocked cell before it (README, "False free cells").
+        floor_step: (``guarded``) how far a cell steps down when its ray leaves it within its
+            column's ``floor_seen`` (module docstring); 0: by ``miss_step``, as every cleared cell.
         floor_clears: (either rule) a column without a valid reading that sees the floor
             (``floor_seen > 0`` with a bearing) casts a ray that clears up to ``floor_seen`` (and
             ``max_range``) and, where the floor ends at something that hides it (a finite
@@ -197,7 +207,7 @@ class GridConfig:
             finite ``clear_margin, guard_margin >= 0``, an ``update`` in :data:`UPDATE_RULES`, a
             ``guard`` in :data:`GUARDS`, a ``floor_bound`` in :data:`FLOOR_BOUNDS`, a
             ``guarded_cells`` in :data:`GUARDED_CELLS`, an integer
-            ``guard_frames >= 1``, a bool ``floor_clears``).
+            ``guard_frames >= 1``, a bool ``floor_clears``, ``0 <= floor_step <= 255``).
     """
 
     resolution: float = RESOLUTION
@@ -216,6 +226,7 @@ class GridConfig:
     guard_margin: float = 0.0
     guarded_cells: GuardedCells = "all"
     floor_clears: bool = False
+    floor_step: int = 0
 
     @property
     def bounds_floor(self) -> bool:
@@ -248,7 +259,7 @@ class GridConfig:
         radius = self.footprint_radius
         if not _is_real(radius) or not math.isfinite(radius) or radius < 0:
             raise ValueError(f"GridConfig.footprint_radius must be a finite number >= 0 m, not {radius!r}")
-        for name in ("initial", "step", "blocked_threshold", "clear_threshold", "miss_step"):
+        for name in ("initial", "step", "blocked_threshold", "clear_threshold", "miss_step", "floor_step"):
             value = getattr(self, name)
             if not _is_int(value) or not VALUE_MIN <= value <= VALUE_MAX:
                 raise ValueError(f"GridConfig.{name} must be an integer in 0..255, not {value!r}")
@@ -402,6 +413,7 @@ def _trace(
     t_soft,
     known_lo,
     known_hi,
+    t_floor,
 ):  # pragma: no cover - compiled
     """Walk one ray through the grid (Amanatides and Woo) and flag the cells it clears or marks.
 
@@ -415,8 +427,9 @@ def _trace(
     ``marking``): that cell is still cleared, the ones behind it are not (they may still be marked).
     Behind that cell, and beyond ``t_soft`` m, a cell whose value lies outside ``(known_lo, known_hi)``
     (one known, clear or blocked) is still cleared: ``known_lo = -1, known_hi = 256`` protects every
-    cell, ``clear_threshold, blocked_threshold`` only the unknown ones. A ray that only grazes the
-    grid's edge, or has zero length, flags nothing. Returns the new ``n_touched``.
+    cell, ``clear_threshold, blocked_threshold`` only the unknown ones. A cleared cell the ray leaves
+    by ``t_floor`` m (the floor its column sees) is flagged 3 instead of 1. A ray that only grazes
+    the grid's edge, or has zero length, flags nothing. Returns the new ``n_touched``.
     """
     wr, wc = flags.shape
     dx, dy = math.cos(heading), math.sin(heading)
@@ -479,6 +492,8 @@ def _trace(
             break  # cannot happen (the window and buffer hold every reachable cell); never write outside
         if flag == _CLEARED and values[row, col] >= guard:
             stopped = stopped or not marking or t_near - t_exit > guard_gap
+        if flag == _CLEARED and t_exit <= t_floor:
+            flag = _CLEARED_FLOOR
         old = flags[fr, fc]
         if flag == _UNTOUCHED:
             pass
@@ -488,6 +503,8 @@ def _trace(
             flags[fr, fc] = flag
         elif flag == _MARKED:
             flags[fr, fc] = _MARKED  # marking wins over an earlier clear
+        elif flag == _CLEARED_FLOOR and old == _CLEARED:
+            flags[fr, fc] = _CLEARED_FLOOR  # a ray that saw the floor there outweighs one that did not
         if t_next_x <= t_next_y:  # a corner: x first
             col += step_c
             t_enter = t_next_x
@@ -505,18 +522,20 @@ def _trace(
 
 @numba.njit(cache=True, nogil=True)
 def _update_kernel(
-    values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, bound, soft_bound, max_range, step,
-    miss_step, margin, guard, guard_gap, known_lo, known_hi,
+    values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, bound, soft_bound, floor_seen,
+    max_range, step, miss_step, margin, guard, guard_gap, known_lo, known_hi, floor_step,
 ):  # fmt: skip # pragma: no cover - compiled
     """Trace every valid reading, then step each flagged cell once: uint8[rows, cols] in, a new one out.
 
-    Marked cells step up by ``step``, cleared ones down by ``miss_step``; a marking ray clears only the
-    cells it leaves ``margin`` m before its near point, no ray clears a cell it leaves beyond its
-    ``bound`` (m; ``inf`` none), and ``guard`` (a value; 256 never) stops a ray's clearing at the first
-    cell at least that high lying more than ``guard_gap`` m before the near point (:func:`_trace`).
+    Marked cells step up by ``step``, cleared ones down by ``miss_step``, or by ``floor_step`` when a
+    ray left them within its ``floor_seen`` (m; 0 none) and ``floor_step`` is not 0; a marking ray
+    clears only the cells it leaves ``margin`` m before its near point, no ray clears a cell it
+    leaves beyond its ``bound`` (m; ``inf`` none), and ``guard`` (a value; 256 never) stops a ray's
+    clearing at the first cell at least that high lying more than ``guard_gap`` m before the near
+    point (:func:`_trace`).
     Beyond a guarded cell or a ray's ``soft_bound`` (m), only cells valued outside ``(known_lo,
     known_hi)`` are cleared. The paper's rule is ``miss_step = step``, ``margin = 0``, ``bound =
-    soft_bound = inf``, ``guard = 256``.
+    soft_bound = inf``, ``guard = 256``, ``floor_step = 0``.
 
     Every ray ends within ``max_range`` of the robot, so the per-frame flags cover only the cells within
     ``max_range`` (plus a cell against rounding) of it: the cost does not grow with the grid, beyond the
@@ -565,12 +584,17 @@ def _update_kernel(
             soft_bound[i],
             known_lo,
             known_hi,
+            floor_seen[i] if floor_step > 0 else 0.0,
         )
     for k in range(n):
         fr, fc = divmod(touched[k], wc)
         v = np.int32(out[fr + fr0, fc + fc0])
-        up = flags[fr, fc] == _MARKED
-        out[fr + fr0, fc + fc0] = min(v + step, VALUE_MAX) if up else max(v - miss_step, VALUE_MIN)
+        flag = flags[fr, fc]
+        if flag == _MARKED:
+            out[fr + fr0, fc + fc0] = min(v + step, VALUE_MAX)
+        else:
+            down = floor_step if flag == _CLEARED_FLOOR else miss_step
+            out[fr + fr0, fc + fc0] = max(v - down, VALUE_MIN)
     return out
 
 
@@ -612,11 +636,11 @@ def _footprint(values: np.ndarray, grid: OccupancyGrid, x: float, y: float, radi
         values[row, col] = VALUE_MIN
 
 
-def _rule(cfg: GridConfig) -> tuple[int, int, float, int, float, int, int]:
-    """The kernel's (step, miss_step, margin, guard, guard_gap, known_lo, known_hi) for a config's
-    update rule."""
+def _rule(cfg: GridConfig) -> tuple[int, int, float, int, float, int, int, int]:
+    """The kernel's (step, miss_step, margin, guard, guard_gap, known_lo, known_hi, floor_step) for
+    a config's update rule."""
     if cfg.update == "paper":
-        return int(cfg.step), int(cfg.step), 0.0, _NO_GUARD, 0.0, -1, _NO_GUARD
+        return int(cfg.step), int(cfg.step), 0.0, _NO_GUARD, 0.0, -1, _NO_GUARD, 0
     # a cell guards once it is blocked by guard_frames more marking frames than clearing ones
     guard = (
         _NO_GUARD
@@ -627,7 +651,10 @@ def _rule(cfg: GridConfig) -> tuple[int, int, float, int, float, int, int]:
     guard_gap = float(cfg.guard_margin) if cfg.guard == "all" else math.inf
     # the cells the guard and the floor bound keep: every cell, or only those not yet known
     known = (-1, _NO_GUARD) if cfg.guarded_cells == "all" else (cfg.clear_threshold, cfg.blocked_threshold)
-    return int(cfg.step), int(cfg.miss_step), float(cfg.clear_margin), guard, guard_gap, *known
+    return (
+        int(cfg.step), int(cfg.miss_step), float(cfg.clear_margin), guard, guard_gap, *known,
+        int(cfg.floor_step),
+    )  # fmt: skip
 
 
 def update(
@@ -659,7 +686,8 @@ def update(
             (:attr:`spinoza.perception.stereo.PlanarMap.floor_range`; ``inf``: no bound); read only by
             the guarded rule with a ``floor_bound``, and ignored when None.
         floor_seen, floor_bearing: float64[N] (m, rad), how far each column sees the floor without a
-            break and the bearing there (0 and NaN: it does not); read only with ``floor_clears``.
+            break and the bearing there (0 and NaN: it does not); read only with ``floor_clears``,
+            and ``floor_seen`` by the guarded rule with a ``floor_step`` too.
         floor_edge: float64[N] (m), where that floor ends at something that hides the floor behind
             it (:attr:`spinoza.perception.stereo.PlanarMap.floor_edge`; NaN or ``inf``: nothing);
             read only with ``floor_clears``, and None is all NaN.
@@ -746,6 +774,13 @@ def update(
             far = np.where(hidden, edge, np.where(blank, np.inf, far))
             bound = np.where(blank & ~hidden, seen, bound)
             ok = ok | blank
+    seen_floor = np.zeros(b.shape)  # m along each ray of floor seen: floor_step's evidence
+    if cfg.update == "guarded" and cfg.floor_step > 0 and floor_seen is not None:
+        seen_floor = _column_array("floor_seen", floor_seen, b.shape)
+        index = np.flatnonzero(~(seen_floor >= 0))
+        if index.size:
+            i = int(index[0])
+            raise ValueError(f"floor_seen[{i}] = {float(seen_floor[i])!r} is negative or NaN")
     values = _update_kernel(
         grid.values,
         float(pose.x),
@@ -760,6 +795,7 @@ def update(
         ok,
         np.ascontiguousarray(bound),
         np.ascontiguousarray(soft_bound),
+        np.ascontiguousarray(seen_floor),
         float(cfg.max_range),
         *_rule(cfg),
     )
