@@ -58,6 +58,11 @@ SEEN_AGAIN_RANGE = 0.10
 ARC_READING_REACH = 1.5
 # s ahead at which a moving track's predicted disc enters the costmap's short-term layer
 PREDICTION_TIMES = np.array([0.0, 0.5, 1.0, 1.5])
+# the near memory (AgentConfig.near_hold): m from the robot within which a remembered reading may be
+# held, and columns either side of a held reading's column whose blind ones get a reading at the
+# rig's nearest range
+NEAR_REACH = 0.8
+NEAR_SPREAD = 3
 # foot pixels (stereo.floor_foot) the agent counts before it judges whether the floor is textured:
 # about three frames of the 128-column rig
 FLOOR_FOOT_MIN = 2000
@@ -178,6 +183,13 @@ class AgentConfig:
     # layer: something stands nearer than stereo reaches (0: off; 25 measured, README "Moving
     # things": alone it moved the walker contacts between seeds, 10 on 6 seeds against 10 on 8)
     blind_run: int = 0
+    # s (0: off): the near memory. A remembered reading within NEAR_REACH, inside the view, whose
+    # column shows neither the floor at the images' foot nor a surface as far as it, is held (kept as
+    # seen) up to this long after it was made, and the blind columns beside it get a reading at the
+    # rig's nearest range: a walker that came nearer than stereo ranges and stood still is still
+    # there, as near as stereo cannot see (costmap.hidden_near; needs a floor that shows texture;
+    # README, "Moving things")
+    near_hold: float = 0.0
     # before driving forward, turn to look at the cells the arc closes in on that were not in view for
     # a while (spinoza.navigation.looking; None: off; with blind_run 25, 3 walker contacts on 40
     # seeds against 10, at about 1.5x the time, and `stripes` unfinished: README "Moving things")
@@ -222,6 +234,9 @@ class StageConfigs:
     @classmethod
     def derive(cls, config: AgentConfig, spec: RobotSpec) -> StageConfigs:
         """ValueError naming the parameter when the combination is invalid."""
+        hold = config.near_hold
+        if not (isinstance(hold, int | float) and not isinstance(hold, bool) and 0 <= hold < math.inf):
+            raise ValueError(f"AgentConfig.near_hold must be a finite number of seconds >= 0, not {hold!r}")
         if not (isinstance(config.blind_run, int) and config.blind_run >= 0):
             raise ValueError(
                 f"AgentConfig.blind_run must be a whole number of columns >= 0, not {config.blind_run!r}"
@@ -477,7 +492,7 @@ class Agent:
             self.tracks = tracking.update(self.tracks, detections, observation.time, pose, len(ok), tracker)
             held = self.tracks.readings_held
         floor_range: np.ndarray | None = planar.floor_range
-        if self.stages.grid.bounds_floor and self.last.stereo is not None:
+        if (self.stages.grid.bounds_floor or self.config.near_hold > 0) and self.last.stereo is not None:
             floor, judged = stereo.floor_foot(self.last.stereo, self.perceiver.rig.geometry)
             self.floor_foot = (self.floor_foot[0] + floor, self.floor_foot[1] + judged)
             if not self._floor_textured():
@@ -527,23 +542,70 @@ class Agent:
                 # would turn to see it (spinoza.navigation.looking)
                 out_of_view = ~looking.in_view(remembered.points, pose, lookout.view)
                 keep_out_of_view = lookout.config.max_age
-        short_term = remembered.add(readings, observation.time, keep, seen, out_of_view, keep_out_of_view)
+        held, near = self._near_memory(remembered, planar, pose, observation.time)
+        made = np.concatenate([np.full(len(readings), observation.time), np.full(len(near), np.nan)])
+        short_term = remembered.add(
+            np.concatenate([readings, near]),
+            observation.time,
+            keep,
+            seen,
+            out_of_view,
+            keep_out_of_view,
+            held,
+            made,
+        )
         if tracker is not None:
             short_term = short_term.with_predicted(self._predicted_discs(pose, observation.time))
         self.costmap = costmaps.build(self.grid, self.stages.grid, short_term, self.stages.costmap)
         self.frames += 1
 
+    def _near_memory(
+        self, remembered: costmaps.ShortTermLayer, planar: stereo.PlanarMap, pose: Pose2, now: float
+    ) -> tuple[np.ndarray | None, np.ndarray]:
+        """The near memory (``AgentConfig.near_hold``): which remembered readings to hold (bool[N],
+        None when off) and the readings at the rig's nearest range (float64[K, 2], m, odom frame) in
+        the blind columns within NEAR_SPREAD of a held one's column. Off for a range sensor, and
+        until the floor has shown texture (on a blank floor, seeing none is no evidence)."""
+        none = np.zeros((0, 2))
+        last = self.last
+        if self.config.near_hold <= 0 or last is None or last.stereo is None or not self._floor_textured():
+            return None, none
+        width = len(planar.valid)
+        _, column_bearing = stereo.column_bearings(self.perceiver.rig.geometry, width, 1.0)
+        held, column = costmaps.hidden_near(
+            remembered,
+            pose,
+            column_bearing,
+            planar.floor_seen,
+            planar.valid,
+            planar.range,
+            now,
+            NEAR_REACH,
+            self.config.near_hold,
+            SEEN_AGAIN_RANGE,
+        )
+        beside = np.zeros(width, dtype=bool)
+        for c in column[held]:
+            beside[max(int(c) - NEAR_SPREAD, 0) : int(c) + NEAR_SPREAD + 1] = True
+        return held, self._nearest_range_points(beside & ~planar.valid & (planar.floor_seen <= 0), pose)
+
     def _blind_readings(self, planar: stereo.PlanarMap, pose: Pose2) -> np.ndarray:
         """float64[K, 2] (m, odom frame): a point at the rig's nearest range along each blind column
         (:func:`stereo.blind_columns`)."""
-        blind = stereo.blind_columns(planar, self.config.blind_run)
-        if not blind.any():
+        return self._nearest_range_points(stereo.blind_columns(planar, self.config.blind_run), pose)
+
+    def _nearest_range_points(self, columns: np.ndarray, pose: Pose2) -> np.ndarray:
+        """float64[K, 2] (m, odom frame): a point at the rig's nearest range (its largest disparity)
+        along each of ``columns`` (bool[W])."""
+        if not columns.any():
             return np.zeros((0, 2))
         rng, bearing = stereo.column_bearings(
-            self.perceiver.rig.geometry, len(blind), self.config.stereo.disparities - 0.5
+            self.perceiver.rig.geometry, len(columns), self.config.stereo.disparities - 0.5
         )
-        heading = pose.theta + bearing[blind]
-        return np.column_stack([pose.x + rng[blind] * np.cos(heading), pose.y + rng[blind] * np.sin(heading)])
+        heading = pose.theta + bearing[columns]
+        return np.column_stack(
+            [pose.x + rng[columns] * np.cos(heading), pose.y + rng[columns] * np.sin(heading)]
+        )
 
     def _predicted_discs(self, pose: Pose2, now: float) -> np.ndarray:
         """The moving tracks' predicted discs (:func:`tracking.predicted_discs`), less those that

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from spinoza.agent import Agent
+from spinoza.agent import Agent, AgentConfig
 from spinoza.geometry import Pose2
 from spinoza.mapping import costmap as costmaps
 from spinoza.mapping import inflation
@@ -125,6 +125,64 @@ def test_a_reading_seen_again_is_forgotten_and_one_out_of_view_or_hidden_is_kept
     assert seen.tolist() == [True, True, False, False, True]
     nothing = costmaps.seen_again(points, Pose2(0.0, 0.0, 0.0), np.full(3, np.nan), reach, 0.03, 0.1)
     assert not nothing.any()
+
+
+def test_a_held_reading_is_kept_and_restamped_and_new_readings_carry_when_they_were_made() -> None:
+    layer = ShortTermLayer().add(np.array([[1.0, 0.0], [2.0, 0.0]]), 0.0, keep=1.0)
+    assert layer.made_at.tolist() == [0.0, 0.0]
+    held = layer.add(np.array([[3.0, 0.0]]), 2.0, 1.0, held=np.array([True, False]), made=np.array([np.nan]))
+    # the held one lives on, stamped now, made when it was; the other expired; the new one's made NaN
+    assert held.points.tolist() == [[1.0, 0.0], [3.0, 0.0]]
+    assert held.stamps.tolist() == [2.0, 2.0]
+    np.testing.assert_array_equal(held.made_at, [0.0, np.nan])
+    # a layer built from points and stamps alone was made at its stamps
+    assert ShortTermLayer(np.zeros((1, 2)), np.array([4.0])).made_at.tolist() == [4.0]
+
+
+# a rig of five columns at -0.4 .. 0.4 rad; the robot at the origin facing +x
+COLUMNS = np.array([-0.4, -0.2, 0.0, 0.2, 0.4])
+
+
+def test_a_near_reading_is_hidden_while_its_column_sees_neither_floor_nor_surface_past_it() -> None:
+    points = np.array([[0.5, 0.0], [0.5, 0.1], [0.5, 0.5], [1.0, 0.0], [0.4, -0.1], [0.3, 0.0]])
+    layer = ShortTermLayer(points, np.zeros(6), made=np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.nan]))
+    floor_seen = np.array([0.0, 0.0, 0.0, 1.2, 0.0])  # column 3 (0.2 rad) sees the floor
+    valid = np.array([True, False, False, False, False])
+    column_range = np.array([0.45, np.nan, np.nan, np.nan, np.nan])
+    hidden, column = costmaps.hidden_near(
+        layer, Pose2(0.0, 0.0, 0.0), COLUMNS, floor_seen, valid, column_range, 1.0, 0.8, 5.0, 0.1
+    )
+    # ahead at 0.5 m: column 2, blind; 0.2 rad left: column 3, which sees the floor; 45 degrees:
+    # outside the view; 1 m: beyond reach; -0.24 rad at 0.41 m: column 1 (nearest), blind; a reading
+    # put at the nearest range (made NaN) is never held
+    assert hidden.tolist() == [True, False, False, False, True, False]
+    assert column.tolist()[:2] == [2, 3] and column[4] == 1
+    # a column that sees a surface as far as the reading (less 0.1 m) sees past it
+    seen = costmaps.hidden_near(
+        layer,
+        Pose2(0.0, 0.0, 0.0),
+        COLUMNS,
+        floor_seen,
+        np.ones(5, bool),
+        np.full(5, 0.45),
+        1.0,
+        0.8,
+        5.0,
+        0.1,
+    )[0]
+    assert seen.tolist() == [False] * 6
+    # made more than the hold before now: no longer held
+    late = costmaps.hidden_near(
+        layer, Pose2(0.0, 0.0, 0.0), COLUMNS, floor_seen, valid, column_range, 5.5, 0.8, 5.0, 0.1
+    )[0]
+    assert not late.any()
+
+
+@pytest.mark.parametrize("hold", [-1.0, math.inf, True])
+def test_a_bad_near_hold_is_refused_naming_it(hold: object) -> None:
+    sim = Simulation.with_agent(None, AgentConfig(near_hold=hold))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="near_hold"):
+        sim.reset(load_scenario("calibration"))
 
 
 def test_bad_keep_time_is_refused() -> None:

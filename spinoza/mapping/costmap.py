@@ -10,7 +10,9 @@ Its layers, in the order they are combined:
    odometry frame with their time; a reading expires ``keep`` seconds after the newest frame's time
    (``keep = 0``: only the newest frame's readings), and sooner when a newer frame sees its place
    again (:func:`seen_again`): what left the view, or came nearer than stereo ranges, is remembered
-   that long. The safety stop and the escapes of :mod:`spinoza.navigation.yielding` read it. With
+   that long. A reading that something nearer than stereo ranges may still hide
+   (:func:`hidden_near`) may be *held*: kept as if seen again, up to a hold time after it was made.
+   The safety stop and the escapes of :mod:`spinoza.navigation.yielding` read it. With
    ``CostmapConfig.mark_short_term`` its readings also mark their cells blocked for the planner (off
    by default: in a static world the occupancy grid already holds them; a world that moves turns it
    on). Its predicted discs, the places moving things are predicted to be over the next seconds,
@@ -71,13 +73,26 @@ class CostmapConfig:
 
 @dataclass(frozen=True)
 class ShortTermLayer:
-    """Recent readings: ``points`` float64[N, 2] (m, odometry frame), ``stamps`` float64[N] (s); and
+    """Recent readings: ``points`` float64[N, 2] (m, odometry frame), ``stamps`` float64[N] (s: the
+    frame that last saw or held each), ``made`` float64[N] (s: the frame that made each; NaN for a
+    reading put where stereo cannot see, which is never held; the stamps when not given); and
     ``predicted`` float64[M, 3], discs (x, y, radius m, odometry frame) where moving things are
     predicted to be over the next seconds (:func:`spinoza.mapping.tracking.predicted_discs`)."""
 
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     stamps: np.ndarray = field(default_factory=lambda: np.zeros(0))
     predicted: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    made: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.made is None or len(self.made) != len(self.stamps):
+            object.__setattr__(self, "made", np.array(self.stamps, dtype=float))
+
+    @property
+    def made_at(self) -> np.ndarray:
+        """float64[N]: :attr:`made`, never None (``__post_init__`` fills it)."""
+        assert self.made is not None
+        return self.made
 
     def distances(self, points: np.ndarray, reach: float) -> np.ndarray:
         """float64[T, K]: m from each of ``points`` (float[T, 2], odometry frame) to each of the K
@@ -98,21 +113,73 @@ class ShortTermLayer:
         seen: np.ndarray | None = None,
         out_of_view: np.ndarray | None = None,
         keep_out_of_view: float = 0.0,
+        held: np.ndarray | None = None,
+        made: np.ndarray | None = None,
     ) -> ShortTermLayer:
         """This layer with ``points`` (float[K, 2], odometry frame) seen at ``stamp`` added, and every
         older reading dropped that is older than ``stamp - keep`` or marked in ``seen`` (bool[N], one
         per reading of this layer: the new frame saw its place again, see :func:`seen_again`); a
         reading marked in ``out_of_view`` (bool[N]: outside the view, where no frame can see its place
-        again) lives up to ``keep_out_of_view`` (s) when that is longer."""
+        again) lives up to ``keep_out_of_view`` (s) when that is longer; one marked in ``held``
+        (bool[N], :func:`hidden_near`) is kept and stamped ``stamp``. ``made`` (float[K], s; default
+        ``stamp``): when each new point was made."""
         alive = self.stamps >= stamp - keep
         if out_of_view is not None:
             alive |= out_of_view & (self.stamps >= stamp - keep_out_of_view)
         if seen is not None:
             alive &= ~seen
+        stamps = self.stamps
+        if held is not None:
+            alive |= held
+            stamps = np.where(held, float(stamp), stamps)
+        new_made = np.full(len(points), float(stamp)) if made is None else np.asarray(made, dtype=float)
         return ShortTermLayer(
             np.concatenate([self.points[alive], np.asarray(points, dtype=float).reshape(-1, 2)]),
-            np.concatenate([self.stamps[alive], np.full(len(points), float(stamp))]),
+            np.concatenate([stamps[alive], np.full(len(points), float(stamp))]),
+            made=np.concatenate([self.made_at[alive], new_made]),
         )
+
+
+def hidden_near(
+    layer: ShortTermLayer,
+    pose: Pose2,
+    column_bearing: np.ndarray,
+    floor_seen: np.ndarray,
+    valid: np.ndarray,
+    column_range: np.ndarray,
+    now: float,
+    reach: float,
+    hold: float,
+    range_tolerance: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The readings of ``layer`` something nearer than stereo ranges may still hide, bool[N], and the
+    index of each reading's nearest column, int64[N].
+
+    Such a reading lies within ``reach`` (m) of the robot at ``pose``, at a bearing inside the view
+    (between the smallest and the largest of ``column_bearing``, float64[W], rad, robot frame), it
+    was made (:attr:`ShortTermLayer.made`) at most ``hold`` s before ``now``, and its nearest column
+    shows no floor at the image's foot (``floor_seen``, float64[W], m, is 0) and no reading as far
+    as it, less ``range_tolerance`` (m; ``valid`` bool[W], ``column_range`` float64[W], m). A body
+    that came nearer than stereo ranges hides the floor at the foot of every column it fills, and
+    so did the surface the reading saw, as long as it stands there; a column that sees the floor,
+    or sees past the reading, ends it."""
+    n = len(layer.points)
+    if n == 0 or len(column_bearing) == 0:
+        return np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
+    local = pose.inverse().apply(layer.points)
+    bearing = np.arctan2(local[:, 1], local[:, 0])
+    distance = np.hypot(local[:, 0], local[:, 1])
+    order = np.argsort(column_bearing)
+    sorted_bearing = column_bearing[order]
+    right = np.clip(np.searchsorted(sorted_bearing, bearing), 0, len(order) - 1)
+    left = np.clip(right - 1, 0, len(order) - 1)
+    nearer_left = np.abs(sorted_bearing[left] - bearing) < np.abs(sorted_bearing[right] - bearing)
+    column = order[np.where(nearer_left, left, right)].astype(np.int64)
+    inside = (bearing >= sorted_bearing[0]) & (bearing <= sorted_bearing[-1]) & (distance <= reach)
+    with np.errstate(invalid="ignore"):  # (a NaN made is never held; an invalid column's range NaN)
+        recent = now - layer.made_at <= hold
+        seen_past = valid[column] & (column_range[column] >= distance - range_tolerance)
+    return inside & recent & (floor_seen[column] <= 0) & ~seen_past, column
 
 
 def seen_again(
