@@ -129,14 +129,14 @@ def test_a_reading_seen_again_is_forgotten_and_one_out_of_view_or_hidden_is_kept
 
 def test_a_held_reading_is_kept_and_restamped_and_new_readings_carry_when_they_were_made() -> None:
     layer = ShortTermLayer().add(np.array([[1.0, 0.0], [2.0, 0.0]]), 0.0, keep=1.0)
-    assert layer.made_at.tolist() == [0.0, 0.0]
+    assert layer.made.tolist() == [0.0, 0.0]
     held = layer.add(np.array([[3.0, 0.0]]), 2.0, 1.0, held=np.array([True, False]), made=np.array([np.nan]))
     # the held one lives on, stamped now, made when it was; the other expired; the new one's made NaN
     assert held.points.tolist() == [[1.0, 0.0], [3.0, 0.0]]
     assert held.stamps.tolist() == [2.0, 2.0]
-    np.testing.assert_array_equal(held.made_at, [0.0, np.nan])
+    np.testing.assert_array_equal(held.made, [0.0, np.nan])
     # a layer built from points and stamps alone was made at its stamps
-    assert ShortTermLayer(np.zeros((1, 2)), np.array([4.0])).made_at.tolist() == [4.0]
+    assert ShortTermLayer(np.zeros((1, 2)), np.array([4.0])).made.tolist() == [4.0]
 
 
 # a rig of five columns at -0.4 .. 0.4 rad; the robot at the origin facing +x

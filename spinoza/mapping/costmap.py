@@ -82,17 +82,11 @@ class ShortTermLayer:
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     stamps: np.ndarray = field(default_factory=lambda: np.zeros(0))
     predicted: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    made: np.ndarray | None = None
+    made: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
-        if self.made is None or len(self.made) != len(self.stamps):
+        if len(self.made) != len(self.stamps):  # not given: made when stamped
             object.__setattr__(self, "made", np.array(self.stamps, dtype=float))
-
-    @property
-    def made_at(self) -> np.ndarray:
-        """float64[N]: :attr:`made`, never None (``__post_init__`` fills it)."""
-        assert self.made is not None
-        return self.made
 
     def distances(self, points: np.ndarray, reach: float) -> np.ndarray:
         """float64[T, K]: m from each of ``points`` (float[T, 2], odometry frame) to each of the K
@@ -136,7 +130,7 @@ class ShortTermLayer:
         return ShortTermLayer(
             np.concatenate([self.points[alive], np.asarray(points, dtype=float).reshape(-1, 2)]),
             np.concatenate([stamps[alive], np.full(len(points), float(stamp))]),
-            made=np.concatenate([self.made_at[alive], new_made]),
+            made=np.concatenate([self.made[alive], new_made]),
         )
 
 
@@ -177,7 +171,7 @@ def hidden_near(
     column = order[np.where(nearer_left, left, right)].astype(np.int64)
     inside = (bearing >= sorted_bearing[0]) & (bearing <= sorted_bearing[-1]) & (distance <= reach)
     with np.errstate(invalid="ignore"):  # (a NaN made is never held; an invalid column's range NaN)
-        recent = now - layer.made_at <= hold
+        recent = now - layer.made <= hold
         seen_past = valid[column] & (column_range[column] >= distance - range_tolerance)
     return inside & recent & (floor_seen[column] <= 0) & ~seen_past, column
 

@@ -615,6 +615,15 @@ def _column_array(name: str, array: object, shape: tuple[int, ...]) -> np.ndarra
     return a
 
 
+def _require_non_negative(name: str, array: np.ndarray, where: np.ndarray, note: str = "") -> None:
+    """ValueError naming the first entry of ``array`` (float64[N]) that is negative or NaN where
+    ``where`` (bool[N]) holds."""
+    index = np.flatnonzero(where & ~(array >= 0))
+    if index.size:
+        i = int(index[0])
+        raise ValueError(f"{name}[{i}] = {float(array[i])!r} is negative or NaN{note}")
+
+
 def _footprint(values: np.ndarray, grid: OccupancyGrid, x: float, y: float, radius: float) -> None:
     """Set to :data:`VALUE_MIN`, in place, the cells wholly inside the disc and the cell holding (x, y)."""
     rows, cols = values.shape
@@ -737,12 +746,7 @@ def update(
     soft_bound = np.full(b.shape, np.inf)  # m beyond which it clears only known cells
     if cfg.bounds_floor and floor_range is not None:
         floor = _column_array("floor_range", floor_range, b.shape)
-        index = np.flatnonzero(ok & ~(floor >= 0))
-        if index.size:
-            i = int(index[0])
-            raise ValueError(
-                f"floor_range[{i}] = {float(floor[i])!r} is negative or NaN (valid readings only)"
-            )
+        _require_non_negative("floor_range", floor, ok, " (valid readings only)")
         applies = ok if cfg.floor_bound == "all" else ok & (near > cfg.max_range)
         floor_bound = np.where(applies, floor, np.inf)
         if cfg.guarded_cells == "all":
@@ -756,10 +760,14 @@ def update(
             bound = np.where(hold, np.minimum(bound, near), bound)
             near = np.where(hold, np.inf, near)
             far = np.where(hold, np.inf, far)
-    if cfg.floor_clears and floor_seen is not None and floor_bearing is not None:
+    clears_floor = cfg.floor_clears and floor_bearing is not None
+    steps_floor = cfg.update == "guarded" and cfg.floor_step > 0
+    seen = None  # floor_seen, read once by whichever rule needs it
+    if floor_seen is not None and (clears_floor or steps_floor):
+        seen = _column_array("floor_seen", floor_seen, b.shape)
+    if clears_floor and seen is not None:
         # a column without a reading that sees the floor: a ray that clears as far as it does, and
         # marks where that floor ends at something unseen
-        seen = _column_array("floor_seen", floor_seen, b.shape)
         seen_bearing = _column_array("floor_bearing", floor_bearing, b.shape)
         edge = np.full(b.shape, np.nan)
         if floor_edge is not None:
@@ -775,12 +783,9 @@ def update(
             bound = np.where(blank & ~hidden, seen, bound)
             ok = ok | blank
     seen_floor = np.zeros(b.shape)  # m along each ray of floor seen: floor_step's evidence
-    if cfg.update == "guarded" and cfg.floor_step > 0 and floor_seen is not None:
-        seen_floor = _column_array("floor_seen", floor_seen, b.shape)
-        index = np.flatnonzero(~(seen_floor >= 0))
-        if index.size:
-            i = int(index[0])
-            raise ValueError(f"floor_seen[{i}] = {float(seen_floor[i])!r} is negative or NaN")
+    if steps_floor and seen is not None:
+        _require_non_negative("floor_seen", seen, np.ones(b.shape, dtype=bool))
+        seen_floor = seen
     values = _update_kernel(
         grid.values,
         float(pose.x),
