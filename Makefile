@@ -1,6 +1,7 @@
 # `make test` and `make run` create .venv with the standard library's venv when it is missing,
-# install the project with its test extras into it, compile the numba kernels once (so that the
-# first `make run` answers in seconds, not minutes), then run.
+# install the project with its test and sweep extras into it (the sweep's: Ray and pyarrow, for
+# `spinoza sweep`), compile the numba kernels once (so that the first `make run` answers in seconds,
+# not minutes), then run.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -19,7 +20,7 @@ QUIET_PIP := PYTHONWARNINGS="ignore:Editable installation:UserWarning"
 
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/pip install --quiet --upgrade pip
-	$(QUIET_PIP) $(BIN)/pip install --quiet -e '.[test]'
+	$(QUIET_PIP) $(BIN)/pip install --quiet -e '.[test,sweep]'
 	$(BIN)/python -m server.warmup
 	touch $(STAMP)
 

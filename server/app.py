@@ -8,6 +8,7 @@ token, body size and time, JSON depth), then, for writes with an ``Idempotency-K
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import gc
 import socket
@@ -30,7 +31,7 @@ from server.routes import router
 from server.runner import Runner
 from server.security import TOKEN_ENV, Policy, SecurityMiddleware, is_loopback
 from spinoza.agent import AgentConfig
-from spinoza.simulation import SimulationConfig
+from spinoza.simulation import SimulationConfig, sensor_setup
 
 if TYPE_CHECKING:
     import uvicorn
@@ -61,6 +62,7 @@ def create_app(
     policy: Policy | None = None,
     on_ready: Callable[[FastAPI], None] | None = None,
     config: AgentConfig | None = None,
+    sensor: str = "stereo",
 ) -> FastAPI:
     """The app over a new runner on ``scenario`` (a shipped name or a file).
 
@@ -72,10 +74,13 @@ def create_app(
     loopback names and same origin only, no token, the default limits) guards every request and both
     WebSockets (:mod:`server.security`). ``on_ready`` is
     called with the app once the runner (and viser) have started, just before the server opens its
-    port. ``config``: the robot's parameters (default: :class:`spinoza.agent.AgentConfig`'s).
+    port. ``config``: the robot's parameters (default: :class:`spinoza.agent.AgentConfig`'s);
+    ``sensor``: what the robot senses with, by its ``--sensor`` name (it sets ``config``'s views).
     """
     policy = Policy() if policy is None else policy
-    sim_config = SimulationConfig(rig_file=rig)
+    carried, views = sensor_setup(sensor)
+    sim_config = SimulationConfig(carried=carried, rig_file=rig)
+    config = dataclasses.replace(AgentConfig() if config is None else config, views=views)
     runner = Runner(scenario, seed=seed, speed=speed, config=config, sim_config=sim_config)
 
     @asynccontextmanager
@@ -215,13 +220,15 @@ def serve(
     policy: Policy | None = None,
     sock: socket.socket | None = None,
     config: AgentConfig | None = None,
+    sensor: str = "stereo",
 ) -> None:
     """Run the service with uvicorn until interrupted; ``rig``: a rig file (default the shipped one);
     viser on ``viser_port`` (None: no viser); ``policy``: :mod:`server.security`'s rules (default: the
     loopback ones); ``sock``: the listening socket of (host, port) from :func:`bind` (default: bound
-    here); ``config``: the robot's parameters, passed to :func:`create_app` (default: AgentConfig's,
-    the localiser off). The port is bound before the app is built, so a taken one fails at once with
-    ServeError, as does a non-loopback ``host`` without a token. Prints :func:`start_message` at once,
+    here); ``config``: the robot's parameters and ``sensor`` what it senses with, passed to
+    :func:`create_app` (default: AgentConfig's, the localiser off, stereo). The port is bound before
+    the app is built, so a taken one fails at once with ServeError, as does a non-loopback ``host``
+    without a token. Prints :func:`start_message` at once,
     and the URLs once the simulation has started, just before the server takes requests."""
     import uvicorn
 
@@ -247,7 +254,7 @@ def serve(
     try:
         app = create_app(
             scenario, seed=seed, speed=speed, rig=rig, viser_port=viser_port, viser_host=host, policy=policy,
-            on_ready=ready, config=config,
+            on_ready=ready, config=config, sensor=sensor,
         )  # fmt: skip
         uvicorn.Server(uvicorn_config(app, host, port)).run(sockets=[sock])
     finally:

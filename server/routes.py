@@ -199,8 +199,8 @@ def list_obstacles(runner: RunnerDep) -> list[ObstacleOut]:
 
 @router.post("/obstacles", status_code=201, response_model=ObstacleOut)
 def add_obstacle(body: ObstacleCreate, runner: RunnerDep) -> ObstacleOut:
-    """Add an obstacle (a box, circle or polygon, as in a scenario file); 422 when the world refuses it
-    (outside, over the robot, too many)."""
+    """Add an obstacle (a box, circle, polygon or table, as in a scenario file); 422 when the world
+    refuses it (outside, over the robot, too many)."""
     obstacle_id = _answer(runner, commands.AddObstacle(body.root))
     return _spec_out(obstacle_id, body.root)
 

@@ -50,12 +50,15 @@ class ResetRequest(_Request):
 
 
 class ObstacleCreate(RootModel[ObstacleSpec]):
-    """An obstacle as in a scenario file: ``{"type": "box" | "circle" | "polygon", ...}`` (README,
-    "Scenario format")."""
+    """An obstacle as in a scenario file: ``{"type": "box" | "circle" | "polygon" | "table", ...}``
+    (README, "Scenario format"). A table is a top of ``size`` (width, depth m) whose upper surface is
+    ``height`` m high (default 0.72), ``top_thickness`` m thick (0.04), on four square legs of side
+    ``leg_size`` m (0.05) at its corners; the robot cannot pass under it."""
 
 
 class ObstaclePatch(_Request):
-    """Move an obstacle to ``center`` (m); boxes and polygons also turn to ``angle`` (rad)."""
+    """Move an obstacle to ``center`` (m); boxes and tables also turn to ``angle`` (rad), polygons
+    turn by it about their vertex mean, circles ignore it."""
 
     center: tuple[Finite, Finite]
     angle: Finite | None = None
@@ -219,12 +222,14 @@ class Message(BaseModel):
 
 class TrueSolid(BaseModel):
     """One true solid seen from above: a polygon ``outline`` (m, counter-clockwise) or a circle
-    (``center`` and ``radius``, m); the other fields are null."""
+    (``center`` and ``radius``, m); the other fields are null. It fills the heights ``base`` to
+    ``height``; a table is five solids with its obstacle id, four legs and its top."""
 
     kind: Literal["wall", "obstacle", "mover"]
     key: int = Field(
         description="the wall's index, the obstacle's id (as in /api/obstacles) or the mover's index"
     )
+    base: float = Field(description="m: its bottom's height, 0 but for a table's top (on its legs)")
     height: float  # m
     outline: list[tuple[float, float]] | None
     center: tuple[float, float] | None

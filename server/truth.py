@@ -7,9 +7,11 @@ robot's mind never gets it: the runner hands the robot observations only, and th
 the published world, not the robot.
 
 Every solid is seen from above: a polygon ``outline`` (m, counter-clockwise) or a circle (``center``,
-``radius``). A wall polyline is one rectangle per segment, with square caps, exactly as the physics
-and the renderer have it. The walls and obstacles change only when the world is edited or reset;
-``static_key`` names their version, and their JSON is built once per version.
+``radius``), filling the heights ``base`` to ``height`` (m; ``base`` is 0 but for a table's top, which
+stands on its four legs: a table is five solids of one obstacle id). A wall polyline is one
+rectangle per segment, with square caps, exactly as the physics and the renderer have it. The walls
+and obstacles change only when the world is edited or reset; ``static_key`` names their version,
+and their JSON is built once per version.
 """
 
 from __future__ import annotations
@@ -35,9 +37,14 @@ def _round(value: float) -> float:
 
 
 def solid_json(solid: Solid) -> dict[str, Any]:
-    """One solid as plain JSON: ``kind``, ``key`` (wall index, obstacle id or mover index), ``height``
-    and either ``outline`` or ``center`` and ``radius`` (the others None)."""
-    out: dict[str, Any] = {"kind": solid.kind, "key": int(solid.key), "height": _round(solid.height)}
+    """One solid as plain JSON: ``kind``, ``key`` (wall index, obstacle id or mover index), ``base``
+    and ``height`` (m) and either ``outline`` or ``center`` and ``radius`` (the others None)."""
+    out: dict[str, Any] = {
+        "kind": solid.kind,
+        "key": int(solid.key),
+        "base": _round(solid.base),
+        "height": _round(solid.height),
+    }
     if solid.outline is not None:
         out.update(outline=[[_round(x), _round(y)] for x, y in solid.outline], center=None, radius=None)
     else:

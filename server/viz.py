@@ -113,10 +113,12 @@ def field_rgb(field: np.ndarray) -> np.ndarray:
 
 
 def solids_mesh(solids: list[Solid] | tuple[Solid, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """One triangle mesh of the solids extruded from the floor to their heights.
+    """One triangle mesh of the solids extruded from their bases (the floor, or a table top's
+    underside) to their heights; a table is its five solids, four leg boxes and a top slab.
 
     Returns vertices float32[V, 3] (m, world) and faces uint32[F, 3], counter-clockwise seen from
-    outside. A circle becomes a prism of :data:`CIRCLE_SEGMENTS` sides.
+    outside. A circle becomes a prism of :data:`CIRCLE_SEGMENTS` sides. A solid on the floor has no
+    bottom face; a raised one has its underside.
     """
     vertices: list[np.ndarray] = []
     faces: list[np.ndarray] = []
@@ -133,12 +135,15 @@ def solids_mesh(solids: list[Solid] | tuple[Solid, ...]) -> tuple[np.ndarray, np
         else:
             outline = np.asarray(solid.outline, dtype=float)
         n = len(outline)
-        bottom = np.column_stack([outline, np.zeros(n)])
+        bottom = np.column_stack([outline, np.full(n, solid.base)])
         top = np.column_stack([outline, np.full(n, solid.height)])
         i = np.arange(n)
         j = (i + 1) % n
         sides = np.concatenate([np.column_stack([i, j, n + j]), np.column_stack([i, n + j, n + i])])
-        caps = [np.column_stack([tri, np.full(3, solid.height)]) for tri in triangulate(outline)]
+        triangles = triangulate(outline)
+        caps = [np.column_stack([tri, np.full(3, solid.height)]) for tri in triangles]
+        if solid.base > 0:  # the underside, seen from below: the triangles' order reversed
+            caps += [np.column_stack([tri[::-1], np.full(3, solid.base)]) for tri in triangles]
         cap_vertices = np.concatenate(caps) if caps else np.zeros((0, 3))
         cap_faces = 2 * n + np.arange(len(cap_vertices)).reshape(-1, 3)
         vertices.append(np.concatenate([bottom, top, cap_vertices]))

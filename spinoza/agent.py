@@ -47,7 +47,15 @@ from spinoza.navigation.goto import GoalNavigator, GotoConfig, Unreachable, trav
 from spinoza.navigation.looking import LastInView, LookConfig, Lookout
 from spinoza.navigation.yielding import YieldConfig
 from spinoza.perception import stereo
-from spinoza.perception.frames import CameraRig, Perceiver, Perception, RangeScan, Views, planar_from_scan
+from spinoza.perception.frames import (
+    CameraRig,
+    Perceiver,
+    Perception,
+    RangeScan,
+    Views,
+    arc_scan,
+    planar_from_scan,
+)
 from spinoza.perception.stereo import PLANAR_NEAR_OFFSET, StereoConfig
 
 # a remembered short-term reading is seen again by a column within this of its bearing (rad, two
@@ -101,7 +109,10 @@ class Observation:
     ``time`` (s) the robot's clock; ``odometry`` the wheel odometry's motion increment since the last
     observation, in the robot's frame then (``T_prev_now``); ``images`` the rig's uint8 images by
     camera name (raw when the rig has a calibration, else rectified), present once per stereo frame;
-    ``scan`` a range sensor's reading instead of images (the ideal reference sensor); ``bumps`` the
+    ``scan`` a range sensor's reading instead of images (a laser's, a sonar ring's or the ideal
+    reference sensor's; a sonar's readings are cones, mapped by Moravec and Elfes's rule, and the
+    short-term layer, the safety stop and the localiser read the points of their arcs, and the
+    tracker makes no track of them); ``bumps`` the
     bump ring's reading: the bearings (rad, robot frame, counter-clockwise from forward) at which
     something touches the robot now (a ring of contact switches, as on many indoor bases).
     """
@@ -457,8 +468,13 @@ class Agent:
 
     def _perceive(self, observation: Observation) -> None:
         pose = self.T_map_robot
+        cones = None  # a sonar's scan: the grid maps its cones, everything else reads their arcs
         if observation.scan is not None:
-            planar = planar_from_scan(observation.scan, self.perceiver.rig.geometry)
+            scan = observation.scan
+            if scan.is_cone:
+                cones = scan
+                scan = arc_scan(scan, self.grid.resolution)
+            planar = planar_from_scan(scan, self.perceiver.rig.geometry)
             self.last = Perception({}, None, planar, pose)
         else:
             assert observation.images is not None
@@ -488,6 +504,12 @@ class Agent:
                 self.grid.origin,
                 tracker,
             )
+            if cones is not None:
+                # an arc's points are where the echo may have come from, not where it came from: no
+                # walker can be told from them (a static surface would look like one wherever the
+                # map is free). The tracks go on all the same: those the bump ring made age and
+                # enter the costmap as they do with stereo
+                candidate = np.zeros_like(candidate)
             detections = tracking.cluster(points, rng, candidate, pose, tracker)
             self.tracks = tracking.update(self.tracks, detections, observation.time, pose, len(ok), tracker)
             held = self.tracks.readings_held
@@ -498,20 +520,26 @@ class Agent:
             if not self._floor_textured():
                 floor_range = None  # no evidence in the floor not seen: the grid ignores its bound
         before = self.grid
-        self.grid = grid.update(
-            self.grid,
-            pose,
-            planar.bearing,
-            planar.range_near,
-            planar.range_far,
-            planar.valid,
-            self.stages.grid,
-            floor_range,
-            planar.floor_seen,
-            planar.floor_bearing,
-            planar.floor_edge,
-            held,
-        )
+        if cones is not None:
+            self.grid = grid.update_cones(
+                self.grid, pose, cones.bearing, cones.range, cones.beam_width, cones.beam_origin,
+                self.stages.grid,
+            )  # fmt: skip
+        else:
+            self.grid = grid.update(
+                self.grid,
+                pose,
+                planar.bearing,
+                planar.range_near,
+                planar.range_far,
+                planar.valid,
+                self.stages.grid,
+                floor_range,
+                planar.floor_seen,
+                planar.floor_bearing,
+                planar.floor_edge,
+                held,
+            )
         if tracker is not None:
             self.seen_free = tracking.count_seen_free(self.seen_free, before.values, self.grid.values)
         if localiser is not None:

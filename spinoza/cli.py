@@ -1,4 +1,4 @@
-"""The spinoza command line: render, stereo, run, plan, serve, bench and calibrate.
+"""The spinoza command line: render, stereo, run, sweep, report, plan, serve, bench and calibrate.
 
 Exit codes: 0 success, 1 bad input (a one-line reason on stderr), 3 task not completed.
 ``--json`` output is strict JSON (RFC 8259): a number that is not finite (a clearance never measured,
@@ -6,8 +6,10 @@ an infinite cost) is printed as ``null``.
 Subcommands: ``calibrate`` (the rig's calibration from the target, to a rig file), ``render`` (what
 the robot's cameras see, with the truth beside it), ``stereo`` (our
 stereo and validation on anyone's image files), ``run`` (the closed loop, headless, with metrics),
-``plan`` (the safe wavefront on a map), ``serve`` (the live service from ``server/``) and ``bench``
-(timings as ratios against a peer in the same process).
+``sweep`` (many runs as Ray tasks into one Parquet table: :mod:`spinoza.sweep`), ``report`` (one
+offline HTML page of a sweep and a run: :mod:`spinoza.report`), ``plan`` (the safe wavefront on a
+map), ``serve`` (the live service from ``server/``) and ``bench`` (timings as ratios against a peer
+in the same process).
 """
 
 from __future__ import annotations
@@ -26,23 +28,24 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from spinoza import bench, calibrate, imageio, metrics
-from spinoza.agent import AgentConfig, Mode, Status
+from spinoza import bench, calibrate, imageio, report
+from spinoza.agent import AgentConfig
 from spinoza.calibrate import CalibrationError
 from spinoza.conventions import CAMERA_NAMES
+from spinoza.experiment import DEFAULT_MAX_SIM_TIME, Episode, GoalError, RunSpec
 from spinoza.mapping import grid
 from spinoza.mapping.localisation import LocalisationConfig
 from spinoza.navigation import planning
 from spinoza.perception import calibration, stereo
 from spinoza.perception.calibration import RigFileError
+from spinoza.perception.frames import Views
 from spinoza.sim import mapfiles
 from spinoza.sim.render import Renderer, RigConfig, make_raw_rig, make_rig
 from spinoza.sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 from spinoza.sim.world import World
-from spinoza.simulation import Simulation, SimulationConfig
+from spinoza.simulation import SENSORS, Carried, sensor_name, sensor_setup
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_COMPLETED = 0, 1, 3
-DEFAULT_MAX_SIM_TIME = 1200.0  # s
 MAX_DISPARITIES = 256  # `stereo --disparities`: the cost volume grows with it (StereoBM's practical top too)
 
 
@@ -271,11 +274,11 @@ def cmd_stereo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _write_run_outputs(
-    out: Path, sim: Simulation, trajectory: list[tuple[float, ...]], monitor: metrics.Monitor
-) -> list[str]:
-    agent = sim.agent
-    assert agent is not None
+def _write_run_outputs(out: Path, episode: Episode) -> list[str]:
+    """Write a run's files into ``out`` (README, "The command line"); the names written. Beside the
+    map, the trajectories and the last frame's images: what ``spinoza report --run`` draws the
+    paper's Figures 3-12 from (:func:`spinoza.report.write_figure_data`)."""
+    sim, monitor, agent = episode.sim, episode.monitor, episode.agent
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -284,7 +287,7 @@ def _write_run_outputs(
     imageio.write_png(out / "map.png", grid.to_png(agent.grid))
     with open(out / "trajectory.csv", "w", encoding="utf-8") as f:
         f.write("t,x,y,theta,odom_x,odom_y,odom_theta,map_x,map_y,map_theta\n")
-        f.writelines(",".join(f"{v:.4f}" for v in row) + "\n" for row in trajectory)
+        f.writelines(",".join(f"{v:.4f}" for v in row) + "\n" for row in episode.trajectory)
     true, odometry, corrected = monitor.trajectories()
     true.write_tum(out / "true.tum")
     odometry.write_tum(out / "odometry.tum")
@@ -312,7 +315,23 @@ def _write_run_outputs(
                 out / "depth.png", imageio.depth_to_grey(geometry.fx * geometry.baseline / disparity)
             )
             written += ["disparity.pfm", "depth.png"]
+    written += report.write_figure_data(out, episode)
     return written
+
+
+def _sensor(args: argparse.Namespace) -> tuple[Carried, Views]:
+    """``--sensor`` with its aliases ``--truth-sensor`` (ideal) and ``--views`` (the stereo views)."""
+    sensor = args.sensor
+    if args.truth_sensor:
+        if sensor not in (None, "ideal"):
+            raise CliError(f"--truth-sensor is --sensor ideal: it cannot go with --sensor {sensor}")
+        sensor = "ideal"
+    if args.views is not None:
+        implied = "stereo" if args.views == "trinocular" else "binocular"
+        if sensor not in (None, implied):
+            raise CliError(f"--views {args.views} is --sensor {implied}: it cannot go with --sensor {sensor}")
+        sensor = implied
+    return sensor_setup("stereo" if sensor is None else sensor)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -321,45 +340,38 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise CliError(f"--max-sim-time: must be a positive number of seconds, got {args.max_sim_time}")
     goal = _floats(args.goal, 2, "--goal") if args.goal is not None else None
     _calibration(scenario, args.rig)  # a bad rig file is refused before anything runs
-    sim = Simulation.with_agent(
-        SimulationConfig(truth_sensor=args.truth_sensor, rig_file=args.rig),
-        AgentConfig(views=args.views, localisation=LocalisationConfig() if args.localise else None),
+    spec = RunSpec(
+        scenario=args.scenario,
+        seed=args.seed,
+        sensor=sensor_name(*_sensor(args)),
+        task="explore" if goal is None else "goal",
+        goal=None if goal is None else (goal[0], goal[1]),
+        max_sim_time=DEFAULT_MAX_SIM_TIME if args.max_sim_time is None else args.max_sim_time,
+        localise=args.localise,
+        rig=args.rig,
+        resolution=args.resolution,
     )
-    sim.reset(scenario, args.seed)
-    agent = sim.agent
-    assert agent is not None
     try:
-        if goal is not None:
-            agent.set_goal(goal[0], goal[1])
-        else:
-            agent.start_exploring()
-    except ValueError as error:
+        episode = Episode(spec, scenario, keep_snapshots=bool(args.out))
+    except GoalError as error:
         raise CliError(f"--goal: {error}") from None
-    monitor = metrics.Monitor()
-    monitor.observe(sim)
-    limit = args.max_sim_time if args.max_sim_time is not None else DEFAULT_MAX_SIM_TIME
-    trajectory: list[tuple[float, ...]] = []
-    world = sim.world
-    assert world is not None
+    world, agent = episode.world, episode.agent
     # the bar counts simulated seconds against the time limit; a task done before it ends the bar at 100 %
-    with tqdm(total=round(limit), unit="sim s", file=sys.stderr, disable=args.quiet) as bar:
+    with tqdm(total=round(spec.max_sim_time), unit="sim s", file=sys.stderr, disable=args.quiet) as bar:
         shown = 0
-        while agent.mode in (Mode.GOTO, Mode.EXPLORE) and world.time < limit - 1e-9:
-            sim.step()
-            monitor.observe(sim)
-            p, o, m = world.robot_pose().wrapped(), agent.T_odom_robot.wrapped(), agent.T_map_robot.wrapped()
-            trajectory.append((world.time, p.x, p.y, p.theta, o.x, o.y, o.theta, m.x, m.y, m.theta))
+        while episode.running:
+            episode.step()
             if int(world.time) > shown:
                 bar.update(int(world.time) - shown)
                 shown = int(world.time)
                 bar.set_postfix(status=str(agent.status), collisions=world.collisions, refresh=False)
-        if agent.status in (Status.REACHED, Status.EXPLORED):
+        if episode.done:
             bar.total = bar.n = max(math.ceil(world.time), 1)
             bar.set_postfix(status=str(agent.status), collisions=world.collisions, refresh=False)
             bar.refresh()
-    summary = monitor.summary(sim)
+    summary = episode.result()
     if args.out:
-        summary["written"] = _write_run_outputs(Path(args.out), sim, trajectory, monitor)
+        summary["written"] = _write_run_outputs(Path(args.out), episode)
     if args.json:
         _print_json(summary)
     else:
@@ -487,6 +499,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             policy=policy,
             sock=sock,
             config=AgentConfig(localisation=LocalisationConfig()) if args.localise else None,
+            sensor=args.sensor,
         )
     except ServeError as error:
         raise CliError(str(error)) from None
@@ -504,6 +517,92 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from spinoza import sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise CliError(f"--workers: must be at least 1, got {args.workers}")
+    if args.serial and args.address is not None:
+        raise CliError("--serial runs without Ray: it cannot go with --address")
+    bar: tqdm[Any] | None = None
+
+    def progress(done: int, total: int, failed: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=total, unit="run", file=sys.stderr, disable=args.quiet or total == 0)
+        bar.n = done
+        bar.set_postfix(failed=failed, refresh=False)
+        bar.refresh()
+
+    try:
+        file = sweep.read_spec_file(Path(args.spec)) if args.spec is not None else {}
+        spec = sweep.resolve(
+            sweep.SweepInput(
+                file=file,
+                file_name=f"SPEC {args.spec}" if args.spec is not None else "SPEC",
+                scenarios=args.scenarios,
+                seeds=args.seeds,
+                sensors=args.sensors,
+                sets=args.set,
+                max_sim_time=args.max_sim_time,
+                task=args.task,
+                goal=args.goal,
+            )
+        )
+        try:
+            result = sweep.run_sweep(
+                spec,
+                Path(args.out),
+                workers=args.workers,
+                address=args.address,
+                serial=args.serial,
+                retry_failed=args.retry_failed,
+                progress=progress,
+                log=None if args.quiet else sweep.print_line,
+            )
+        finally:
+            if bar is not None:
+                bar.close()
+    except sweep.SweepError as error:
+        raise CliError(str(error)) from None
+    except ConnectionError as error:
+        raise CliError(f"--address: cannot reach the Ray cluster {args.address}: {error}") from None
+    errors = sum(row.get("error") is not None for row in result.rows)
+    if args.json:
+        _print_json({**result.as_dict(), "errors": errors})
+    else:
+        print(sweep.describe(result))
+    return EXIT_OK if errors == 0 else EXIT_NOT_COMPLETED
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from spinoza import report as reports
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise CliError(f"--out: the report must end in .html, got {out.name!r}")
+    if args.dir is None and args.run is None:
+        raise CliError("DIR: give a sweep's directory, or a run's with --run")
+    try:
+        page = reports.build_report(
+            None if args.dir is None else Path(args.dir), None if args.run is None else Path(args.run)
+        )
+    except reports.ReportError as error:
+        raise CliError(str(error)) from None
+    try:
+        out.write_text(page, encoding="utf-8")
+    except OSError as error:
+        raise CliError(f"--out: cannot write {out}: {error.strerror}") from None
+    print(f"wrote {out}: {page.count('<img ')} figures, {len(page) / 1e6:.1f} MB")
+    return EXIT_OK
+
+
+SENSOR_HELP = (
+    "what the robot senses with: stereo (trinocular, the default), binocular (the left pair), "
+    "laser (a planar scanner, 180 degrees, 8 m, 0.30 m high), sonar (a ring of 16 transducers, "
+    "25-degree beams), or ideal (REFERENCE ONLY: the true nearest surface along each camera column); "
+    "the laser's and the sonar's parameters are in the scenario's sensors section"
+)
 LOCALISE_HELP = "correct the odometry by matching each frame against the surfaces mapped so far"
 
 
@@ -552,14 +651,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--max-sim-time", type=float, help=f"simulated seconds (default {DEFAULT_MAX_SIM_TIME:g})"
     )
-    run.add_argument("--views", choices=["trinocular", "binocular"], default="trinocular")
+    run.add_argument("--sensor", choices=SENSORS, help=SENSOR_HELP)
+    run.add_argument(
+        "--views", choices=["trinocular", "binocular"], help="stereo views; binocular is --sensor binocular"
+    )
     run.add_argument(
         "--localise",
         action="store_true",
         help=LOCALISE_HELP,
     )
     run.add_argument(
-        "--truth-sensor", action="store_true", help="REFERENCE ONLY: an ideal range sensor, no stereo"
+        "--truth-sensor", action="store_true", help="REFERENCE ONLY: --sensor ideal, an ideal range sensor"
     )
     run.add_argument("--resolution", type=float, help="metres per pixel or cell of a map file")
     run.add_argument("--json", action="store_true", help="print the final metrics as one JSON object")
@@ -594,6 +696,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve_parser.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
     serve_parser.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     serve_parser.add_argument("--rig", help=rig_help)
+    serve_parser.add_argument("--sensor", choices=SENSORS, default="stereo", help=SENSOR_HELP)
     serve_parser.add_argument("--viser-port", type=int, default=8080, help="the viser 3-D view's port")
     serve_parser.add_argument("--no-viser", action="store_true", help="run without the viser view")
     serve_parser.add_argument(
@@ -616,6 +719,46 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-body", type=int, default=1 << 20, help="largest request body in bytes (default 1 MiB)"
     )
     serve_parser.set_defaults(func=cmd_serve)
+
+    sweep_parser = sub.add_parser(
+        "sweep", help="many headless runs as Ray tasks (local by default), one Parquet row per run, resumable"
+    )
+    sweep_parser.add_argument(
+        "spec", nargs="?", help="a YAML or JSON sweep spec (scenarios, seeds, sensors, set, max_sim_time...)"
+    )
+    sweep_parser.add_argument("--scenarios", help="A,B,...: shipped names or scenario files")
+    sweep_parser.add_argument("--seeds", help="N (1..N), a range A-B or a list A,B,... (default 1)")
+    sweep_parser.add_argument("--sensors", help=f"A,B,... of {', '.join(SENSORS)} (default stereo)")
+    sweep_parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="PARAM=V1,V2",
+        help="an agent parameter's values (dotted: grid.update=paper,guarded); repeatable",
+    )
+    sweep_parser.add_argument(
+        "--max-sim-time", type=float, help=f"simulated seconds per run (default {DEFAULT_MAX_SIM_TIME:g})"
+    )
+    sweep_parser.add_argument("--task", choices=["explore", "goal"], help="explore (default) or go to --goal")
+    sweep_parser.add_argument("--goal", help="X,Y in metres: every run goes there")
+    sweep_parser.add_argument("--out", required=True, help="directory of the table (results.parquet)")
+    sweep_parser.add_argument(
+        "--workers", type=int, help="runs at once (default: the Ray cluster's CPUs, locally the cores)"
+    )
+    sweep_parser.add_argument("--address", help="a Ray cluster's address (default: a local Ray)")
+    sweep_parser.add_argument("--serial", action="store_true", help="run one after another here, without Ray")
+    sweep_parser.add_argument("--retry-failed", action="store_true", help="run the failed rows again")
+    sweep_parser.add_argument("--json", action="store_true", help="print how the sweep went as JSON")
+    sweep_parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep_parser.set_defaults(func=cmd_sweep)
+
+    report_parser = sub.add_parser(
+        "report", help="one offline HTML page: a sweep's comparison, a run's figures"
+    )
+    report_parser.add_argument("dir", nargs="?", help="a sweep's directory (spinoza sweep --out)")
+    report_parser.add_argument("--run", help="a run's directory (spinoza run --out): the paper's figures")
+    report_parser.add_argument("--out", required=True, help="the page to write (.html)")
+    report_parser.set_defaults(func=cmd_report)
 
     bench_parser = sub.add_parser("bench", help="benchmarks, as ratios against a peer in the same process")
     bench_parser.add_argument("target", nargs="?", default="all", choices=[*bench.TARGETS, "all"])

@@ -9,11 +9,16 @@
 One step is one control period (``dt``, 20 Hz). The **action** is the unicycle command ``(v, w)``
 normalised to [-1, 1] by the robot's limits (``v / max_speed``, ``w / 1.5 rad/s``), as Gymnasium's
 checker asks. The **observation** is the agent's, with no truth:
-``images`` the rig's newest frame (uint8, raw for a raw rig; zeros before the first),
+``images`` the rig's newest frame (uint8, raw for a raw rig; zeros before the first: ``ref``,
+``left`` and ``top``, or ``ref`` and ``left`` for ``sensor="binocular"``), or for a range sensor
+(``sensor="laser"``, ``"sonar"`` or ``"ideal"``) ``scan`` instead: its newest ranges (float32[N],
+m from each beam's origin along the beam's fixed axis, :attr:`SpinozaEnv.scan_layout` giving both in
+the robot's frame; :data:`NO_RETURN` where a beam brought nothing back, since a Box holds no NaN);
 ``new_frame`` 1 on the steps a frame was taken (every ``frame_every`` periods, 2 Hz), ``odometry`` the
 wheel odometry's increment ``(dx, dy, dtheta)`` (m, rad) in the robot's frame at the previous step,
 and ``time`` (s). The truth goes only into ``info``: the true pose, contacts, distance travelled,
-least clearance and the coverage.
+least clearance and the coverage. The sensor is a ``--sensor`` name (``gymnasium.make(...,
+sensor="laser")``; default ``stereo``), or the ``carried`` of the ``config`` given.
 
 Rewards are the environment's business and may read the truth:
 
@@ -30,6 +35,7 @@ bit for bit. Walkers and scenario events run as in any simulation.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, SupportsFloat
 
@@ -42,9 +48,9 @@ from spinoza.agent import Command, Observation
 from spinoza.geometry import Pose2
 from spinoza.mapping import grid
 from spinoza.mapping.grid import GridConfig, OccupancyGrid
-from spinoza.perception.frames import planar_from_scan
+from spinoza.perception.frames import RangeScan, planar_from_scan
 from spinoza.sim.scenario import Scenario, load_scenario
-from spinoza.simulation import Simulation, SimulationConfig, ideal_scan
+from spinoza.simulation import Simulation, SimulationConfig, ideal_scan, scan_layout, sensor_setup
 
 CONTACT_PENALTY = 10.0  # reward lost per contact the robot causes
 EXPLORED = 0.95  # Explore-v0 ends when this share of the reachable free cells is covered
@@ -55,23 +61,46 @@ DEFAULT_GOAL = (4.0, 1.5)  # m: lab's goal when reset gives none
 ODOMETRY_BOUND = np.array([1.0, 1.0, math.pi])  # m, m, rad per step
 TIME_BOUND = 1e9  # s
 MAX_TURN = 1.5  # rad/s: the robot's turn rate at action w = 1 (DESIGN 3's limit)
+NO_RETURN = -1.0  # m: a range sensor's beam that brought nothing back, in the observation's scan
 
 
 class SpinozaEnv(gymnasium.Env[dict[str, Any], np.ndarray]):
     """The shared core of the two environments (module docstring): ``scenario`` a shipped name, a
-    file or a :class:`~spinoza.sim.scenario.Scenario`; ``config`` the simulation's."""
+    file or a :class:`~spinoza.sim.scenario.Scenario`; ``config`` the simulation's; ``sensor`` what
+    the robot senses with, a ``--sensor`` name (:data:`~spinoza.simulation.SENSORS`; None: the
+    config's ``carried``, the trinocular images for the cameras); a name it does not know is
+    refused with ValueError."""
 
     metadata = {"render_modes": []}  # noqa: RUF012 (Gymnasium declares it so)
 
-    def __init__(self, scenario: str | Scenario = "lab", config: SimulationConfig | None = None) -> None:
+    def __init__(
+        self,
+        scenario: str | Scenario = "lab",
+        config: SimulationConfig | None = None,
+        sensor: str | None = None,
+    ) -> None:
         self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        config = SimulationConfig() if config is None else config
+        cameras: tuple[str, ...] = ("ref", "left", "top")
+        if sensor is not None:
+            carried, views = sensor_setup(sensor)
+            config = dataclasses.replace(config, carried=carried)
+            cameras = ("ref", "left") if views == "binocular" else cameras
         self.sim = Simulation(config)  # no agent inside: the policy acts through step()
         rig = self.scenario.rig
         width, height = rig.raw_size if rig.model == "raw" or self.sim.config.rig_file else rig.image_size
         image = spaces.Box(0, 255, shape=(height, width), dtype=np.uint8)
+        self.scan_layout = scan_layout(self.sim.config.carried, self.scenario)
+        """The range sensor's beams (robot frame: each one's axis and origin), None for the cameras."""
+        sensed: dict[str, spaces.Space[Any]] = {}
+        if self.scan_layout is None:
+            sensed["images"] = spaces.Dict({name: image for name in cameras})
+        else:
+            beams, reach = len(self.scan_layout.bearing), self.scan_layout.max_range
+            sensed["scan"] = spaces.Box(NO_RETURN, reach, shape=(beams,), dtype=np.float32)
         self.observation_space = spaces.Dict(
             {
-                "images": spaces.Dict({name: image for name in ("ref", "left", "top")}),
+                **sensed,
                 "new_frame": spaces.Discrete(2),
                 "odometry": spaces.Box(-ODOMETRY_BOUND, ODOMETRY_BOUND, shape=(3,), dtype=np.float64),
                 "time": spaces.Box(0.0, TIME_BOUND, shape=(1,), dtype=np.float64),
@@ -80,7 +109,25 @@ class SpinozaEnv(gymnasium.Env[dict[str, Any], np.ndarray]):
         # normalised, as Gymnasium's checker asks: (1, 1) is full speed ahead, turning left at full rate
         self.limits = np.array([self.scenario.robot.max_speed, MAX_TURN])
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self._images = {name: np.zeros((height, width), dtype=np.uint8) for name in ("ref", "left", "top")}
+        self._images = {name: np.zeros((height, width), dtype=np.uint8) for name in cameras}
+        self._scan = self._no_scan()
+
+    def _no_scan(self) -> np.ndarray:
+        beams = 0 if self.scan_layout is None else len(self.scan_layout.bearing)
+        return np.full(beams, NO_RETURN, dtype=np.float32)
+
+    def _ranges(self, scan: RangeScan) -> np.ndarray:
+        """The scan's readings as the observation holds them: m from each beam's origin (the scan
+        gives the point seen as bearing and range from the robot's centre), :data:`NO_RETURN` for
+        none."""
+        layout = self.scan_layout
+        assert layout is not None
+        seen = np.isfinite(scan.range)
+        rng = np.where(seen, scan.range, 0.0)
+        points = np.column_stack([rng * np.cos(scan.bearing), rng * np.sin(scan.bearing)])
+        distance = np.hypot(*(np.where(seen[:, None], points, 0.0) - layout.origin).T)
+        out = np.where(seen, np.clip(distance, 0.0, layout.max_range), NO_RETURN)
+        return out.astype(np.float32)
 
     # -- Gymnasium API -------------------------------------------------------------------------------
     def reset(
@@ -91,6 +138,7 @@ class SpinozaEnv(gymnasium.Env[dict[str, Any], np.ndarray]):
         observation = self.sim.reset(self.scenario, episode_seed)
         for name in self._images:
             self._images[name] = np.zeros_like(self._images[name])
+        self._scan = self._no_scan()
         self._caused = 0
         self._start_task(options or {})
         return self._obs(observation), self._info()
@@ -124,11 +172,18 @@ class SpinozaEnv(gymnasium.Env[dict[str, Any], np.ndarray]):
     # -- internals -----------------------------------------------------------------------------------
     def _obs(self, observation: Observation) -> dict[str, Any]:
         if observation.images is not None:
-            for name, image in observation.images.items():
-                self._images[name] = np.asarray(image, dtype=np.uint8).copy()
+            for name in self._images:
+                self._images[name] = np.asarray(observation.images[name], dtype=np.uint8).copy()
+        if observation.scan is not None and self.scan_layout is not None:
+            self._scan = self._ranges(observation.scan)
         step = observation.odometry
+        sensed: dict[str, Any] = (
+            {"images": {name: image.copy() for name, image in self._images.items()}}
+            if self.scan_layout is None
+            else {"scan": self._scan.copy()}
+        )
         return {
-            "images": {name: image.copy() for name, image in self._images.items()},
+            **sensed,
             "new_frame": int(observation.is_frame),
             "odometry": np.array([step.x, step.y, step.theta], dtype=np.float64),
             "time": np.array([observation.time], dtype=np.float64),

@@ -16,6 +16,23 @@ most frames a cell not right yet has been in view (a cell seen for two frames an
 late; one seen for ten and still wrong is). Counting per cell, not per place,
 keeps a glimpse of one corner from counting for the whole place; cells no view can reach (the inside
 of a dropped box, a side the robot never faced) are not waited for, and are counted apart.
+
+Thin obstacles (``thin_obstacles``, ``thin_obstacles_blocked`` and ``thin_obstacles_blocked_count``
+in the summary; :func:`thin_obstacles`): of the static obstacles' solids (each solid apart: a table's
+four legs are four) those narrower than :data:`THIN_WIDTH` across (a circle of diameter under 0.1 m;
+a polygon whose convex hull's least width is under 0.1 m), the share that the final map holds: a
+solid counts when any cell its footprint shares area with, or any of the 8 cells around one of
+those, is called blocked. None (and the count None) when the world has no thin solid. A thin solid
+the robot never came near counts as not blocked: the share measures what the map ends up holding,
+so compare it between sensors on the same worlds and seeds.
+
+Faces by kind (``table_top_faces_blocked``, ``blank_faces_blocked``, ``textured_faces_blocked``;
+:func:`faces_blocked`): of the cells the static walls and obstacles cover that touch reachable free
+space (the faces the robot could drive into), the share the final map holds blocked (the cell or one
+of its 8 neighbours), for raised solids (a table's top), for surfaces with the ``blank`` texture, and
+for all the others apart; None for a kind the world has none of. Each sensor's weak spot shows
+there: the laser's plane passes under a table's top, stereo sees nothing on a blank face, the
+sonar's sound glances off a face met obliquely.
 """
 
 from __future__ import annotations
@@ -31,7 +48,7 @@ from spinoza import trajectories
 from spinoza.geometry import Pose2, wrap_angles
 from spinoza.mapping import grid
 from spinoza.perception.stereo import RigGeometry
-from spinoza.sim.world import World
+from spinoza.sim.world import Solid, World, rasterize
 
 if TYPE_CHECKING:
     from spinoza.simulation import Simulation
@@ -206,6 +223,125 @@ def map_score(
         known_cells=n_known,
         reachable_free_cells=n_reach,
     )
+
+
+THIN_WIDTH = 0.10  # m: a solid narrower than this across is thin (a pole, a table's or a chair's leg)
+
+
+def solid_width(solid: Solid) -> float:
+    """The least width (m) of a solid's footprint: a circle's diameter; for a polygon, the least
+    width of its convex hull (the least, over the hull's edges, of the farthest vertex from the
+    edge's line: the narrowest slot the footprint passes through)."""
+    if solid.outline is None:
+        return 2.0 * solid.radius
+    points = np.asarray(solid.outline, dtype=np.float64)
+    hull = cv2.convexHull(points.astype(np.float32)).reshape(-1, 2).astype(np.float64)
+    if len(hull) < 3:
+        return 0.0
+    best = math.inf
+    for a, b in zip(hull, np.roll(hull, -1, axis=0), strict=True):
+        edge = b - a
+        length = math.hypot(edge[0], edge[1])
+        if length < 1e-12:
+            continue
+        offsets = np.abs(edge[0] * (hull[:, 1] - a[1]) - edge[1] * (hull[:, 0] - a[0])) / length
+        best = min(best, float(offsets.max()))
+    return best if math.isfinite(best) else 0.0
+
+
+@dataclass(frozen=True)
+class ThinObstacles:
+    """How the map took the world's thin solids (:func:`thin_obstacles`): ``count`` of them and how
+    many of them are ``blocked`` in the map."""
+
+    count: int
+    blocked: int
+
+    @property
+    def share(self) -> float | None:
+        """The share of the thin solids blocked in the map; None when the world has none."""
+        return self.blocked / self.count if self.count else None
+
+    def as_dict(self) -> dict[str, float | int | None]:
+        share = self.share
+        return {
+            "thin_obstacles": self.count,
+            "thin_obstacles_blocked": None if share is None else round(share, 4),
+            "thin_obstacles_blocked_count": self.blocked if self.count else None,
+        }
+
+
+def thin_obstacles(
+    classes: np.ndarray, solids: tuple[Solid, ...] | list[Solid], size: tuple[float, float], resolution: float
+) -> ThinObstacles:
+    """The thin solids among the static obstacles' ``solids`` (kind ``"obstacle"``, walls and movers
+    left out, each solid on its own: a table's legs are four) and how many a classified map
+    (int8[R, C]: :data:`grid.BLOCKED`, ...) holds: a thin solid is *blocked* when a cell its
+    footprint shares area with, or one of the 8 cells around such a cell, is called blocked (a cell's
+    slack either way: a 5 cm leg covers one or two cells, and stereo places a surface to a cell).
+    Thin: :func:`solid_width` under :data:`THIN_WIDTH`. A solid whose footprint shares area with no
+    cell (too small for the raster's tolerance) counts by the cell holding its centre."""
+    thin = [s for s in solids if s.kind == "obstacle" and solid_width(s) < THIN_WIDTH]
+    called = (classes == grid.BLOCKED).astype(np.uint8)
+    near_called = cv2.dilate(called, np.ones((3, 3), dtype=np.uint8)).astype(bool)
+    blocked = 0
+    for solid in thin:
+        footprint = rasterize([solid], size, resolution)
+        if not footprint.any():
+            x, y = solid.center if solid.outline is None else tuple(np.mean(solid.outline, axis=0))
+            row = min(max(math.floor(y / resolution), 0), footprint.shape[0] - 1)
+            col = min(max(math.floor(x / resolution), 0), footprint.shape[1] - 1)
+            footprint[row, col] = True
+        if footprint.shape != classes.shape:
+            raise ValueError(f"map {classes.shape} and world raster {footprint.shape} differ in shape")
+        blocked += bool(near_called[footprint].any())
+    return ThinObstacles(len(thin), blocked)
+
+
+FACE_KINDS = ("table_top", "blank", "textured")
+"""The kinds of faces :func:`faces_blocked` scores apart: raised solids (a table's top), surfaces
+with the ``blank`` texture (no stereo can see them: glass-like), and every other wall or obstacle."""
+
+
+def face_kind(solid: Solid) -> str:
+    """The kind (:data:`FACE_KINDS`) a static solid's faces count under: ``table_top`` for a solid
+    raised off the floor, else ``blank`` for the uniform texture, else ``textured``."""
+    if solid.base > 0.0:
+        return "table_top"
+    return "blank" if solid.texture.name == "blank" else "textured"
+
+
+def faces_blocked(
+    classes: np.ndarray,
+    solids: tuple[Solid, ...] | list[Solid],
+    size: tuple[float, float],
+    resolution: float,
+    reachable: np.ndarray,
+) -> dict[str, float | None]:
+    """Per kind of face (:data:`FACE_KINDS`), the share of its *face cells* the map holds blocked.
+
+    A kind's face cells are the cells its static solids (walls and obstacles; thin solids too) cover
+    that touch (8-neighbours) a cell of ``reachable`` free space: the faces the robot could drive
+    into. One is *held* when it, or one of the 8 cells around it, is called blocked in ``classes``
+    (a cell's slack either way, as :func:`thin_obstacles` allows). A cell two kinds cover counts for
+    the kind listed first in :data:`FACE_KINDS` (a leg under a table's top counts for the top).
+    None for a kind the world has no face cell of. A face the robot never came near counts as not
+    held: compare the shares between sensors on the same worlds and seeds."""
+    called = (classes == grid.BLOCKED).astype(np.uint8)
+    held = cv2.dilate(called, np.ones((3, 3), dtype=np.uint8)).astype(bool)
+    touching = cv2.dilate(reachable.astype(np.uint8), np.ones((3, 3), dtype=np.uint8)).astype(bool)
+    taken = np.zeros(classes.shape, dtype=bool)
+    shares: dict[str, float | None] = {}
+    for kind in FACE_KINDS:
+        members = [s for s in solids if s.kind in ("wall", "obstacle") and face_kind(s) == kind]
+        cover = rasterize(members, size, resolution) if members else np.zeros(classes.shape, dtype=bool)
+        if cover.shape != classes.shape:
+            raise ValueError(f"map {classes.shape} and world raster {cover.shape} differ in shape")
+        faces = cover & touching & ~reachable & ~taken
+        taken |= cover
+        count = int(faces.sum())
+        shares[kind] = round(float(held[faces].sum()) / count, 4) if count else None
+    return shares
 
 
 VIEW_RANGE = grid.MAX_RANGE  # m: the loop's mapping range; the grid changes no cell farther off
@@ -494,9 +630,14 @@ class Monitor:
         reachable = reachable_free(truth, start, scenario.robot.radius, occupancy.resolution)
         classes = agent.classes()
         score = map_score(classes, truth, reachable, occupancy.resolution)
+        static_solids = world.snapshot().static_solids
+        thin = thin_obstacles(classes, static_solids, world.size, occupancy.resolution)
+        faces = faces_blocked(classes, static_solids, world.size, occupancy.resolution, reachable)
         right = rightly_classed(classes, truth, near_blocked(truth, occupancy.resolution))
         state = agent.state()
         report = agent.exploration.report if agent.exploration is not None else None
+        from spinoza.simulation import sensor_name  # the simulation imports nothing of the metrics
+
         return {
             "scenario": scenario.name,
             "seed": sim.seed,
@@ -504,8 +645,14 @@ class Monitor:
             "status": str(state.status),
             "goal": state.goal,
             "unreachable": None if state.unreachable is None else str(state.unreachable),
-            "views": "truth-sensor" if sim.config.truth_sensor else agent.config.views,
+            "sensor": sensor_name(sim.config.carried, agent.config.views),
+            # the stereo views matched; a range sensor's own name (the ideal one's older spelling)
+            "views": agent.config.views
+            if sim.config.carried == "cameras"
+            else ("truth-sensor" if sim.config.carried == "ideal" else sim.config.carried),
             **score.as_dict(),
+            **thin.as_dict(),
+            **{f"{kind}_faces_blocked": share for kind, share in faces.items()},
             "stereo_density": round(self.stereo.density, 4),
             "stereo_bad_pixel_rate": round(self.stereo.bad_pixel_rate, 4),
             "planar_range_error_m": round(float(np.mean(self.range_errors)), 4)

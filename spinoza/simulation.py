@@ -2,13 +2,14 @@
 
 :class:`Simulation` owns everything that knows the truth: the pymunk world, the renderer of the rig
 (the ideal rectified rig, or raw distorted cameras seen through a rig file), the wheel odometry
-sensor, the bump ring, the reference range sensor, and the run's truth counters (distance
-travelled, least clearance to anything and to the walkers, wall time). Each control period
-(:meth:`Simulation.step`) it asks its agent for a command, applies it to the physics for ``dt``,
-and hands the agent the :class:`~spinoza.agent.Observation` of the new state: the odometry
-increment, the bump ring's contacts and, every ``frame_every`` periods (2 Hz), the rig's
-images rendered at the true pose (or the reference sensor's scan). The order is the paper's loop:
-the map update and re-plan follow each frame at once, and the next command follows the new plan.
+sensor, the bump ring, the range sensors (the reference one, a laser, a sonar ring), and the run's
+truth counters (distance travelled, least clearance to anything and to the walkers, wall time).
+Each control period (:meth:`Simulation.step`) it asks its agent for a command, applies it to the
+physics for ``dt``, and hands the agent the :class:`~spinoza.agent.Observation` of the new state:
+the odometry increment, the bump ring's contacts and, every ``frame_every`` periods (2 Hz), the
+rig's images rendered at the true pose (or the carried range sensor's scan). The order is the
+paper's loop: the map update and re-plan follow each frame at once, and the next command follows
+the new plan.
 
 :meth:`Simulation.advance` is the same step with the command given from outside: the Gymnasium
 environment (:mod:`spinoza.env`) drives it so, with no agent inside.
@@ -36,6 +37,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -44,14 +46,28 @@ from spinoza.agent import Agent, AgentConfig, AgentState, Command, Observation, 
 from spinoza.conventions import VIEW_OFFSETS
 from spinoza.geometry import Pose2, wrap_angle
 from spinoza.perception import calibration
-from spinoza.perception.frames import CameraRig, RangeScan
+from spinoza.perception.frames import CameraRig, RangeScan, Views
 from spinoza.perception.stereo import RigGeometry
+from spinoza.sim import sensors
 from spinoza.sim.odometry import WheelOdometry, unicycle_increment
 from spinoza.sim.render import Renderer, Rig, RigConfig, RigFrame, make_rig
 from spinoza.sim.scenario import AddEvent, EventSpec, JoltEvent, MoveEvent, Scenario
 from spinoza.sim.world import DT_DEFAULT, EditError, UnknownObstacleError, World
 
 SCAN_MAX_RANGE = 20.0  # m: the reference range sensor's reach
+Carried = Literal["cameras", "laser", "sonar", "ideal"]
+"""What the robot carries: the trinocular rig's ``cameras``, a planar ``laser`` scanner, a ``sonar``
+ring (:mod:`spinoza.sim.sensors`), or the ``ideal`` reference range sensor."""
+Sensor = Literal["stereo", "binocular", "laser", "sonar", "ideal"]
+"""A sensing set-up by the name ``--sensor`` takes: what the robot carries and how the agent uses it."""
+SENSORS: tuple[str, ...] = get_args(Sensor)
+_SENSOR_SETUPS: dict[str, tuple[Carried, Views]] = {
+    "stereo": ("cameras", "trinocular"),
+    "binocular": ("cameras", "binocular"),
+    "laser": ("laser", "trinocular"),
+    "sonar": ("sonar", "trinocular"),
+    "ideal": ("ideal", "trinocular"),
+}
 EVENT_TIME_TOLERANCE = 1e-9  # s: the world's clock sums 25 ms substeps, so 40.0 may read 39.999999999
 IDENTITY = Pose2(0.0, 0.0, 0.0)
 
@@ -59,14 +75,18 @@ IDENTITY = Pose2(0.0, 0.0, 0.0)
 @dataclass(frozen=True)
 class SimulationConfig:
     """``dt`` (s) the physics and control period (20 Hz); ``frame_every`` control periods per stereo
-    frame (2 Hz); ``truth_sensor``: the agent gets the reference range sensor's scan along the
-    reference camera's columns instead of images (a reference for comparison only); ``rig_file``: the
+    frame (2 Hz); ``carried``: what the robot senses with: ``"cameras"`` (the rig's images),
+    ``"laser"`` or ``"sonar"`` (a scan of the range sensor of :mod:`spinoza.sim.sensors`, with the
+    parameters of the scenario's ``sensors`` section) or ``"ideal"``, the reference range sensor's
+    scan along the reference camera's columns (a reference for comparison only); with a range
+    sensor the rig is still rendered, for the metrics and the displays, but the robot gets only
+    the scan; ``rig_file``: the
     calibration of a raw rig (implies raw cameras; None: the shipped calibration when the scenario's
     rig is raw)."""
 
     dt: float = DT_DEFAULT
     frame_every: int = 10
-    truth_sensor: bool = False
+    carried: Carried = "cameras"
     rig_file: str | None = None
 
     def __post_init__(self) -> None:
@@ -74,6 +94,23 @@ class SimulationConfig:
             raise ValueError(f"dt must be a positive number of seconds, not {self.dt!r}")
         if not (isinstance(self.frame_every, int) and self.frame_every >= 1):
             raise ValueError(f"frame_every must be an integer >= 1, not {self.frame_every!r}")
+        if self.carried not in get_args(Carried):
+            raise ValueError(f"carried must be one of {list(get_args(Carried))}, not {self.carried!r}")
+
+
+def sensor_setup(sensor: str) -> tuple[Carried, Views]:
+    """What the robot carries and the stereo views the agent matches, for a ``--sensor`` name
+    (:data:`SENSORS`); a name not among them is refused, naming them."""
+    if sensor not in _SENSOR_SETUPS:
+        raise ValueError(f"sensor must be one of {list(SENSORS)}, not {sensor!r}")
+    return _SENSOR_SETUPS[sensor]
+
+
+def sensor_name(carried: str, views: str) -> str:
+    """The ``--sensor`` name of what the robot carries and the views it matches."""
+    if carried != "cameras":
+        return carried
+    return "stereo" if views == "trinocular" else "binocular"
 
 
 @dataclass(frozen=True)
@@ -143,6 +180,26 @@ def ideal_scan(world: World, rig: Rig, T_world_robot: Pose2, resolution: float) 
     return RangeScan(bearing=bearing, range=rng, resolution=resolution)
 
 
+def ideal_layout(rig: Rig) -> sensors.BeamLayout:
+    """The ideal sensor's beams: one along each of the reference camera's columns, from the camera."""
+    cam = rig.camera("ref")
+    bearing = -np.arctan((np.arange(cam.width) - cam.cx) / cam.fx)
+    origin = np.tile(np.asarray(cam.position[:2], dtype=np.float64), (cam.width, 1))
+    return sensors.BeamLayout(bearing, origin, SCAN_MAX_RANGE)
+
+
+def scan_layout(carried: str, scenario: Scenario | None) -> sensors.BeamLayout | None:
+    """The beams (robot frame) of the range sensor ``carried`` with ``scenario``'s parameters (its
+    ``sensors`` section, its rig for the ideal sensor); None for the cameras or without a scenario."""
+    if scenario is None or carried == "cameras":
+        return None
+    if carried == "laser":
+        return sensors.LaserConfig.from_spec(scenario.sensors.laser).layout()
+    if carried == "sonar":
+        return sensors.SonarConfig.from_spec(scenario.sensors.sonar).layout()
+    return ideal_layout(make_rig(RigConfig.from_spec(scenario.rig)))
+
+
 class Simulation:
     """One episode over a scenario (module docstring). Deterministic: the same scenario and seed, the
     same run. ``agent`` None: the commands come from outside through :meth:`advance`."""
@@ -196,6 +253,8 @@ class Simulation:
             rig=camera_rig,
         )
         self.odometry = WheelOdometry(scenario.robot.odometry_model, self.rng)
+        self.laser = sensors.LaserConfig.from_spec(scenario.sensors.laser)
+        self.sonar = sensors.SonarConfig.from_spec(scenario.sensors.sonar)
         self._T_prev = start
         self.steps = 0
         self.distance_travelled = 0.0
@@ -270,6 +329,11 @@ class Simulation:
     def frames(self) -> int:
         return 0 if self.agent is None else self.agent.frames
 
+    @property
+    def scan_layout(self) -> sensors.BeamLayout | None:
+        """The carried range sensor's beams (robot frame), None for the cameras."""
+        return scan_layout(self.config.carried, self.scenario)
+
     # -- internals -----------------------------------------------------------------------------------
     def _require_world(self) -> World:
         if self.world is None:
@@ -327,13 +391,21 @@ class Simulation:
         bumps = tuple(wrap_angle(b - theta) for b in world.contact_bearings())
         if not frame:
             return Observation(world.time, increment, bumps=bumps)
-        rendered = self.renderer.render(world.snapshot(), self.rng)
+        snapshot = world.snapshot()
+        rendered = self.renderer.render(snapshot, self.rng)
         if self.tables is not None and self.calibration is not None:
             depth, disparity = calibrate.rectified_truth(rendered, self.tables, self.calibration)
         else:
             depth, disparity = rendered.depth, rendered.disparity
         self._pending_truth = FrameTruth(depth, disparity, rendered.T_world_robot, rendered)
-        if self.config.truth_sensor:
-            scan = ideal_scan(world, self.rig, rendered.T_world_robot, self.spec.resolution)
+        carried = self.config.carried
+        if carried != "cameras":
+            pose, resolution = rendered.T_world_robot, self.spec.resolution
+            if carried == "laser":
+                scan = sensors.laser_scan(snapshot, pose, self.laser, self.rng, resolution)
+            elif carried == "sonar":
+                scan = sensors.sonar_scan(snapshot, pose, self.sonar, self.rng, resolution)
+            else:
+                scan = ideal_scan(world, self.rig, pose, resolution)
             return Observation(world.time, increment, scan=scan, bumps=bumps)
         return Observation(world.time, increment, images=dict(rendered.images), bumps=bumps)

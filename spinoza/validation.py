@@ -34,7 +34,7 @@ def require_count(values: Mapping[str, int]) -> None:
 
 # pydantic puts a tagged union's tag in the path; these are the scenario format's tags: an obstacle's
 # type (in obstacles[i], movers[i].shape, events[i].obstacle) and an event's action (events[i])
-_UNION_TAGS = frozenset({"box", "circle", "polygon"})
+_UNION_TAGS = frozenset({"box", "circle", "polygon", "table"})
 _EVENT_TAGS = frozenset({"move", "remove", "add"})
 
 

@@ -179,6 +179,41 @@ def test_run_that_runs_out_of_time_exits_3(capsys: pytest.CaptureFixture[str]) -
 
 
 @pytest.mark.parametrize(
+    ("flags", "sensor", "views"),
+    [
+        ([], "stereo", "trinocular"),
+        (["--sensor", "binocular"], "binocular", "binocular"),
+        (["--views", "binocular"], "binocular", "binocular"),
+        (["--sensor", "ideal"], "ideal", "truth-sensor"),
+        (["--truth-sensor"], "ideal", "truth-sensor"),
+        (["--truth-sensor", "--sensor", "ideal"], "ideal", "truth-sensor"),
+    ],
+)
+def test_run_senses_with_the_sensor_named_or_its_alias(
+    flags: list[str], sensor: str, views: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["run", "--scenario", "lab", "--explore", "--max-sim-time", "0.5", "--json", "--quiet", *flags]
+    assert main(argv) == EXIT_NOT_COMPLETED
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["sensor"], summary["views"]) == (sensor, views)
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--truth-sensor", "--sensor", "stereo"], "--truth-sensor is --sensor ideal"),
+        (["--views", "binocular", "--sensor", "stereo"], "--views binocular is --sensor binocular"),
+        (["--views", "trinocular", "--sensor", "ideal"], "--views trinocular is --sensor stereo"),
+    ],
+)
+def test_run_refuses_a_sensor_and_an_alias_that_disagree(
+    flags: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["run", "--scenario", "lab", "--explore", "--quiet", *flags]) == EXIT_BAD_INPUT
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
     ("argv", "message"),
     [
         (["serve", "--scenario", "nowhere"], "no such scenario"),

@@ -10,7 +10,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import spinoza.env  # noqa: F401  (registers the environments)
-from spinoza.env import ExploreEnv, GotoEnv
+from spinoza.env import NO_RETURN, ExploreEnv, GotoEnv
 
 
 @pytest.mark.parametrize("env_id", ["spinoza/Explore-v0", "spinoza/Goto-v0"])
@@ -20,6 +20,40 @@ def test_check_env_passes_without_warnings(env_id: str) -> None:
         warnings.simplefilter("error")  # any warning of the checker fails the test
         check_env(env.unwrapped, skip_render_check=True)
     env.close()
+
+
+@pytest.mark.parametrize("sensor", ["binocular", "laser", "sonar", "ideal"])
+def test_check_env_passes_for_every_sensor(sensor: str) -> None:
+    env = gymnasium.make("spinoza/Explore-v0", sensor=sensor)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def test_a_range_sensor_observes_a_scan_along_its_fixed_beams_instead_of_images() -> None:
+    env = ExploreEnv(sensor="laser")
+    obs, _ = env.reset(seed=1)
+    assert set(obs) == {"scan", "new_frame", "odometry", "time"}
+    layout = env.scan_layout
+    assert layout is not None and obs["scan"].shape == (361,) and layout.max_range == 8.0
+    seen = obs["scan"] != NO_RETURN
+    assert seen.any() and (obs["scan"][seen] > 0).all() and (obs["scan"][seen] <= 8.0).all()
+    # each range is from the beam's origin along its axis: the true distance there, within the noise
+    world, pose = env.sim.world, env.sim.T_world_robot
+    assert world is not None
+    start = pose.apply(layout.origin[0])
+    truth = world.ray_distances((float(start[0]), float(start[1])), pose.theta + layout.bearing, 8.0)
+    assert np.array_equal(np.isfinite(truth), seen)
+    assert np.abs(obs["scan"][seen] - truth[seen]).max() < 0.06
+    sonar = ExploreEnv(sensor="sonar")
+    obs, _ = sonar.reset(seed=1)
+    assert obs["scan"].shape == (16,) and sonar.scan_layout is not None
+    binocular = ExploreEnv(sensor="binocular")
+    obs, _ = binocular.reset(seed=1)
+    assert set(obs["images"]) == {"ref", "left"}
+    with pytest.raises(ValueError, match="sensor must be one of"):
+        ExploreEnv(sensor="radar")
 
 
 def episode(seed: int, steps: int) -> tuple[list[np.ndarray], list[float], list[tuple[float, float, float]]]:

@@ -38,7 +38,7 @@ def room(*events: dict[str, Any]) -> Scenario:
 def standing(scenario: Scenario, steps: int) -> tuple[Simulation, metrics.Monitor]:
     """The robot standing still (idle) for ``steps`` control periods, mapping with the ideal range
     sensor, its Monitor observing."""
-    sim = Simulation.with_agent(SimulationConfig(truth_sensor=True), AgentConfig())
+    sim = Simulation.with_agent(SimulationConfig(carried="ideal"), AgentConfig())
     sim.reset(scenario, seed=1)
     monitor = metrics.Monitor()
     monitor.observe(sim)
@@ -261,7 +261,7 @@ def test_in_crowd_the_robot_drives_into_nobody_and_explores(seed: int) -> None:
 
 def test_a_jolt_moves_the_true_pose_in_the_robots_frame_and_the_odometry_feels_none_of_it() -> None:
     jolt = {"time": 1.0, "action": "jolt", "offset": [0.3, 0.0, 10.0]}
-    sim = Simulation.with_agent(SimulationConfig(truth_sensor=True), AgentConfig())
+    sim = Simulation.with_agent(SimulationConfig(carried="ideal"), AgentConfig())
     sim.reset(room(jolt), seed=1)
     assert sim.agent is not None
     for _ in range(30):  # idle: the robot stands at (1, 2) facing east

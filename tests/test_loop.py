@@ -259,8 +259,8 @@ def test_two_runs_with_one_seed_give_identical_trajectories_and_maps() -> None:
 
 
 def test_the_truth_sensor_is_a_reference_that_maps_almost_perfectly() -> None:
-    _, summary = explore("lab", sim_config=SimulationConfig(truth_sensor=True))
-    assert summary["views"] == "truth-sensor"
+    _, summary = explore("lab", sim_config=SimulationConfig(carried="ideal"))
+    assert summary["views"] == "truth-sensor" and summary["sensor"] == "ideal"
     assert summary["map_accuracy"] >= 0.99  # type: ignore[operator]
 
 

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import cv2
 import numpy as np
 import pytest
 
-from spinoza.sim.render import Renderer, RigConfig, RigFrame, make_rig
-from spinoza.sim.scenario import parse_scenario
-from spinoza.sim.world import World
+from spinoza.geometry import box_corners
+from spinoza.sim.render import Renderer, Rig, RigConfig, RigFrame, make_rig
+from spinoza.sim.scenario import TextureSpec, parse_scenario
+from spinoza.sim.world import Solid, World, WorldSnapshot
 
 RIG = make_rig(RigConfig())
 
@@ -236,3 +238,90 @@ def test_movers_are_rendered_where_the_world_has_walked_them() -> None:
     point = np.array([[3.0 - 0.25 - pose.x, 1.5 - pose.y, 0.8]])  # the walker's front, robot frame
     col = round(float(cam.project(point)[0, 0]))
     assert depth[60, col] == pytest.approx(1.75, abs=0.02)  # the walker's front, not the wall at 4.9
+
+
+# -- solids that do not start at the floor (a table's top) ------------------------------------------
+
+
+def with_raised_slab(world: World, base: float, height: float) -> WorldSnapshot:
+    """The world's snapshot with a slab over x in [2.0, 2.4], y in [1.5, 2.5] from ``base`` to
+    ``height`` m: 1 m ahead of the reference camera (at x = 1.0), which looks east along y = 1.95."""
+    snapshot = world.snapshot()
+    slab = Solid(
+        "obstacle", 99, height, TextureSpec(name="wood"), outline=box_corners((2.2, 2.0), (0.4, 1.0), 0.0),
+        base=base,
+    )  # fmt: skip
+    return dataclasses.replace(snapshot, static_solids=(*snapshot.static_solids, slab))
+
+
+def central_column_rows(rig: Rig = RIG) -> np.ndarray:
+    """yn of every row of the reference camera (the pixel's height below the axis per metre of Z)."""
+    cam = rig.camera("ref")
+    return (np.arange(cam.height) - cam.cy) / cam.fy
+
+
+@pytest.mark.parametrize("height", [0.6, 2.5], ids=["low", "to-the-ceiling"])
+def test_rays_below_a_raised_slab_see_the_floor_and_its_face_has_its_true_depth(height: float) -> None:
+    # the camera is 0.80 m up; the slab spans 0.5 m .. height, its face at Z = 1.0 m; at Z the pixel
+    # row yn sees the height 0.8 - yn Z; below the slab the floor is at Z = 0.8 / yn
+    depth = Renderer(RIG).render(with_raised_slab(box_room("noise"), 0.5, height)).depth["ref"][:, 64]
+    yn = central_column_rows()
+    face = (0.8 - yn * 1.0 > 0.5) & (0.8 - yn * 1.0 < height)
+    np.testing.assert_allclose(depth[face], 1.0, rtol=1e-6)
+    below = 0.8 - yn * 1.0 < 0.5
+    assert below.sum() >= 30
+    floor = np.minimum(0.8 / yn[below], 4.9)  # the floor, or the east wall at Z = 4.9 beyond it
+    np.testing.assert_allclose(depth[below], floor, rtol=1e-5)
+    assert (depth[below] > 1.4).sum() >= 10  # some of it under the slab, behind its face
+    if height < 0.8:  # seen from above, the slab's top at its true depth
+        top = ~face & (yn > 0) & (0.2 / np.maximum(yn, 1e-9) >= 1.0) & (0.2 / np.maximum(yn, 1e-9) <= 1.4)
+        assert top.sum() >= 3
+        np.testing.assert_allclose(depth[top], 0.2 / yn[top], rtol=1e-5)
+
+
+def test_a_camera_below_a_raised_slab_sees_its_underside_at_its_true_depth() -> None:
+    rig = make_rig(RigConfig(camera_height=0.3))
+    world = box_room("noise")
+    frame = Renderer(rig).render(with_raised_slab(world, 0.5, 0.6))
+    depth, image = frame.depth["ref"][:, 64], frame.images["ref"][:, 64]
+    yn = central_column_rows(rig)
+    z_at_face = 0.3 - yn * 1.0
+    face = (z_at_face > 0.5) & (z_at_face < 0.6)
+    np.testing.assert_allclose(depth[face], 1.0, rtol=1e-6)
+    under = (yn < 0) & (0.2 / np.maximum(-yn, 1e-9) > 1.0) & (0.2 / np.maximum(-yn, 1e-9) < 1.4)
+    assert under.sum() >= 3
+    np.testing.assert_allclose(depth[under], 0.2 / -yn[under], rtol=1e-5)
+    # the underside is in shadow: darker than the lit face of the same wood
+    assert image[under].mean() < image[face].mean()
+
+
+def test_a_table_seen_from_the_rig_shows_its_legs_top_and_the_floor_between_the_legs() -> None:
+    world = box_room(
+        "noise",
+        [{"type": "table", "center": [3.0, 2.0], "size": [1.2, 0.7], "height": 0.72, "texture": "wood"}],
+    )
+    depth = render(world).depth["ref"]
+    cam = RIG.camera("ref")
+    yn = central_column_rows()
+    # the top spans x 2.4 .. 3.6 and y 1.65 .. 2.35, 0.68 .. 0.72 m high; the legs are 0.05 m
+    # squares in its corners; the robot stands at (1, 2) looking east (Z = x - 1)
+
+    def column(x: float, y: float) -> int:
+        return round(float(cam.project(np.array([[x - 1.0, y - 2.0, 0.4]]))[0, 0]))
+
+    centre = depth[:, column(2.4, 1.95)]
+    edge = (0.8 - yn * 1.4 > 0.68) & (0.8 - yn * 1.4 < 0.72)
+    assert edge.sum() >= 2
+    np.testing.assert_allclose(centre[edge], 1.4, rtol=1e-6)  # the top's front edge
+    seen_from_above = (yn > 0) & (0.08 / np.maximum(yn, 1e-9) > 1.4) & (0.08 / np.maximum(yn, 1e-9) < 2.6)
+    np.testing.assert_allclose(centre[seen_from_above], 0.08 / yn[seen_from_above], rtol=1e-5)
+    between = (yn > 0) & (0.8 / np.maximum(yn, 1e-9) > 1.45) & (0.8 / np.maximum(yn, 1e-9) < 2.55)
+    assert between.sum() >= 15
+    np.testing.assert_allclose(centre[between], 0.8 / yn[between], rtol=1e-5)  # the floor under it
+    for x, y, z_far in ((2.4, 1.675, 0.66), (2.4, 2.325, 0.66), (3.55, 1.675, 0.5), (3.55, 2.325, 0.5)):
+        leg = depth[:, column(x, y)]
+        z = 0.8 - yn * (x - 1.0)
+        # a leg's face below the top (and, for a back leg, with the ray passing under the top's edge)
+        on_leg = (z > 0.02) & (z < z_far)
+        assert on_leg.sum() >= 10, (x, y)
+        np.testing.assert_allclose(leg[on_leg], x - 1.0, rtol=1e-6, err_msg=f"leg at ({x}, {y})")

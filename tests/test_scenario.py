@@ -14,6 +14,7 @@ import warnings
 from pathlib import Path
 from typing import Any, get_args
 
+import numpy as np
 import pytest
 
 from spinoza import geometry
@@ -28,9 +29,14 @@ from spinoza.sim.scenario import (
     BoxSpec,
     MoveEvent,
     ScenarioError,
+    TableSpec,
     TextureName,
     TextureSpec,
     load_scenario,
+    moved_obstacle,
+    obstacle_center,
+    obstacle_polygon,
+    overlaps_disc,
     parse_scenario,
     shipped_scenarios,
 )
@@ -155,6 +161,8 @@ def test_unknown_key_anywhere(fields: dict[str, Any], path: str) -> None:
         ({"type": "box", "center": [5.25, 5.0], "size": [0.2, 0.2]}, "box"),
         (circle(5.3, 5.0, 0.15), "circle"),
         ({"type": "polygon", "points": [[4, 4], [6, 4], [5, 6]]}, "polygon"),
+        # between a table's legs, under its top: the robot is taller than a table
+        ({"type": "table", "center": [5.0, 5.0], "size": [1.2, 0.7]}, "table"),
     ],
 )
 def test_start_inside_an_obstacle(obstacle: dict[str, Any], kind: str) -> None:
@@ -238,11 +246,90 @@ def test_self_crossing_polygon() -> None:
             {"type": "polygon", "points": [[0, 0], [60, 0], [0, 1]]},
             "points: the polygon is wider than 50.0 m",
         ),
+        (
+            {"type": "table", "center": [5, 5], "size": [1, 60]},
+            "size[1]: Input should be less than or equal to 50",
+        ),
     ],
-    ids=["box", "circle", "polygon"],
+    ids=["box", "circle", "polygon", "table"],
 )
 def test_too_large_obstacle(obstacle: dict[str, Any], message: str) -> None:
     assert refused(world(obstacles=[obstacle])).startswith(f"bad.json: obstacles[0].{message}")
+
+
+def table(**fields: Any) -> dict[str, Any]:
+    return {"type": "table", "center": [5.0, 5.0], "size": [1.2, 0.7]} | fields
+
+
+def test_a_table_gets_its_defaults() -> None:
+    (spec,) = parse_scenario(world(obstacles=[table()])).obstacles
+    assert isinstance(spec, TableSpec)
+    assert (spec.height, spec.top_thickness, spec.leg_size, spec.angle) == (0.72, 0.04, 0.05, 0.0)
+    assert spec.texture == TextureSpec(name="plaster")
+
+
+def test_a_table_outline_is_its_tops_footprint_and_it_moves_and_turns_as_a_box() -> None:
+    spec = parse_scenario(world(obstacles=[table(angle=0.3)])).obstacles[0]
+    assert isinstance(spec, TableSpec)
+    np.testing.assert_array_equal(obstacle_polygon(spec), geometry.box_corners((5.0, 5.0), (1.2, 0.7), 0.3))
+    moved = moved_obstacle(spec, (6.0, 4.0), 1.0)
+    assert isinstance(moved, TableSpec)
+    assert (moved.center, moved.angle, moved.size, moved.height) == ((6.0, 4.0), 1.0, (1.2, 0.7), 0.72)
+    assert obstacle_center(moved) == (6.0, 4.0)
+    assert overlaps_disc(spec, (5.0, 5.0), 0.2)  # under the top, between the legs
+    assert not overlaps_disc(spec, (5.0, 5.8), 0.2)
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        (
+            {"top_thickness": 0.72},
+            "top_thickness: 0.72 m leaves no legs under a top 0.72 m high (it must be less than height)",
+        ),
+        (
+            {"height": 0.3, "top_thickness": 0.5},
+            "top_thickness: 0.5 m leaves no legs under a top 0.3 m high (it must be less than height)",
+        ),
+        (
+            {"leg_size": 0.35},
+            "leg_size: legs of 0.35 m at the corners of a 1.2 x 0.7 m top would meet (it must be less "
+            "than half the top's smaller side)",
+        ),
+        ({"leg_size": 0.0}, "leg_size: Input should be greater than 0"),
+        ({"top_thickness": -0.01}, "top_thickness: Input should be greater than 0"),
+        ({"height": 11.0}, "height: Input should be less than or equal to 10"),
+    ],
+    ids=["thick-as-high", "thicker", "legs-meet", "no-legs", "negative-top", "too-high"],
+)
+def test_a_bad_table_is_refused_naming_the_field(fields: dict[str, Any], message: str) -> None:
+    got = refused(world(obstacles=[circle(8, 6), table(**fields)]))
+    assert got.startswith("bad.json: obstacles[1]") and message in got
+
+
+def test_a_table_comes_in_an_add_event_and_turns_in_a_move_event() -> None:
+    s = parse_scenario(
+        world(
+            obstacles=[table()],
+            events=[
+                move(5, 0, [6, 3]) | {"angle": 0.5},
+                {"time": 9, "action": "add", "obstacle": table(center=[3.0, 6.0], height=0.9)},
+            ],
+        )
+    )
+    moved, added = s.events
+    assert isinstance(moved, MoveEvent) and moved.angle == 0.5
+    assert isinstance(added, AddEvent) and isinstance(added.obstacle, TableSpec)
+    assert added.obstacle.height == 0.9
+
+
+def test_a_table_added_at_time_zero_over_the_start_is_refused() -> None:
+    add = {"time": 0, "action": "add", "obstacle": table(center=[1.2, 1.2])}
+    message = refused(world(events=[add]))
+    assert (
+        message
+        == "bad.json: events[0]: at time 0 the obstacle would overlap the robot at its start (1.0, 1.0)"
+    )
 
 
 def test_too_many_obstacles() -> None:

@@ -45,8 +45,8 @@ from spinoza.geometry import Pose2, box_corners
 from spinoza.mapping import grid
 from spinoza.mapping.tracking import Track
 from spinoza.sim.render import RigConfig, make_rig
-from spinoza.sim.scenario import TextureSpec
-from spinoza.sim.world import Solid
+from spinoza.sim.scenario import TableSpec, TextureSpec
+from spinoza.sim.world import Solid, table_solids
 
 TEXTURE = TextureSpec(name="noise")
 
@@ -89,6 +89,17 @@ def test_a_box_mesh_is_closed_outward_and_holds_the_box_volume() -> None:
     assert vertices.dtype == np.float32 and faces.dtype == np.uint32
     assert mesh_volume(vertices, faces) == pytest.approx(0.5 * 0.4 * 0.75, rel=1e-5)
     assert vertices[:, 2].min() == 0.0 and vertices[:, 2].max() == pytest.approx(0.75)
+
+
+def test_a_table_is_drawn_as_four_leg_boxes_and_a_closed_raised_top() -> None:
+    spec = TableSpec(type="table", center=(2.0, 3.0), size=(1.2, 0.7), angle=0.3)
+    solids = table_solids(7, spec)
+    vertices, faces = solids_mesh(solids)
+    # legs 0.05 x 0.05 x 0.68 m and the top 1.2 x 0.7 x 0.04 m, each closed with outward faces
+    assert mesh_volume(vertices, faces) == pytest.approx(4 * 0.05**2 * 0.68 + 1.2 * 0.7 * 0.04, rel=1e-5)
+    top_vertices, top_faces = solids_mesh(solids[-1:])
+    assert top_vertices[:, 2].min() == pytest.approx(0.68) and top_vertices[:, 2].max() == pytest.approx(0.72)
+    assert mesh_volume(top_vertices, top_faces) == pytest.approx(1.2 * 0.7 * 0.04, rel=1e-5)
 
 
 def test_a_circle_is_a_prism_of_its_segments_and_meshes_add_up() -> None:

@@ -73,6 +73,33 @@ def test_the_obstacles_are_those_of_the_obstacles_endpoint(client: TestClient) -
     assert circle["center"] == [9.0, 8.0] and circle["radius"] == 0.3 and circle["outline"] is None
 
 
+def test_a_table_added_by_rest_is_one_obstacle_of_five_solids_that_moves_and_goes_whole(
+    client: TestClient,
+) -> None:
+    reset(client, "lab")
+    table = {"type": "table", "center": [8.0, 2.5], "size": [1.2, 0.7], "texture": "wood"}
+    response = client.post("/api/obstacles", json=table)
+    assert response.status_code == 201
+    added = response.json()
+    assert added["spec"]["type"] == "table" and added["spec"]["height"] == 0.72
+    solids = [o for o in client.get("/api/world").json()["obstacles"] if o["key"] == added["id"]]
+    assert [(s["base"], s["height"]) for s in solids] == [(0.0, 0.68)] * 4 + [(0.68, 0.72)]
+    moved = client.patch(f"/api/obstacles/{added['id']}", json={"center": [8.5, 2.6], "angle": 0.5}).json()
+    assert moved["spec"]["center"] == [8.5, 2.6] and moved["spec"]["angle"] == 0.5
+    solids = [o for o in client.get("/api/world").json()["obstacles"] if o["key"] == added["id"]]
+    assert len(solids) == 5
+    assert np.allclose(solids[-1]["outline"], geometry.box_corners((8.5, 2.6), (1.2, 0.7), 0.5), atol=1e-4)
+    assert client.delete(f"/api/obstacles/{added['id']}").status_code == 200
+    assert not [o for o in client.get("/api/world").json()["obstacles"] if o["key"] == added["id"]]
+
+
+def test_a_bad_table_is_refused_with_422_naming_the_field(client: TestClient) -> None:
+    table = {"type": "table", "center": [8.0, 2.5], "size": [1.2, 0.7], "top_thickness": 0.9}
+    response = client.post("/api/obstacles", json=table)
+    assert response.status_code == 422
+    assert "top_thickness" in response.text
+
+
 def test_the_walkers_are_where_the_simulation_has_them(client: TestClient) -> None:
     reset(client, "people")
     assert client.post("/api/sim", json={"running": False}).status_code == 200

@@ -325,3 +325,64 @@ def test_every_applied_edit_is_logged_with_its_time_and_id() -> None:
         ("remove", added),
     ]
     assert all(e.time == pytest.approx(1.0) for e in world.edits)
+
+
+# -- tables: one obstacle, five solids, a footprint the robot cannot pass under ---------------------
+
+TABLE = {"type": "table", "center": [3.0, 2.0], "size": [1.2, 0.7], "height": 0.72, "texture": "wood"}
+
+
+def test_a_table_is_four_legs_and_a_raised_top_of_one_obstacle() -> None:
+    world = room(obstacles=[TABLE])
+    (table_id,) = world.scenario_obstacle_ids
+    solids = [s for s in world.snapshot().static_solids if s.kind == "obstacle"]
+    assert len(solids) == 5 and {s.key for s in solids} == {table_id}
+    *legs, top = solids
+    for leg in legs:
+        assert (leg.base, leg.height) == (0.0, pytest.approx(0.68))
+        assert leg.outline is not None
+        side = leg.outline.max(axis=0) - leg.outline.min(axis=0)
+        np.testing.assert_allclose(side, [0.05, 0.05], atol=1e-12)
+    # the legs stand in the top's corners, flush with its edges
+    corners = sorted(tuple(np.round(leg.outline.mean(axis=0), 9)) for leg in legs if leg.outline is not None)
+    assert corners == [(2.425, 1.675), (2.425, 2.325), (3.575, 1.675), (3.575, 2.325)]
+    assert (top.base, top.height) == (pytest.approx(0.68), 0.72)
+    assert top.outline is not None
+    np.testing.assert_allclose(top.outline.min(axis=0), [2.4, 1.65])
+    np.testing.assert_allclose(top.outline.max(axis=0), [3.6, 2.35])
+    assert all(s.texture.name == "wood" for s in solids)
+
+
+def test_a_tables_truth_raster_rays_and_clearance_are_its_footprint_as_a_box() -> None:
+    table = room(obstacles=[TABLE | {"angle": 0.4}])
+    box = room(obstacles=[{"type": "box", "center": [3.0, 2.0], "size": [1.2, 0.7], "angle": 0.4}])
+    np.testing.assert_array_equal(table.raster(0.05), box.raster(0.05))
+    angles = np.linspace(-0.5, 0.5, 41)
+    np.testing.assert_array_equal(
+        table.ray_distances((1.0, 2.0), angles, 10.0), box.ray_distances((1.0, 2.0), angles, 10.0)
+    )
+    # under the top, between the legs, is inside the obstacle
+    assert table.clearance((3.0, 2.0)) == box.clearance((3.0, 2.0)) < 0.0  # pymunk: negative inside
+
+
+def test_the_robot_cannot_drive_under_a_table() -> None:
+    world = room(obstacles=[TABLE])
+    drive(world, 0.5, 0.0, 8.0)
+    # the top's near edge is at x = 2.4; the robot's radius is 0.2
+    assert world.robot_pose().x == pytest.approx(2.2, abs=0.005)
+    assert world.collisions_static == 1
+
+
+def test_a_table_moves_turns_and_is_deleted_whole() -> None:
+    world = room(obstacles=[TABLE])
+    (table_id,) = world.scenario_obstacle_ids
+    world.move_obstacle(table_id, (4.0, 2.5), angle=math.pi / 2)
+    solids = [s for s in world.snapshot().static_solids if s.kind == "obstacle"]
+    assert len(solids) == 5 and {s.key for s in solids} == {table_id}
+    top = solids[-1].outline
+    assert top is not None
+    np.testing.assert_allclose(top.min(axis=0), [3.65, 1.9], atol=1e-12)  # turned: 0.7 along x
+    np.testing.assert_allclose(top.max(axis=0), [4.35, 3.1], atol=1e-12)
+    world.delete_obstacle(table_id)
+    assert not [s for s in world.snapshot().static_solids if s.kind == "obstacle"]
+    assert world.ray_distances((1.0, 2.0), np.array([0.0]), 10.0)[0] == pytest.approx(4.95)

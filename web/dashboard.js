@@ -212,6 +212,19 @@
       [spec.center[0] + c * u - s * v, spec.center[1] + s * u + c * v]);
   }
 
+  // A table's four legs: squares of side leg_size in the top's corners, flush with its edges (as
+  // spinoza.sim.world.table_solids builds them).
+  function tableLegs(spec) {
+    const c = Math.cos(spec.angle || 0), s = Math.sin(spec.angle || 0);
+    const leg = spec.leg_size === undefined ? 0.05 : spec.leg_size;
+    const dx = (spec.size[0] - leg) / 2, dy = (spec.size[1] - leg) / 2;
+    return [[-dx, -dy], [dx, -dy], [dx, dy], [-dx, dy]].map(([u, v]) => boxCorners({
+      center: [spec.center[0] + c * u - s * v, spec.center[1] + s * u + c * v],
+      size: [leg, leg],
+      angle: spec.angle || 0,
+    }));
+  }
+
   function pointInPolygon(x, y, points) {
     let inside = false;
     for (let i = 0, j = points.length - 1; i < points.length; j = i++) {
@@ -225,6 +238,7 @@
     if (spec.type === "circle") return Math.hypot(x - spec.center[0], y - spec.center[1]) <= spec.radius;
     if (spec.type === "box") return pointInPolygon(x, y, boxCorners(spec));
     if (spec.type === "polygon") return pointInPolygon(x, y, spec.points);
+    if (spec.type === "table") return pointInPolygon(x, y, boxCorners(spec));  // the top's footprint
     return false;
   }
 
@@ -345,6 +359,8 @@
       tracePolygon(boxCorners(spec));
     } else if (spec.type === "polygon") {
       tracePolygon(spec.points);
+    } else if (spec.type === "table") {
+      tracePolygon(boxCorners(spec));  // the top's footprint; its legs are drawn below
     } else {
       return;
     }
@@ -356,6 +372,10 @@
     mapCtx.lineWidth = isSelected ? 3 : 1.5;
     mapCtx.strokeStyle = isSelected ? COLOURS.obstacleSelected : COLOURS.obstacle;
     mapCtx.stroke();
+    if (spec.type === "table") {
+      mapCtx.fillStyle = isSelected ? COLOURS.obstacleSelected : COLOURS.obstacle;
+      tableLegs(spec).forEach((leg) => { tracePolygon(leg); mapCtx.fill(); });
+    }
   }
 
   // The scale bar under the map's lower left corner: the shortest of SCALE_BAR_LENGTHS that is at

@@ -131,7 +131,8 @@ def run(
     agent_config = AgentConfig(
         grid=grid_config, near_offset=near_offset, min_unknown_region=min_unknown_region
     )
-    sim = Simulation.with_agent(SimulationConfig(truth_sensor=truth_sensor), agent_config)
+    sim_config = SimulationConfig(carried="ideal") if truth_sensor else SimulationConfig()
+    sim = Simulation.with_agent(sim_config, agent_config)
     sim.reset(load_scenario(world), seed)
     agent = sim.agent
     assert agent is not None and sim.world is not None

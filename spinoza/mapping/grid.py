@@ -83,6 +83,9 @@ fraction / simulated seconds: 4 m 0.83 / 0.91 / 175 s (before the planar map's n
 3 m 0.94 / 0.95 / 291 s, 2.5 m 0.93-0.94 / 0.95-0.97 / 190-380 s, 2 m 0.96 / 0.96 / 256 s,
 1.5 m 0.98 / 0.97 / 593 s. 2 m meets both 0.95 bars at a reasonable exploration time.
 
+A sonar's readings are cones, not rays: :func:`update_cones` maps them by Moravec and Elfes's rule
+with the same counters (the arc at the range marked, the cone's inside cleared; its docstring).
+
 Files: :func:`to_ros` writes a ROS map_server PGM + YAML (``trinary`` or ``scale``),
 :func:`spinoza.sim.mapfiles.grid_from_ros` reads one back, :func:`to_png` gives the picture.
 """
@@ -114,6 +117,9 @@ MAX_RANGE: Final = 2.0  # m: measured on the closed loop, see the module docstri
 FOOTPRINT_RADIUS: Final = 0.20  # m: the robot's radius (DESIGN 3 "World")
 # the guarded rule's miss step: an unknown cell (128) needs two clearing frames to turn clear (<= 98)
 GUARDED_MISS_STEP: Final = 25
+# cells: a cone's arc (update_cones) holds the cells whose centre lies within this of its range: a
+# band one cell deep
+ARC_TOLERANCE: Final = 0.5
 
 # classes of classify(): int8
 BLOCKED: Final = 1
@@ -200,6 +206,8 @@ class GridConfig:
             paper's rule (a column with no valid pixel carries no information): an invalid
             column changes nothing. Off here; the loop turns it on (``AgentConfig.grid``), measured
             in the README ("Goals past a blank wall").
+        arc_step: how far a cell on a sonar cone's arc steps up (:func:`update_cones`; the cone's
+            inside steps down by ``step``, or ``miss_step`` under the guarded rule).
 
     Raises:
         ValueError: naming the field, when a value is out of range (``0 <= clear_threshold < initial <
@@ -227,6 +235,7 @@ class GridConfig:
     guarded_cells: GuardedCells = "all"
     floor_clears: bool = False
     floor_step: int = 0
+    arc_step: int = STEP
 
     @property
     def bounds_floor(self) -> bool:
@@ -259,7 +268,10 @@ class GridConfig:
         radius = self.footprint_radius
         if not _is_real(radius) or not math.isfinite(radius) or radius < 0:
             raise ValueError(f"GridConfig.footprint_radius must be a finite number >= 0 m, not {radius!r}")
-        for name in ("initial", "step", "blocked_threshold", "clear_threshold", "miss_step", "floor_step"):
+        integers = (
+            "initial", "step", "blocked_threshold", "clear_threshold", "miss_step", "floor_step", "arc_step",
+        )  # fmt: skip
+        for name in integers:
             value = getattr(self, name)
             if not _is_int(value) or not VALUE_MIN <= value <= VALUE_MAX:
                 raise ValueError(f"GridConfig.{name} must be an integer in 0..255, not {value!r}")
@@ -267,7 +279,7 @@ class GridConfig:
             raise ValueError(f"GridConfig.floor_clears must be true or false, not {self.floor_clears!r}")
         if not _is_int(self.guard_frames) or self.guard_frames < 1:
             raise ValueError(f"GridConfig.guard_frames must be an integer >= 1, not {self.guard_frames!r}")
-        for name in ("step", "miss_step"):
+        for name in ("step", "miss_step", "arc_step"):
             if getattr(self, name) < 1:
                 raise ValueError(f"GridConfig.{name} must be at least 1, not {getattr(self, name)}")
         if not self.clear_threshold < self.initial < self.blocked_threshold:
@@ -521,6 +533,18 @@ def _trace(
 
 
 @numba.njit(cache=True, nogil=True)
+def _window(x0, y0, max_range, ox, oy, res, rows, cols):  # pragma: no cover - compiled
+    """The rows ``[fr0, fr1)`` and columns ``[fc0, fc1)`` of a grid of ``rows`` x ``cols`` cells
+    (origin ``(ox, oy)``, ``res`` m a cell) within ``max_range`` of ``(x0, y0)``, plus a cell against
+    rounding: the only cells a frame's readings can reach (clipped to the grid; empty when none)."""
+    fc0 = min(max(math.floor((x0 - max_range - ox) / res) - 1, 0), cols)
+    fc1 = min(max(math.floor((x0 + max_range - ox) / res) + 2, 0), cols)
+    fr0 = min(max(math.floor((y0 - max_range - oy) / res) - 1, 0), rows)
+    fr1 = min(max(math.floor((y0 + max_range - oy) / res) + 2, 0), rows)
+    return fr0, fr1, fc0, fc1
+
+
+@numba.njit(cache=True, nogil=True)
 def _update_kernel(
     values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, bound, soft_bound, floor_seen,
     max_range, step, miss_step, margin, guard, guard_gap, known_lo, known_hi, floor_step,
@@ -543,10 +567,7 @@ def _update_kernel(
     """
     rows, cols = values.shape
     out = values.copy()
-    fc0 = min(max(math.floor((x0 - max_range - ox) / res) - 1, 0), cols)
-    fc1 = min(max(math.floor((x0 + max_range - ox) / res) + 2, 0), cols)
-    fr0 = min(max(math.floor((y0 - max_range - oy) / res) - 1, 0), rows)
-    fr1 = min(max(math.floor((y0 + max_range - oy) / res) + 2, 0), rows)
+    fr0, fr1, fc0, fc1 = _window(x0, y0, max_range, ox, oy, res, rows, cols)
     wr, wc = fr1 - fr0, fc1 - fc0
     if wr <= 0 or wc <= 0:
         return out  # the robot is farther than max_range from every cell
@@ -804,6 +825,145 @@ def update(
         float(cfg.max_range),
         *_rule(cfg),
     )
+    if cfg.footprint_radius > 0:
+        _footprint(values, grid, float(pose.x), float(pose.y), float(cfg.footprint_radius))
+    values.setflags(write=False)
+    return OccupancyGrid(values=values, resolution=grid.resolution, origin=grid.origin)
+
+
+# -- the cone update (sonar) -----------------------------------------------------------------------
+
+
+@numba.njit(cache=True, nogil=True)
+def _cone_kernel(
+    values, x0, y0, theta, ox, oy, res, bearing, rng, valid, half_width, apex_offset, max_range,
+    arc_step, miss_step,
+):  # fmt: skip # pragma: no cover - compiled
+    """Flag the cells of every valid cone (:func:`update_cones`), then step each flagged cell once:
+    uint8[rows, cols] in, a new one out. Only the cells within ``max_range`` (plus a cell) of the
+    robot's centre can be flagged: the per-frame flags cover that window."""
+    rows, cols = values.shape
+    out = values.copy()
+    fr0, fr1, fc0, fc1 = _window(x0, y0, max_range, ox, oy, res, rows, cols)
+    wr, wc = fr1 - fr0, fc1 - fc0
+    if wr <= 0 or wc <= 0:
+        return out
+    flags = np.zeros((wr, wc), dtype=np.uint8)
+    tolerance = ARC_TOLERANCE * res
+    for i in range(bearing.shape[0]):
+        if not valid[i]:
+            continue
+        axis = theta + bearing[i]
+        ax, ay = x0 + apex_offset * math.cos(axis), y0 + apex_offset * math.sin(axis)
+        slant = rng[i] - apex_offset
+        marking = rng[i] <= max_range
+        reach = slant + tolerance if marking else max_range - apex_offset
+        if reach <= 0.0:
+            continue
+        c0 = max(math.floor((ax - reach - ox) / res), fc0)
+        c1 = min(math.floor((ax + reach - ox) / res) + 1, fc1)
+        r0 = max(math.floor((ay - reach - oy) / res), fr0)
+        r1 = min(math.floor((ay + reach - oy) / res) + 1, fr1)
+        for row in range(r0, r1):
+            cy = oy + (row + 0.5) * res - ay
+            for col in range(c0, c1):
+                cx = ox + (col + 0.5) * res - ax
+                rho = math.sqrt(cx * cx + cy * cy)
+                # a centre at the apex itself is the cone's (it has no direction of its own)
+                off = 0.0 if rho < 1e-9 else math.atan2(cy, cx) - axis
+                off = (off + math.pi) % (2.0 * math.pi) - math.pi
+                if abs(off) > half_width:
+                    continue
+                fr, fc = row - fr0, col - fc0
+                if marking and abs(rho - slant) <= tolerance:
+                    flags[fr, fc] = _MARKED
+                elif (rho < slant - tolerance if marking else rho <= reach) and flags[fr, fc] == _UNTOUCHED:
+                    flags[fr, fc] = _CLEARED
+        if marking:
+            # the cell holding the axis point is on the arc, however narrow the cone is there
+            col = math.floor((ax + slant * math.cos(axis) - ox) / res)
+            row = math.floor((ay + slant * math.sin(axis) - oy) / res)
+            if fr0 <= row < fr1 and fc0 <= col < fc1:
+                flags[row - fr0, col - fc0] = _MARKED
+    for fr in range(wr):
+        for fc in range(wc):
+            flag = flags[fr, fc]
+            if flag == _UNTOUCHED:
+                continue
+            v = np.int32(out[fr + fr0, fc + fc0])
+            if flag == _MARKED:
+                out[fr + fr0, fc + fc0] = min(v + arc_step, VALUE_MAX)
+            else:
+                out[fr + fr0, fc + fc0] = max(v - miss_step, VALUE_MIN)
+    return out
+
+
+def update_cones(
+    grid: OccupancyGrid,
+    pose: Pose2,
+    bearing: np.ndarray,
+    range_: np.ndarray,
+    beam_width: float,
+    beam_origin: float = 0.0,
+    config: GridConfig | None = None,
+) -> OccupancyGrid:
+    """One frame's update of the grid from cone readings (a sonar ring's): Moravec and Elfes's rule
+    ("High resolution maps from wide angle sonar", ICRA 1985) with the paper's counters.
+
+    Each valid reading (finite bearing and range) is a cone with its apex ``beam_origin`` m from the
+    robot's centre along ``pose.theta + bearing``, ``beam_width`` wide, whose echo came from
+    somewhere on the arc at the reading's range from the apex (``range - beam_origin``). A cell
+    belongs to the cone when its centre lies within ``beam_width / 2`` of the axis seen from the
+    apex (or at the apex); of those, the cells whose centre lies within :data:`ARC_TOLERANCE`
+    cells of the arc's range are *marked* (stepped up by ``arc_step``), and with them the cell
+    holding the arc's axis point (so that a narrow cone marks at least one); the cells nearer than
+    the arc are *cleared*
+    (stepped down by ``step``, or ``miss_step`` under the guarded rule: the guard and the floor
+    bound are the rays' and do not apply). Moravec and Elfes spread an echo's evidence over its arc
+    and weigh the cone's inside by angle and range; here every cell of the arc or the inside moves
+    by one whole step, so that the grid's thresholds and classes mean what they mean for rays.
+    Each cell changes at most once per frame, marking winning; a reading beyond the config's
+    ``max_range`` (from the centre) marks nothing and clears its cone's cells within that range;
+    a reading of NaN (no echo: the sound may have been reflected away) changes nothing. The
+    footprint is then set free, as by :func:`update`.
+
+    Args:
+        grid: the grid before the frame; not changed.
+        pose: the robot's pose (m, rad).
+        bearing, range_: float64[N] (rad, robot frame; m from the robot's centre).
+        beam_width: the cones' full width (rad, in (0, pi]).
+        beam_origin: m from the centre to each cone's apex (>= 0).
+        config: step, miss_step, arc_step, max_range and footprint_radius are used.
+
+    Returns:
+        A new grid with the same shape, resolution and origin.
+
+    Raises:
+        ValueError: arrays of different or non-1-D shapes, a non-finite pose, a bad ``beam_width`` or
+            ``beam_origin``, or a valid range nearer than ``beam_origin`` (naming it and the index).
+    """
+    cfg = GridConfig() if config is None else config
+    if not all(math.isfinite(v) for v in (pose.x, pose.y, pose.theta)):
+        raise ValueError(f"pose must be finite, got ({pose.x}, {pose.y}, {pose.theta})")
+    b = np.ascontiguousarray(_reading("bearing", bearing), dtype=np.float64)
+    r = np.ascontiguousarray(_reading("range_", range_), dtype=np.float64)
+    if b.shape != r.shape:
+        raise ValueError(f"bearing and range_ must have one shape, got {b.shape} and {r.shape}")
+    if not (_is_real(beam_width) and 0 < beam_width <= math.pi):
+        raise ValueError(f"beam_width must be in (0, pi] rad, not {beam_width!r}")
+    if not (_is_real(beam_origin) and math.isfinite(beam_origin) and beam_origin >= 0):
+        raise ValueError(f"beam_origin must be a finite number >= 0 m, not {beam_origin!r}")
+    valid = np.isfinite(b) & np.isfinite(r)
+    short = np.flatnonzero(valid & (r < beam_origin))
+    if short.size:
+        i = int(short[0])
+        raise ValueError(f"range_[{i}] = {float(r[i])!r} is nearer than the cones' apex at {beam_origin!r} m")
+    miss_step = _rule(cfg)[1]
+    values = _cone_kernel(
+        grid.values, float(pose.x), float(pose.y), float(pose.theta), grid.origin[0], grid.origin[1],
+        grid.resolution, b, r, valid, float(beam_width) / 2, float(beam_origin), float(cfg.max_range),
+        int(cfg.arc_step), int(miss_step),
+    )  # fmt: skip
     if cfg.footprint_radius > 0:
         _footprint(values, grid, float(pose.x), float(pose.y), float(cfg.footprint_radius))
     values.setflags(write=False)

@@ -4,7 +4,8 @@
 each view's pixel offset per unit disparity, and, for raw cameras, their calibration (the raw images
 are rectified through its warp tables first). :class:`Perceiver` turns the rig's images into the
 stereo result and the planar map; :func:`planar_from_scan` turns a range sensor's scan into the same
-planar map, so the grid takes either.
+planar map, so the grid takes either (a sonar's cones first spread over their arcs by
+:func:`arc_scan`, for everything but the grid, which maps the cones themselves).
 
 Part of the agent: nothing here knows the world or the renderer.
 """
@@ -12,6 +13,7 @@ Part of the agent: nothing here knows the world or the renderer.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal
@@ -55,11 +57,29 @@ class RangeScan:
     """A 2-D range sensor's reading in the robot frame, all float64[N]: ``bearing`` (rad,
     counter-clockwise from forward), ``range`` (m from the robot's centre, NaN where nothing was
     seen); ``resolution`` (m) the range's quantum (the far end of a reading's interval is
-    ``range + resolution / 2``)."""
+    ``range + resolution / 2``).
+
+    ``beam_width`` (rad): each reading's cone, full width, about its bearing: 0 for a ray (a laser,
+    the ideal sensor), a sonar's beam otherwise: its echo lies somewhere on the arc at its range
+    across that width (the grid maps it with :func:`spinoza.mapping.grid.update_cones`).
+    ``beam_origin`` (m): how far from the robot's centre along its bearing each cone starts (a
+    ring's transducers sit on the body's edge; 0 for rays, which are taken from the centre).
+    ``no_return_range`` (m): how far a reading of NaN is known free along its bearing (a laser's
+    beam that met nothing within its reach); 0: a NaN tells nothing (a sonar's echo may have been
+    reflected away, the ideal sensor's reference behaviour).
+    """
 
     bearing: np.ndarray
     range: np.ndarray
     resolution: float
+    beam_width: float = 0.0
+    beam_origin: float = 0.0
+    no_return_range: float = 0.0
+
+    @property
+    def is_cone(self) -> bool:
+        """Whether the readings are cones (a sonar's) rather than rays."""
+        return self.beam_width > 0.0
 
 
 @dataclass(frozen=True)
@@ -121,8 +141,13 @@ class Perceiver:
 
 def planar_from_scan(scan: RangeScan, geometry: RigGeometry) -> PlanarMap:
     """A range scan as a planar map: each reading's interval is ``[range, range + resolution / 2]``;
-    ``disparity`` is what the rig would have measured at that range (for display)."""
+    ``disparity`` is what the rig would have measured at that range (for display). A reading of NaN
+    with the scan's ``no_return_range`` > 0 sees free space that far along its bearing, as a stereo
+    column sees the floor (``floor_seen`` and ``floor_bearing``: the grid's ``floor_clears`` clears
+    it); otherwise it carries no information. A cone's reading (a sonar's) is taken on its axis
+    here: :func:`arc_scan` spreads it over its arc."""
     valid = np.isfinite(scan.range)
+    free = ~valid & np.isfinite(scan.bearing) & (scan.no_return_range > 0)
     rng = np.where(valid, scan.range, np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
         disparity = np.where(valid, geometry.fx * geometry.baseline / np.maximum(rng, 1e-6), np.nan)
@@ -136,7 +161,35 @@ def planar_from_scan(scan: RangeScan, geometry: RigGeometry) -> PlanarMap:
         valid=valid,
         support_height=np.where(valid, np.inf, 0.0),
         floor_range=np.full(len(valid), np.inf),  # a range sensor's ray is its own free-space evidence
-        floor_seen=np.where(valid, np.inf, 0.0),
-        floor_bearing=np.where(valid, scan.bearing, np.nan),
+        floor_seen=np.where(valid, np.inf, np.where(free, scan.no_return_range, 0.0)),
+        floor_bearing=np.where(valid | free, scan.bearing, np.nan),
         floor_edge=np.full(len(valid), np.nan),  # a valid ray marks its own end; an invalid one sees nothing
     )
+
+
+def arc_scan(scan: RangeScan, spacing: float) -> RangeScan:
+    """A cone scan's readings spread over their arcs, as rays: for each valid reading, points at
+    its range from the cone's apex (``beam_origin`` along its bearing) across its ``beam_width``, at
+    most ``spacing`` (m) apart and both edges included, as bearing and range from the robot's
+    centre; a ray scan (``beam_width`` 0) is returned as it is. What the echo hit lies somewhere on
+    that arc: the short-term layer and the safety stop read every point of it, so that an echo
+    from the edge of a beam still stops the robot."""
+    if not scan.is_cone:
+        return scan
+    if not (math.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"spacing must be a positive number of metres, not {spacing!r}")
+    valid = np.flatnonzero(np.isfinite(scan.range) & np.isfinite(scan.bearing))
+    half = scan.beam_width / 2
+    bearings, ranges = [], []
+    for i in valid:
+        slant = max(float(scan.range[i]) - scan.beam_origin, 0.0)
+        count = max(math.ceil(scan.beam_width * slant / spacing), 1) + 1
+        off = np.linspace(-half, half, count)
+        axis = float(scan.bearing[i])
+        x = scan.beam_origin * math.cos(axis) + slant * np.cos(axis + off)
+        y = scan.beam_origin * math.sin(axis) + slant * np.sin(axis + off)
+        bearings.append(np.arctan2(y, x))
+        ranges.append(np.hypot(x, y))
+    if not bearings:
+        return RangeScan(np.zeros(0), np.zeros(0), scan.resolution)
+    return RangeScan(np.concatenate(bearings), np.concatenate(ranges), scan.resolution)

@@ -19,6 +19,10 @@ How it works: every camera is rendered as a *level* pinhole camera (optical axis
 all pixels of one image column share one azimuth. So each column is a single 2-D ray cast against
 the world's outlines, giving the ordered intervals where the ray is inside a solid; each pixel of the
 column then walks those intervals with its own slope to find the face, top, floor or ceiling it sees.
+A solid spans the heights ``[base, height]`` (:class:`~spinoza.sim.world.Solid`; a table's top has
+``base`` > 0): a ray that passes below its base or above its top goes on to what lies behind, its top
+is seen from above and its underside (at ``base``, shaded :data:`UNDERSIDE_SHADE`) from below; only
+a solid from the floor to the ceiling hides everything behind it (the cast of a column stops there).
 A camera that is tilted is rendered through the level camera and a remap: a rotation about the
 optical centre is an exact homography, so nothing is approximated but the resampling. A raw camera
 (:func:`make_raw_rig`: 320x240, lens distortion, misalignment) is rendered the same way: the level
@@ -51,6 +55,7 @@ from spinoza.sim.world import Solid, WorldSnapshot
 LIGHT_DIRECTION = (0.6, 0.8)  # horizontal direction towards the key light (unit vector)
 FACE_AMBIENT, FACE_DIFFUSE = 0.72, 0.28
 TOP_SHADE, FLOOR_SHADE, CEILING_SHADE = 1.0, 0.9, 1.05
+UNDERSIDE_SHADE = 0.55  # the underside of a raised solid (a table's top) faces the floor, away from the light
 MIN_COS_INCIDENCE = 0.05  # clamps the texture footprint on grazing surfaces
 MAX_HITS_PER_COLUMN = 512
 
@@ -272,7 +277,8 @@ class _Scene:
     edges: float64[E, 4] x0, y0, x1, y1 (m) of counter-clockwise outlines; edge_solid int64[E];
     edge_u0 float64[E] arc length of each edge's start along its outline (m); circles float64[C, 3]
     cx, cy, r (m); circle_solid int64[C]; solid_height float64[S] (m); solid_texture float64[S, 5]
-    (texture index, tile side m, contrast, mean grey, tile mean grey). The first ``n_indexed_edges``
+    (texture index, tile side m, contrast, mean grey, tile mean grey); solid_base float64[S] (m, the
+    bottom of each solid, 0 for those standing on the floor). The first ``n_indexed_edges``
     edges and ``n_indexed_circles`` circles (the static world) are found through the grid index
     (grid = x0, y0, cell, nx, ny; cell_start int64[nx*ny + 1]; cell_items int64[K], an edge's index
     or E + a circle's index); the rest (movers) are tested by every ray.
@@ -290,12 +296,13 @@ class _Scene:
     grid: np.ndarray
     cell_start: np.ndarray
     cell_items: np.ndarray
+    solid_base: np.ndarray
 
     def kernel_args(self) -> tuple[object, ...]:
         return (
             self.edges, self.edge_solid, self.edge_u0, self.circles, self.circle_solid, self.solid_height,
             self.solid_texture, self.n_indexed_edges, self.n_indexed_circles, self.grid, self.cell_start,
-            self.cell_items,
+            self.cell_items, self.solid_base,
         )  # fmt: skip
 
 
@@ -315,6 +322,7 @@ class _Geometry:
     circle_solid: np.ndarray
     heights: np.ndarray
     texture: np.ndarray
+    bases: np.ndarray
 
 
 def _geometry(
@@ -342,6 +350,7 @@ def _geometry(
         circle_solid=np.array(circle_solid, dtype=np.int64),
         heights=np.array([s.height for s in solids], dtype=float),
         texture=np.array([_texture_row(s.texture, atlas) for s in solids], dtype=float).reshape(-1, 5),
+        bases=np.array([s.base for s in solids], dtype=float),
     )
 
 
@@ -401,6 +410,7 @@ def _scene(static: _Geometry, index: tuple[np.ndarray, np.ndarray, np.ndarray], 
         grid=grid,
         cell_start=cell_start,
         cell_items=items,
+        solid_base=np.concatenate([static.bases, movers.bases]),
     )
 
 
@@ -475,10 +485,12 @@ def _hit_item(item, ox, oy, hx, hy, t_lo, t_hi, scene, light, hits, n):
 
 
 @numba.njit(cache=True, inline="always")
-def _first_blocking(hits, n, solid_height, full_height):
-    """Distance of the first hit on a solid that reaches ``full_height`` (nothing is seen past it)."""
+def _first_blocking(hits, n, solid_height, solid_base, full_height):
+    """Distance of the first hit on a solid that stands on the floor and reaches ``full_height``
+    (nothing is seen past it; a raised solid, base > 0, lets rays pass below it)."""
     for k in range(n):
-        if solid_height[int(hits[1, k])] >= full_height:
+        sid = int(hits[1, k])
+        if solid_height[sid] >= full_height and solid_base[sid] <= 0.0:
             return hits[0, k]
     return math.inf
 
@@ -489,8 +501,9 @@ def _cast_column(ox, oy, hx, hy, scene, light, full_height, open_interval, hits,
     it is inside a solid, ordered by entry: t_in, t_out (m; inf if the exit lies past the first
     full-height face), solid, the entry face's u (m), shade and |cos| of the horizontal incidence.
     Returns n. Static items come from the grid index by a DDA walk that stops behind the first
-    full-height face; movers are tested directly. The ray starts outside every solid."""
-    edges, circles, solid_height = scene[0], scene[3], scene[5]
+    full-height face (of a solid from the floor to ``full_height``); movers are tested directly. The
+    ray starts outside every solid."""
+    edges, circles, solid_height, solid_base = scene[0], scene[3], scene[5], scene[12]
     n_idx_e, n_idx_c, grid, cell_start, cell_items = scene[7], scene[8], scene[9], scene[10], scene[11]
     n_edges = edges.shape[0]
     n = 0
@@ -525,7 +538,7 @@ def _cast_column(ox, oy, hx, hy, scene, light, full_height, open_interval, hits,
             c = iy * nx + ix
             for k in range(cell_start[c], cell_start[c + 1]):
                 n = _hit_item(cell_items[k], ox, oy, hx, hy, t_lo, t_hi, scene, light, hits, n)
-            if t_hi >= t_exit or _first_blocking(hits, n, solid_height, full_height) <= t_hi:
+            if t_hi >= t_exit or _first_blocking(hits, n, solid_height, solid_base, full_height) <= t_hi:
                 break
             t_lo = t_hi
             if t_next_x < t_next_y:
@@ -561,40 +574,56 @@ def _shade_ray(slope, pixel_angle, ox, oy, oz, hx, hy, n_iv, iv, scene, planes, 
     ``slope`` is dz per horizontal metre; ``pixel_angle`` the angular size of the sample (rad), which
     sets the texture footprint; planes = (floor texture row, reflectivity, ceiling height, ceiling
     texture row). The key tells surfaces apart for edge detection: solid s's face is s, its top s + S,
-    the floor 2S (+ 1 + s when it mirrors solid s), the ceiling 3S + 1, nothing -1.
+    the floor 2S (+ 1 + s when it mirrors solid s), the ceiling 3S + 1, the underside of a raised
+    solid s 3S + 2 + s, nothing -1.
+
+    A ray meets an interval's entry face when it is between the solid's base and top there; below
+    the base it goes on (rising, it may meet the underside within the interval), above the top it
+    goes on (falling, it may meet the top). The floor's mirror image walks the intervals the same way
+    (faces and undersides; a rising mirrored ray meets no top).
     """
-    solid_height, solid_tex = scene[5], scene[6]
+    solid_height, solid_tex, solid_base = scene[5], scene[6], scene[12]
     floor_tex, reflectivity, ceiling_height, ceiling_tex = planes
     n_solids = solid_height.shape[0]
     t_floor = oz / -slope if slope < 0.0 else math.inf
     t_ceiling = (ceiling_height - oz) / slope if slope > 0.0 else math.inf
     t_plane = min(t_floor, t_ceiling)
     secant = math.sqrt(1.0 + slope * slope)
-    # the nearest of: a face at an interval's entry, or a solid's top seen from above
+    # the nearest of: a face at an interval's entry, a solid's top seen from above, or a raised
+    # solid's underside seen from below (surface 0, 1, 2)
     best_t = t_plane
     best_k = -1
-    best_top = False
+    best_surface = 0
     for k in range(n_iv):
         t_in = iv[0, k]
         if t_in >= best_t:
             break
         sid = int(iv[2, k])
         h = min(solid_height[sid], ceiling_height)
+        base = solid_base[sid]
+        if base > 0.0:
+            if base >= h:
+                continue  # above the ceiling: not in the room
+            if oz + slope * t_in < base:
+                if slope > 0.0:
+                    t_under = (base - oz) / slope
+                    if t_under < iv[1, k] and t_under < best_t:
+                        best_t, best_k, best_surface = t_under, k, 2
+                continue
         if oz + slope * t_in <= h:
-            best_t, best_k, best_top = t_in, k, False
+            best_t, best_k, best_surface = t_in, k, 0
             break
         if slope < 0.0:
             t_top = (h - oz) / slope
             if t_top < iv[1, k] and t_top < best_t:
-                best_t, best_k, best_top = t_top, k, True
+                best_t, best_k, best_surface = t_top, k, 1
     if best_k >= 0:
         sid = int(iv[2, best_k])
-        if best_top:
-            footprint = best_t * secant * pixel_angle / max(-slope / secant, MIN_COS_INCIDENCE)
-            value = _shade_sample(
-                atlas, solid_tex, sid, ox + best_t * hx, oy + best_t * hy, footprint, TOP_SHADE
-            )
-            return value, best_t, sid + n_solids
+        if best_surface != 0:
+            footprint = best_t * secant * pixel_angle / max(abs(slope) / secant, MIN_COS_INCIDENCE)
+            shade = TOP_SHADE if best_surface == 1 else UNDERSIDE_SHADE
+            value = _shade_sample(atlas, solid_tex, sid, ox + best_t * hx, oy + best_t * hy, footprint, shade)
+            return value, best_t, sid + n_solids if best_surface == 1 else 3 * n_solids + 2 + sid
         footprint = best_t * secant * pixel_angle / max(iv[5, best_k] / secant, MIN_COS_INCIDENCE)
         value = _shade_sample(
             atlas, solid_tex, sid, iv[3, best_k], oz + slope * best_t, footprint, iv[4, best_k]
@@ -616,20 +645,44 @@ def _shade_ray(slope, pixel_angle, ox, oy, oz, hx, hy, n_iv, iv, scene, planes, 
         # the mirrored ray: the same intervals walked with |z|, up to the ceiling's mirror image
         t_top = t_floor + ceiling_height / -slope
         mirrored = -1.0
+        t_mirror = t_top
+        mirror_k = -1
+        mirror_under = False
         for k in range(n_iv):
             t_in = iv[0, k]
             if t_in <= t_floor:
                 continue
-            if t_in >= t_top:
+            if t_in >= t_mirror:
                 break
             sid = int(iv[2, k])
             z_in = -(oz + slope * t_in)
-            if z_in <= min(solid_height[sid], ceiling_height):
-                mirrored = _shade_sample(
-                    atlas, solid_tex, sid, iv[3, k], z_in, t_in * secant * pixel_angle, iv[4, k]
-                )
-                key += 1 + sid
+            h = min(solid_height[sid], ceiling_height)
+            base = solid_base[sid]
+            if base > 0.0:
+                if base >= h:
+                    continue
+                if z_in < base:
+                    t_under = t_floor + base / -slope
+                    if t_under < iv[1, k] and t_under < t_mirror:
+                        t_mirror, mirror_k, mirror_under = t_under, k, True
+                    continue
+            if z_in <= h:
+                t_mirror, mirror_k, mirror_under = t_in, k, False
                 break
+        if mirror_k >= 0:
+            sid = int(iv[2, mirror_k])
+            if mirror_under:
+                mirrored = _shade_sample(
+                    atlas, solid_tex, sid, ox + t_mirror * hx, oy + t_mirror * hy,
+                    t_mirror * secant * pixel_angle / max(abs(slope) / secant, MIN_COS_INCIDENCE),
+                    UNDERSIDE_SHADE,
+                )  # fmt: skip
+            else:
+                mirrored = _shade_sample(
+                    atlas, solid_tex, sid, iv[3, mirror_k], -(oz + slope * t_mirror),
+                    t_mirror * secant * pixel_angle, iv[4, mirror_k],
+                )  # fmt: skip
+            key += 1 + sid
         if mirrored < 0.0:
             mirrored = _shade_sample(
                 atlas,

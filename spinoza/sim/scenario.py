@@ -12,6 +12,20 @@ Decisions beyond DESIGN 4, written down here:
   ``blank`` surfaces can differ; ``scale`` is the side of the texture's tile in metres (each texture
   has a natural default).
 * ``ceiling`` (height, texture) and ``rig`` (the camera rig, :class:`RigSpec`) are optional sections.
+* ``sensors`` (optional) holds the range sensors' parameters, used when the robot carries them
+  (``--sensor laser`` or ``sonar``): ``laser`` (:class:`LaserSpec`: ``fov_deg`` 180, ``step_deg``
+  0.5, ``max_range`` 8 m, ``range_sigma`` 0.01 m, ``mount_height`` 0.30 m, ``forward_offset``
+  0.10 m) and ``sonar`` (:class:`SonarSpec`: ``count`` 16, ``beam_width_deg`` 25, ``min_range``
+  0.15 m, ``max_range`` 10 m, ``range_noise`` 0.01 of the range, ``mount_height`` 0.30 m,
+  ``ring_radius`` 0.20 m, ``critical_angle_deg`` 30, ``echo_threshold`` 0.10, ``range_gate``
+  0.05 m, ``sub_rays`` 25, ``bounces`` 1); what each means is :mod:`spinoza.sim.sensors`'.
+* A fourth obstacle type, ``table`` (:class:`TableSpec`): ``{"type": "table", "center": [x, y],
+  "size": [width, depth], "angle": 0.0, "height": 0.72, "top_thickness": 0.04, "leg_size": 0.05,
+  "texture": "wood"}``, a top of ``size`` whose upper surface is ``height`` m high, on four square
+  legs at its corners. Refused: a ``top_thickness`` not less than ``height``, a ``leg_size`` not less
+  than half the top's smaller side (the legs would meet), sides beyond :data:`MAX_OBSTACLE_SIDE`. It
+  is one obstacle (one id; it moves, turns and is deleted whole); its footprint is its top's, for
+  the physics, the truth raster and placement checks alike.
 * ``movers[].loop``: true walks the waypoints as a closed loop, false walks back and forth.
   ``movers[].start_after`` (s, default 0) keeps the mover standing at ``path[0]`` before it sets off;
   ``movers[].pauses`` (``[{"at": i, "duration": s}]``, one per waypoint at most) makes it stand
@@ -301,6 +315,61 @@ class RigSpec(_Model):
     rig_seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 1
 
 
+class LaserSpec(_Model):
+    """``sensors.laser``: a planar laser scanner (:class:`spinoza.sim.sensors.LaserConfig`); degrees
+    for the angles, metres for the rest."""
+
+    fov_deg: Annotated[float, Field(gt=0, le=360, allow_inf_nan=False)] = 180.0
+    step_deg: Annotated[float, Field(gt=0, le=45, allow_inf_nan=False)] = 0.5
+    max_range: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = 8.0
+    range_sigma: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.01
+    mount_height: Annotated[float, Field(ge=0, le=MAX_HEIGHT, allow_inf_nan=False)] = 0.30
+    forward_offset: Annotated[float, Field(ge=-1, le=1, allow_inf_nan=False)] = 0.10
+
+    @model_validator(mode="after")
+    def _whole_steps(self) -> LaserSpec:
+        beams = self.fov_deg / self.step_deg
+        if abs(beams - round(beams)) > 1e-9:
+            raise ValueError(
+                f"step_deg: {self.step_deg:g} does not divide fov_deg {self.fov_deg:g} into whole steps"
+            )
+        return self
+
+
+class SonarSpec(_Model):
+    """``sensors.sonar``: a ring of sonar transducers (:class:`spinoza.sim.sensors.SonarConfig`);
+    degrees for the angles, metres for the lengths, ``range_noise`` a fraction of the range."""
+
+    count: Annotated[int, Field(ge=1, le=64)] = 16
+    beam_width_deg: Annotated[float, Field(gt=0, le=90, allow_inf_nan=False)] = 25.0
+    min_range: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.15
+    max_range: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = 10.0
+    range_noise: Annotated[float, Field(ge=0, le=0.5, allow_inf_nan=False)] = 0.01
+    mount_height: Annotated[float, Field(ge=0, le=MAX_HEIGHT, allow_inf_nan=False)] = 0.30
+    ring_radius: Annotated[float, Field(ge=0, le=2, allow_inf_nan=False)] = 0.20
+    critical_angle_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False)] = 30.0
+    echo_threshold: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.10
+    range_gate: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.05
+    sub_rays: Annotated[int, Field(ge=1, le=201)] = 25
+    bounces: Annotated[int, Field(ge=0, le=1)] = 1
+
+    @model_validator(mode="after")
+    def _consistent(self) -> SonarSpec:
+        if not self.min_range < self.max_range:
+            raise ValueError(f"min_range: {self.min_range:g} m must be under max_range {self.max_range:g} m")
+        if self.sub_rays % 2 == 0:
+            raise ValueError(f"sub_rays: must be odd (one ray on the axis), not {self.sub_rays}")
+        return self
+
+
+class SensorsSpec(_Model):
+    """``sensors``: the range sensors' parameters (each section optional, its defaults the real
+    sensor's)."""
+
+    laser: LaserSpec = LaserSpec()
+    sonar: SonarSpec = SonarSpec()
+
+
 class WallSpec(_Textured):
     points: Annotated[list[Point2], Field(min_length=2)]
     thickness: Side = 0.1
@@ -347,7 +416,38 @@ class PolygonSpec(_Textured):
         return points
 
 
-ObstacleSpec = Annotated[BoxSpec | CircleSpec | PolygonSpec, Field(discriminator="type")]
+class TableSpec(_Textured):
+    """A table: a top of ``size`` (width along its own x, depth along its y, m) centred on ``center``
+    and turned by ``angle`` (rad, as a box), its upper surface ``height`` m above the floor and
+    ``top_thickness`` m thick, on four square legs of side ``leg_size`` m standing at the top's
+    corners (their outer faces flush with the top's edges) from the floor to the top's underside.
+    One texture covers legs and top. :mod:`spinoza.sim.world` builds its solids and its collision
+    shape (the whole footprint)."""
+
+    type: Literal["table"]
+    center: Point2
+    size: tuple[Side, Side]
+    angle: Finite = 0.0
+    height: Height = 0.72
+    top_thickness: Annotated[float, Field(gt=0, le=MAX_HEIGHT, allow_inf_nan=False)] = 0.04
+    leg_size: Side = 0.05
+
+    @model_validator(mode="after")
+    def _legs_fit(self) -> TableSpec:
+        if self.top_thickness >= self.height:
+            raise ValueError(
+                f"top_thickness: {self.top_thickness:g} m leaves no legs under a top {self.height:g} m "
+                "high (it must be less than height)"
+            )
+        if self.leg_size >= min(self.size) / 2:
+            raise ValueError(
+                f"leg_size: legs of {self.leg_size:g} m at the corners of a {self.size[0]:g} x "
+                f"{self.size[1]:g} m top would meet (it must be less than half the top's smaller side)"
+            )
+        return self
+
+
+ObstacleSpec = Annotated[BoxSpec | CircleSpec | PolygonSpec | TableSpec, Field(discriminator="type")]
 
 
 class MoverCircle(_Textured):
@@ -387,15 +487,15 @@ class MoverSpec(_Model):
         return self.start_after > 0 or bool(self.pauses)
 
 
-def obstacle_polygon(obstacle: BoxSpec | PolygonSpec) -> np.ndarray:
-    """The obstacle's outline, counter-clockwise: float64[N, 2] (m)."""
-    if isinstance(obstacle, BoxSpec):
+def obstacle_polygon(obstacle: BoxSpec | PolygonSpec | TableSpec) -> np.ndarray:
+    """The obstacle's outline, counter-clockwise: float64[N, 2] (m); a table's is its top's footprint."""
+    if isinstance(obstacle, BoxSpec | TableSpec):
         return geometry.box_corners(obstacle.center, obstacle.size, obstacle.angle)
     return geometry.counter_clockwise(np.asarray(obstacle.points, dtype=float))
 
 
-def obstacle_center(obstacle: BoxSpec | CircleSpec | PolygonSpec) -> tuple[float, float]:
-    """The reference point an edit moves: a box's or circle's centre, a polygon's vertex mean."""
+def obstacle_center(obstacle: ObstacleSpec) -> tuple[float, float]:
+    """The reference point an edit moves: a box's, table's or circle's centre, a polygon's vertex mean."""
     if isinstance(obstacle, PolygonSpec):
         c = np.asarray(obstacle.points, dtype=float).mean(axis=0)
         return float(c[0]), float(c[1])
@@ -403,8 +503,9 @@ def obstacle_center(obstacle: BoxSpec | CircleSpec | PolygonSpec) -> tuple[float
 
 
 def moved_obstacle(spec: ObstacleSpec, center: tuple[float, float], angle: float | None) -> ObstacleSpec:
-    """The obstacle moved to ``center`` (its :func:`obstacle_center`); a box turned to ``angle``, a
-    polygon turned by it about its vertex mean, a circle unturned; None keeps the orientation."""
+    """The obstacle moved to ``center`` (its :func:`obstacle_center`); a box or table turned to
+    ``angle``, a polygon turned by it about its vertex mean, a circle unturned; None keeps the
+    orientation."""
     if isinstance(spec, PolygonSpec):
         points = np.asarray(spec.points, dtype=float)
         old = points.mean(axis=0)
@@ -415,15 +516,13 @@ def moved_obstacle(spec: ObstacleSpec, center: tuple[float, float], angle: float
         moved = local + np.asarray(center)
         return spec.model_copy(update={"points": [(float(x), float(y)) for x, y in moved]})
     update: dict[str, object] = {"center": (float(center[0]), float(center[1]))}
-    if angle is not None and isinstance(spec, BoxSpec):
+    if angle is not None and isinstance(spec, BoxSpec | TableSpec):
         update["angle"] = float(angle)
     return spec.model_copy(update=update)
 
 
-def overlaps_disc(
-    obstacle: BoxSpec | CircleSpec | PolygonSpec, center: tuple[float, float], radius: float
-) -> bool:
-    """True when the obstacle and a disc share area."""
+def overlaps_disc(obstacle: ObstacleSpec, center: tuple[float, float], radius: float) -> bool:
+    """True when the obstacle and a disc share area (a table: its footprint and the disc)."""
     if isinstance(obstacle, CircleSpec):
         return math.dist(obstacle.center, center) < obstacle.radius + radius
     return geometry.circle_overlaps_polygon(center, radius, obstacle_polygon(obstacle))
@@ -436,8 +535,8 @@ ObstacleIndex = Annotated[int, Field(ge=0, lt=MAX_OBSTACLES)]
 
 class MoveEvent(_Model):
     """At ``time`` s, ``obstacles[obstacle]`` moves to ``center``; ``angle`` as ``PATCH
-    /api/obstacles/{id}``: a box turns to it, a polygon is turned by it about its vertex mean, a circle
-    ignores it; None keeps the orientation."""
+    /api/obstacles/{id}``: a box or table turns to it, a polygon is turned by it about its vertex
+    mean, a circle ignores it; None keeps the orientation."""
 
     time: EventTime
     action: Literal["move"]
@@ -494,6 +593,7 @@ class Scenario(_Model):
     floor: FloorSpec = FloorSpec()
     ceiling: CeilingSpec = CeilingSpec()
     rig: RigSpec = RigSpec()
+    sensors: SensorsSpec = SensorsSpec()
     walls: Annotated[list[WallSpec], Field(max_length=MAX_WALL_SEGMENTS)] = []
     obstacles: Annotated[list[ObstacleSpec], Field(max_length=MAX_OBSTACLES)] = []
     movers: Annotated[list[MoverSpec], Field(max_length=MAX_MOVERS)] = []

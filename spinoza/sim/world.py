@@ -30,6 +30,15 @@ Decisions written down here:
   :class:`UnknownObstacleError`. Callers apply edits between steps (the server's runner owns the order).
 * The ground-truth raster marks a cell blocked when an obstacle shares area with it (touching an edge
   within 1e-9 m does not count).
+* A table (:class:`~spinoza.sim.scenario.TableSpec`) is one obstacle with one id, but five solids
+  for the renderer and the sensors (:func:`table_solids`): four legs from the floor to the top's
+  underside, square and flush with the top's corners (no inset), and the top, a slab from
+  ``height - top_thickness`` to ``height`` (:attr:`Solid.base` > 0). The robot's body is taller
+  than a table (its cameras are 0.80 m up), so it cannot drive under one: the physics holds the
+  top's whole footprint as one box, and so do the truth raster (the legs lie within the top, so the
+  five solids cover the footprint exactly), :meth:`World.clearance`, the placement checks, and
+  :meth:`World.ray_distances`, the ideal reference sensor, which reports the footprint's edge as
+  the truth a perfect planar sensor should map (the top is an obstacle to this robot at any height).
 """
 
 from __future__ import annotations
@@ -53,6 +62,7 @@ from spinoza.sim.scenario import (
     MoverSpec,
     ObstacleSpec,
     Scenario,
+    TableSpec,
     TextureSpec,
     moved_obstacle,
     obstacle_center,
@@ -95,7 +105,7 @@ class Solid:
 
     ``outline`` (float64[N, 2], m, counter-clockwise) for polygons, or ``center`` and ``radius`` for
     circles. ``kind`` is ``"wall"``, ``"obstacle"`` or ``"mover"``; ``key`` is the obstacle id, the wall
-    index or the mover index.
+    index or the mover index. The body fills heights ``base`` to ``height`` (m above the floor).
     """
 
     kind: str
@@ -105,6 +115,7 @@ class Solid:
     outline: np.ndarray | None = None
     center: tuple[float, float] = (0.0, 0.0)
     radius: float = 0.0
+    base: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -434,7 +445,8 @@ class World:
     def move_obstacle(
         self, obstacle_id: int, center: tuple[float, float], angle: float | None = None
     ) -> ObstacleSpec:
-        """Move (and for boxes and polygons, rotate to ``angle``) an obstacle; returns its new spec."""
+        """Move (and for boxes and tables, turn to ``angle``; polygons, turn by it) an obstacle, whole;
+        returns its new spec."""
         if obstacle_id not in self._obstacles:
             raise UnknownObstacleError(obstacle_id)
         if not all(math.isfinite(v) for v in (*center, 0.0 if angle is None else angle)):
@@ -506,7 +518,10 @@ class World:
     # -- queries -----------------------------------------------------------------------------------
     def ray_distances(self, origin: tuple[float, float], angles: np.ndarray, max_range: float) -> np.ndarray:
         """Distance (m) from ``origin`` along each world-frame heading to the first wall, obstacle or
-        mover, ignoring the robot; ``inf`` where nothing lies within ``max_range``. float64[len(angles)]."""
+        mover, ignoring the robot; ``inf`` where nothing lies within ``max_range``. float64[len(angles)].
+
+        The truth reference: it sees every obstacle's footprint at every height (a table's whole top,
+        not the legs a laser's plane would cross), as the physics holds it."""
         out = np.full(len(angles), np.inf)
         ox, oy = origin
         for i, a in enumerate(np.asarray(angles, dtype=float)):
@@ -535,10 +550,13 @@ class World:
         return best
 
     def solids(self) -> list[Solid]:
-        """Walls and obstacles as plain solids (movers excluded)."""
+        """Walls and obstacles as plain solids (movers excluded); a table gives five
+        (:func:`table_solids`)."""
         solids = list(self._wall_solids)
         for obstacle_id, spec in self._obstacles.items():
-            if isinstance(spec, CircleSpec):
+            if isinstance(spec, TableSpec):
+                solids.extend(table_solids(obstacle_id, spec))
+            elif isinstance(spec, CircleSpec):
                 solids.append(
                     Solid(
                         "obstacle",
@@ -596,6 +614,25 @@ class World:
             raise ValueError("resolution must be a positive number of metres")
         solids = self.solids() + (self.mover_solids() if include_movers else [])
         return rasterize(solids, self.size, resolution)
+
+
+def table_solids(obstacle_id: int, spec: TableSpec) -> list[Solid]:
+    """A table's solids, all of kind ``"obstacle"`` and key ``obstacle_id``, with its texture: its four
+    legs (square outlines of side ``leg_size`` in the top's corners, their outer faces flush with the
+    top's edges, from the floor to ``height - top_thickness``), then its top (the footprint's outline,
+    from ``height - top_thickness`` to ``height``)."""
+    width, depth = spec.size
+    underside = spec.height - spec.top_thickness
+    c, s = math.cos(spec.angle), math.sin(spec.angle)
+    dx, dy = (width - spec.leg_size) / 2, (depth - spec.leg_size) / 2
+    solids = []
+    for u, v in ((-dx, -dy), (dx, -dy), (dx, dy), (-dx, dy)):
+        centre = (spec.center[0] + c * u - s * v, spec.center[1] + s * u + c * v)
+        outline = geometry.box_corners(centre, (spec.leg_size, spec.leg_size), spec.angle)
+        solids.append(Solid("obstacle", obstacle_id, underside, spec.texture, outline=outline))
+    top = obstacle_polygon(spec)
+    solids.append(Solid("obstacle", obstacle_id, spec.height, spec.texture, outline=top, base=underside))
+    return solids
 
 
 def rasterize(solids: Sequence[Solid], size: tuple[float, float], resolution: float) -> np.ndarray:
