@@ -304,7 +304,53 @@ def findings(results: Results) -> list[str]:
         )
     else:
         out.append("No world of this sweep has thin obstacles (solids under 0.1 m across).")
+    out.extend(_weak_spot_findings(results))
     return out
+
+
+WEAK_SPOTS = tuple(m for m in METRICS if m.column.endswith("_blocked"))
+"""The hard things each sensor may miss: thin obstacles, table tops, blank and textured faces."""
+
+
+def _weak_spot_findings(results: Results) -> list[str]:
+    """Per hard thing (:data:`WEAK_SPOTS`) the worlds have, the sensor that holds least of it."""
+    out = []
+    for metric in WEAK_SPOTS:
+        ranked = [(v, s) for v, s in _ranked(results, metric) if s.n]
+        if len(ranked) < 2:
+            continue
+        (best, best_stat), (worst, worst_stat) = ranked[0], ranked[-1]
+        out.append(
+            f"{metric.label[:1].upper()}{metric.label[1:]} ({metric.unit}, over the worlds that have them): "
+            f"{worst} holds least, {worst_stat.text(3)}, against {best}'s {best_stat.text(3)}."
+        )
+    return out
+
+
+def weak_spots_figure(results: Results) -> Figure:
+    """One group per hard thing (:data:`WEAK_SPOTS`), a bar per variant: the share its maps hold,
+    mean over the runs on worlds that have the thing, with its 95 % interval."""
+    fig = _figure(11, 3.6)
+    ax = fig.subplots()
+    colours = _colours(len(results.variants))
+    width = 0.8 / max(len(results.variants), 1)
+    x = np.arange(len(WEAK_SPOTS))
+    for i, v in enumerate(results.variants):
+        stats = [results.stat(m.column, of=v) for m in WEAK_SPOTS]
+        means = np.array([st.mean if st.n else 0.0 for st in stats])
+        halves = np.array([st.half if st.n > 1 else 0.0 for st in stats])
+        low, high = np.minimum(halves, means), np.minimum(halves, 1.0 - means)
+        pos = x - 0.4 + width * (i + 0.5)
+        ax.bar(pos, means, width, yerr=[low, high], color=colours[i], label=v, capsize=3)
+        for p, st in zip(pos, stats, strict=True):
+            if st.n == 0:
+                ax.text(p, 0, "n/a", ha="center", va="bottom", fontsize=7, rotation=90)
+    ax.set_xticks(x, [m.label for m in WEAK_SPOTS])
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("share held blocked in the final map")
+    ax.set_xlabel("what the world holds")
+    ax.legend(fontsize=8, title="variant", ncols=min(len(results.variants), 5))
+    return fig
 
 
 def _trinocular_findings(results: Results) -> list[str]:
@@ -1067,6 +1113,21 @@ def sweep_section(results: Results, step: float) -> str:
                         "finished)."
                     ),
                     png_data(comparison_figure(results)),
+                )
+            )
+        )
+        parts.append(
+            _figure_html(
+                Drawn(
+                    "weak-spots",
+                    "What each sensor holds of the hard things",
+                    (
+                        "Thin obstacles: the share of solids under 0.1 m across blocked; table tops, blank "
+                        "and textured faces: the share of their face cells (those touching reachable free "
+                        "space) blocked. Mean over the runs on the worlds that have each, with its 95 % "
+                        "interval; n/a: no world of the sweep has it."
+                    ),
+                    png_data(weak_spots_figure(results)),
                 )
             )
         )

@@ -18,7 +18,7 @@ from scipy import stats
 from spinoza import report, sweep
 from spinoza.cli import EXIT_BAD_INPUT, EXIT_OK, main
 
-SWEEP_FIGURES = 3  # the comparison, the explored fraction over time, trinocular minus binocular
+SWEEP_FIGURES = 4  # the comparison, the weak spots, the explored fraction over time, trinocular - binocular
 RUN_FIGURES = 10  # the paper's Figures 3 to 12
 
 
@@ -94,6 +94,16 @@ def test_the_text_states_what_the_table_says(page: str) -> None:
         assert said in text
     assert "No run finished within its 12 s" in text
     assert "Thin obstacles (solids under 0.1 m across) stand in clutter" in text
+    # the weak spots: per hard thing, the sensor whose maps hold least of it, with its mean
+    thin = frame.groupby("sensor").thin_obstacles_blocked.mean()
+    if thin.min() < thin.max():
+        said = "Thin obstacles blocked (share of solids &lt; 0.1 m, over the worlds that have them): "
+        assert f"{said}{thin.idxmin()} holds least, {thin.min():.3f}" in text
+    textured = frame.groupby("sensor").textured_faces_blocked.mean()
+    assert textured.notna().all()  # every world has textured faces
+    if textured.min() < textured.max():
+        assert f"{textured.idxmin()} holds least, {textured.min():.3f}" in text
+    assert 'id="weak-spots"' in page
 
 
 def test_a_run_writes_the_figure_data_the_report_reads() -> None:
