@@ -144,6 +144,22 @@ def test_metrics(client: TestClient) -> None:
     assert isinstance(metrics["false_free_cells"], int) and metrics["false_free_cells"] >= 0  # issue 17
 
 
+@pytest.mark.parametrize("sensor", ["laser", "sonar"])
+def test_the_service_senses_with_the_sensor_it_was_given(sensor: str) -> None:
+    with TestClient(create_app(speed=20, sensor=sensor)) as client:
+        start = sim_time(client)
+        while sim_time(client) < start + 1.5:  # past the first frames
+            time.sleep(0.05)
+        metrics = client.get("/api/metrics").json()
+        assert metrics["sensor"] == sensor and metrics["views"] == sensor
+        runner = runner_of(client)
+        assert runner.sim.config.carried == sensor
+        last = runner.agent.last if runner.agent is not None else None
+        assert last is not None and last.stereo is None  # a scan, not images, was perceived
+    with pytest.raises(ValueError, match="sensor must be one of"):
+        create_app(speed=20, sensor="radar")
+
+
 def test_stream_sends_states_with_increasing_time(client: TestClient) -> None:
     with client.websocket_connect("/api/stream") as ws:
         first = ws.receive_json()
