@@ -11,8 +11,9 @@ script, style sheet or font is fetched, so the page reads the same offline.
   and its 95 % interval over seeds (Student's t with n - 1 degrees of freedom: ``mean +- t * s /
   sqrt(n)``; no interval from a single run) of the metrics :data:`METRICS`: map accuracy, false free
   cells, the explored fraction at the end, time and distance to explore (over the runs that
-  finished: how many did is said beside it), collisions and the share of thin obstacles blocked
-  (:func:`spinoza.metrics.thin_obstacles`; worlds without any have none);
+  finished, with at least :data:`FINISHED_EXPLORED` explored: how many did is said beside it),
+  collisions, the share of thin obstacles blocked (:func:`spinoza.metrics.thin_obstacles`; worlds
+  without any have none) and the faces held by kind (:func:`spinoza.metrics.faces_blocked`);
 * the explored fraction over time per variant and world: the mean with its 95 % band, each run's
   series held at its last value after the run ended;
 * trinocular (``stereo``) against ``binocular`` on every world both ran: the paired difference per
@@ -179,6 +180,23 @@ def variant(row: Mapping[str, Any]) -> str:
     return str(row["sensor"]) + " " + ", ".join(f"{k}={v}" for k, v in sorted(params.items()))
 
 
+FINISHED_EXPLORED = 0.9
+"""An exploration counts as finished only when it ended done with at least this share explored: a
+robot whose own map walls it in (a sonar's arcs across a corridor) ends "explored" having seen 4 %."""
+
+
+def finished_fairly(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of ``row`` whose time and distance to explore are None unless the run finished
+    (:data:`FINISHED_EXPLORED`; a goal task finishes when it reaches the goal)."""
+    out = dict(row)
+    explored = out.get("explored_fraction")
+    enough = explored is not None and _finite(explored) and float(explored) >= FINISHED_EXPLORED
+    walled_in = out.get("task") != "goal" and not enough
+    if walled_in:
+        out["completion_time"] = out["completion_distance"] = None
+    return out
+
+
 @dataclass
 class Results:
     """A sweep's rows split for the report: ``ok`` (no error) and ``failed``; the worlds and the
@@ -191,7 +209,7 @@ class Results:
 
     @classmethod
     def of(cls, rows: Sequence[Mapping[str, Any]]) -> Results:
-        ok = [dict(r) for r in rows if r.get("error") is None]
+        ok = [finished_fairly(r) for r in rows if r.get("error") is None]
         failed = [dict(r) for r in rows if r.get("error") is not None]
         worlds = list(dict.fromkeys(str(r["scenario"]) for r in rows))
         variants = list(dict.fromkeys(variant(r) for r in rows))
@@ -349,7 +367,7 @@ def weak_spots_figure(results: Results) -> Figure:
     ax.set_ylim(0, 1)
     ax.set_ylabel("share held blocked in the final map")
     ax.set_xlabel("what the world holds")
-    ax.legend(fontsize=8, title="variant", ncols=min(len(results.variants), 5))
+    fig.legend(fontsize=8, title="variant", loc="outside right upper")  # beside the bars, never over them
     return fig
 
 
@@ -496,11 +514,11 @@ def comparison_figure(results: Results) -> Figure:
             ax.set_ylim(0, 1)  # nothing above 0 to show: a readable axis
         ax.set_title(_metric_label(metric, results))
         ax.set_ylabel(metric.unit)
-        ax.set_xticks(x, results.worlds)
+        ax.set_xticks(x, results.worlds, rotation=20, ha="right")  # long world names side by side
         ax.set_xlabel("world")
     for ax in axes[len(METRICS) :]:
         ax.set_axis_off()
-    axes[0].legend(fontsize=8, title="variant")
+    fig.legend(*axes[0].get_legend_handles_labels(), fontsize=8, title="variant", loc="outside right upper")
     return fig
 
 
@@ -590,7 +608,7 @@ def trinocular_figure(results: Results) -> Figure:
         ax.axhline(0.0, color="black", linewidth=0.8)
         ax.set_title(f"{_metric_label(metric, results)}: trinocular - binocular")
         ax.set_ylabel(f"difference ({metric.short.strip() or 'share'})")
-        ax.set_xticks(x, results.worlds)
+        ax.set_xticks(x, results.worlds, rotation=20, ha="right")  # long world names side by side
         ax.set_xlabel("world")
     for ax in axes[len(METRICS) :]:
         ax.set_axis_off()
@@ -1088,7 +1106,7 @@ def sweep_section(results: Results, step: float) -> str:
     parts.append(
         '<p class="meta">Mean ± the half-width of its 95 % interval (Student\'s t over the runs; '
         "worlds pooled, so the interval holds the worlds' spread too). Time and distance to explore "
-        "are over the runs that finished.</p>"
+        "are over the runs that finished (done, with at least 90 % explored).</p>"
     )
     if results.ok:
         parts.append('<h2 id="per-world">Per world and variant, over seeds</h2>')
