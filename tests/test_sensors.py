@@ -15,7 +15,9 @@ import pytest
 
 from spinoza.agent import Agent, Observation
 from spinoza.geometry import Pose2, wall_rectangles
-from spinoza.perception.frames import RangeScan
+from spinoza.mapping import grid
+from spinoza.perception.frames import RangeScan, planar_from_scan
+from spinoza.perception.stereo import RigGeometry
 from spinoza.sim import sensors
 from spinoza.sim.scenario import (
     CeilingSpec,
@@ -115,6 +117,33 @@ def test_the_laser_sees_a_thin_pole_and_a_walker() -> None:
 def test_the_laser_sees_nothing_beyond_its_reach() -> None:
     assert np.isnan(laser(world(box(8.2, 9.0, -1.0, 1.0)))).all()
     assert laser(world(box(8.0, 9.0, -1.0, 1.0)))[180] == 8.0  # 7.9 m from the scanner
+
+
+# a beam that met nothing keeps its bearing, or the grid has nothing to clear along: the corridor
+# ahead, when it runs on beyond the laser's 8 m, never cleared (corridor_loop stalled at 0.40)
+def test_a_laser_beam_that_meets_nothing_keeps_its_bearing_and_clears_the_grid_along_it() -> None:
+    scan = sensors.laser_scan(world(box(2.0, 2.5, -1.0, 1.0)), ORIGIN, EXACT_LASER, np.random.default_rng(0))
+    layout = EXACT_LASER.layout()
+    none = np.isnan(scan.range)
+    assert none.sum() == 361 - 111
+    # from the robot's centre, a beam's reach ends within atan(0.10 / 8) of the beam's own direction
+    np.testing.assert_allclose(scan.bearing[none], layout.bearing[none], rtol=0, atol=0.0125)
+    geometry = RigGeometry(fx=76.3, fy=76.3, cx=63.5, cy=59.5, baseline=0.1, camera_height=0.5)
+    planar = planar_from_scan(scan, geometry)
+    assert (planar.floor_seen[none] == 8.0).all()  # free space to the laser's reach
+    config = grid.GridConfig(floor_clears=True)  # the agent's grid rule (AgentConfig.grid)
+    empty = grid.OccupancyGrid.empty((10.0, 10.0), config)
+    pose = Pose2(5.0, 5.0, 0.0)
+    after = grid.update(
+        empty, pose, planar.bearing, planar.range_near, planar.range_far, planar.valid, config,
+        planar.floor_range, planar.floor_seen, planar.floor_bearing, planar.floor_edge,
+    )  # fmt: skip
+    classes = grid.classify(after.values, config)
+    for degrees in (-60.0, 45.0, 80.0):  # beams that miss the box: clear out to the 2 m mapping range
+        a = math.radians(degrees)
+        for r in (0.5, 1.0, 1.5, 1.9):
+            row, col = after.world_to_cell(pose.x + r * math.cos(a), pose.y + r * math.sin(a))
+            assert classes[row, col] == grid.CLEAR, (degrees, r)
 
 
 # -- the sonar -------------------------------------------------------------------------------------
@@ -288,3 +317,22 @@ def test_the_sonar_robot_maps_its_first_minute_of_lab_worse_without_touching_any
     assert summary["collisions"] == 0
     assert 0.75 < float(summary["map_accuracy"]) < 0.97  # type: ignore[arg-type]
     assert float(summary["explored_fraction"]) > 0.25  # type: ignore[arg-type]
+
+
+def test_the_laser_robot_gets_past_the_corridor_that_runs_on_beyond_its_reach(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # corridor_loop's corridors run 10 m and more: the beams along them meet nothing within 8 m.
+    # Without their bearings the robot stood at (3.22, 8.67) from 30 s on, turning to look at the
+    # unknown wedge ahead of it, and the run ended at 0.40 explored; with them it is 0.84 at 60 s
+    # (0.998 at 71.5 s)
+    from spinoza import cli
+
+    code = cli.main(
+        ["run", "--scenario", "corridor_loop", "--explore", "--sensor", "laser", "--seed", "1",
+         "--max-sim-time", "60", "--json", "--quiet"]
+    )  # fmt: skip
+    assert code == cli.EXIT_NOT_COMPLETED
+    summary: dict[str, object] = json.loads(capsys.readouterr().out)
+    assert summary["collisions"] == 0
+    assert float(summary["explored_fraction"]) > 0.6  # type: ignore[arg-type]

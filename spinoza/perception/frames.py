@@ -66,7 +66,9 @@ class RangeScan:
     ring's transducers sit on the body's edge; 0 for rays, which are taken from the centre).
     ``no_return_range`` (m): how far a reading of NaN is known free along its bearing (a laser's
     beam that met nothing within its reach); 0: a NaN tells nothing (a sonar's echo may have been
-    reflected away, the ideal sensor's reference behaviour).
+    reflected away, the ideal sensor's reference behaviour). With it > 0 such a reading needs its
+    bearing (finite, where the beam's reach ends): a NaN bearing leaves the beam nothing to clear
+    along, and :func:`planar_from_scan` drops it as a reading that saw nothing.
     """
 
     bearing: np.ndarray

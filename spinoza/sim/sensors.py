@@ -3,7 +3,7 @@
 Simulation side: both read the truth (a :class:`~spinoza.sim.world.WorldSnapshot`'s solids, walls,
 obstacles and walkers, each with its vertical extent ``[base, height]``) and hand the agent a
 :class:`~spinoza.perception.frames.RangeScan`, bearing and range from the robot's centre in its
-frame, NaN where a beam brought nothing back. Every random draw comes from the generator the
+frame, the range NaN where a beam brought nothing back. Every random draw comes from the generator the
 simulation passes in, so the same scenario and seed give the same scans.
 
 **Laser** (:class:`LaserConfig`, :func:`laser_scan`): a planar scanner like the SICK LMS-200: 361
@@ -12,8 +12,8 @@ beams over 180 degrees (0.5-degree steps, -90 to +90 degrees from forward) from 
 lies in the horizontal plane at ``mount_height`` (0.30 m): a beam sees the nearest solid whose
 ``[base, height]`` holds that height, so it misses a table's top (raised above the plane) and a box
 lower than the plane, and sees a thin pole exactly as anything else. A beam that meets nothing within
-reach is NaN, and the scan says that such a beam saw free space to its reach
-(``RangeScan.no_return_range``): a laser's beam goes out and comes back or meets nothing.
+reach has a NaN range but keeps its bearing, and the scan says that such a beam saw free space to
+its reach (``RangeScan.no_return_range``): a laser's beam goes out and comes back or meets nothing.
 
 **Sonar** (:class:`SonarConfig`, :func:`sonar_scan`): a ring of ``count`` (16) Polaroid-like
 transducers evenly spaced, the first facing forward, on a ring of ``ring_radius`` (0.20 m, the
@@ -402,7 +402,8 @@ def laser_scan(
     resolution: float = 0.05,
 ) -> RangeScan:
     """One scan of the laser at ``T_world_robot`` (module docstring): bearing and range from the
-    robot's centre (robot frame), NaN where a beam met nothing within ``max_range``; ``resolution``
+    robot's centre (robot frame), the range NaN where a beam met nothing within ``max_range`` (its
+    bearing kept: the direction to its reach's end, along which it saw free space); ``resolution``
     (m) the grid's cell, the far end of a reading's interval half of it beyond the range. Draws one
     normal variate per beam from ``rng``."""
     layout = config.layout()
@@ -414,8 +415,10 @@ def laser_scan(
     hits = cast(world, start, direction, config.mount_height, 0.0, max_t=config.max_range)
     noise = rng.standard_normal(len(heading)) * config.range_sigma
     seen = np.isfinite(hits.t)
-    measured = np.maximum(np.where(seen, hits.t, 0.0) + noise, 0.0)
-    bearing, distance = _to_robot(pose, start + measured[:, None] * direction, seen)
+    measured = np.maximum(np.where(seen, hits.t + noise, config.max_range), 0.0)
+    # every beam keeps its bearing: one that met nothing is free space along it to the reach's end
+    bearing, distance = _to_robot(pose, start + measured[:, None] * direction, np.ones_like(seen))
+    distance = np.where(seen, distance, np.nan)
     return RangeScan(bearing=bearing, range=distance, resolution=resolution, no_return_range=config.max_range)
 
 
