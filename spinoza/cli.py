@@ -38,12 +38,11 @@ from spinoza.mapping.localisation import LocalisationConfig
 from spinoza.navigation import planning
 from spinoza.perception import calibration, stereo
 from spinoza.perception.calibration import RigFileError
-from spinoza.perception.frames import Views
 from spinoza.sim import mapfiles
 from spinoza.sim.render import Renderer, RigConfig, make_raw_rig, make_rig
 from spinoza.sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 from spinoza.sim.world import World
-from spinoza.simulation import SENSORS, Carried, sensor_name, sensor_setup
+from spinoza.simulation import SENSORS
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_COMPLETED = 0, 1, 3
 MAX_DISPARITIES = 256  # `stereo --disparities`: the cost volume grows with it (StereoBM's practical top too)
@@ -319,8 +318,9 @@ def _write_run_outputs(out: Path, episode: Episode) -> list[str]:
     return written
 
 
-def _sensor(args: argparse.Namespace) -> tuple[Carried, Views]:
-    """``--sensor`` with its aliases ``--truth-sensor`` (ideal) and ``--views`` (the stereo views)."""
+def _sensor(args: argparse.Namespace) -> str:
+    """The ``--sensor`` name, from the flag or its aliases ``--truth-sensor`` (ideal) and ``--views``
+    (the stereo views)."""
     sensor = args.sensor
     if args.truth_sensor:
         if sensor not in (None, "ideal"):
@@ -331,7 +331,7 @@ def _sensor(args: argparse.Namespace) -> tuple[Carried, Views]:
         if sensor not in (None, implied):
             raise CliError(f"--views {args.views} is --sensor {implied}: it cannot go with --sensor {sensor}")
         sensor = implied
-    return sensor_setup("stereo" if sensor is None else sensor)
+    return "stereo" if sensor is None else str(sensor)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -343,7 +343,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     spec = RunSpec(
         scenario=args.scenario,
         seed=args.seed,
-        sensor=sensor_name(*_sensor(args)),
+        sensor=_sensor(args),
         task="explore" if goal is None else "goal",
         goal=None if goal is None else (goal[0], goal[1]),
         max_sim_time=DEFAULT_MAX_SIM_TIME if args.max_sim_time is None else args.max_sim_time,

@@ -49,6 +49,7 @@ from spinoza.geometry import Pose2, wrap_angles
 from spinoza.mapping import grid
 from spinoza.perception.stereo import RigGeometry
 from spinoza.sim.world import Solid, World, rasterize
+from spinoza.simulation import sensor_name
 
 if TYPE_CHECKING:
     from spinoza.simulation import Simulation
@@ -271,6 +272,13 @@ class ThinObstacles:
         }
 
 
+def held_blocked(classes: np.ndarray) -> np.ndarray:
+    """bool[R, C]: the cells a classified map (int8[R, C]) holds blocked with a cell's slack: called
+    blocked, or one of their 8 neighbours is (stereo places a surface to a cell)."""
+    called = (classes == grid.BLOCKED).astype(np.uint8)
+    return cv2.dilate(called, np.ones((3, 3), dtype=np.uint8)).astype(bool)
+
+
 def thin_obstacles(
     classes: np.ndarray, solids: tuple[Solid, ...] | list[Solid], size: tuple[float, float], resolution: float
 ) -> ThinObstacles:
@@ -282,8 +290,7 @@ def thin_obstacles(
     Thin: :func:`solid_width` under :data:`THIN_WIDTH`. A solid whose footprint shares area with no
     cell (too small for the raster's tolerance) counts by the cell holding its centre."""
     thin = [s for s in solids if s.kind == "obstacle" and solid_width(s) < THIN_WIDTH]
-    called = (classes == grid.BLOCKED).astype(np.uint8)
-    near_called = cv2.dilate(called, np.ones((3, 3), dtype=np.uint8)).astype(bool)
+    near_called = held_blocked(classes)
     blocked = 0
     for solid in thin:
         footprint = rasterize([solid], size, resolution)
@@ -327,8 +334,7 @@ def faces_blocked(
     the kind listed first in :data:`FACE_KINDS` (a leg under a table's top counts for the top).
     None for a kind the world has no face cell of. A face the robot never came near counts as not
     held: compare the shares between sensors on the same worlds and seeds."""
-    called = (classes == grid.BLOCKED).astype(np.uint8)
-    held = cv2.dilate(called, np.ones((3, 3), dtype=np.uint8)).astype(bool)
+    held = held_blocked(classes)
     touching = cv2.dilate(reachable.astype(np.uint8), np.ones((3, 3), dtype=np.uint8)).astype(bool)
     taken = np.zeros(classes.shape, dtype=bool)
     shares: dict[str, float | None] = {}
@@ -636,8 +642,6 @@ class Monitor:
         right = rightly_classed(classes, truth, near_blocked(truth, occupancy.resolution))
         state = agent.state()
         report = agent.exploration.report if agent.exploration is not None else None
-        from spinoza.simulation import sensor_name  # the simulation imports nothing of the metrics
-
         return {
             "scenario": scenario.name,
             "seed": sim.seed,

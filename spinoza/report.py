@@ -661,7 +661,8 @@ def write_figure_data(out: Path, episode: Episode) -> list[str]:
         arrays["progress_times"] = np.array([s.time for s in chosen])
         arrays["progress_explored"] = np.array([s.explored for s in chosen])
         for i, snap in enumerate(chosen, start=1):
-            imageio.write_png(out / f"progress_{i}.png", np.ascontiguousarray((255 - snap.values)[::-1]))
+            picture = grids.to_png(grids.OccupancyGrid(snap.values, agent.grid.resolution, agent.grid.origin))
+            imageio.write_png(out / f"progress_{i}.png", picture)
             written.append(f"progress_{i}.png")
     np.savez_compressed(out / FIGURE_DATA, **arrays)  # type: ignore[arg-type]
     geometry = sim.spec.rig.geometry
@@ -716,18 +717,12 @@ class Drawn:
     png: str
 
 
-def _map_axes(ax: Any, meta: Mapping[str, Any]) -> list[float]:
-    width, height = meta["size"]
+def _map_axes(ax: Any, meta: Mapping[str, Any]) -> None:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ox, oy = meta["origin"]
-    return [ox, ox + width, oy, oy + height]
 
 
 def _grid_image(ax: Any, values: np.ndarray, meta: Mapping[str, Any]) -> None:
-    rows, cols = values.shape
-    res = float(meta["resolution"])
-    ox, oy = meta["origin"]
     _map_axes(ax, meta)
     ax.imshow(
         255 - values,
@@ -735,7 +730,7 @@ def _grid_image(ax: Any, values: np.ndarray, meta: Mapping[str, Any]) -> None:
         vmin=0,
         vmax=255,
         origin="lower",
-        extent=(ox, ox + cols * res, oy, oy + rows * res),
+        extent=_extent(values.shape, meta),
         interpolation="nearest",
     )
 

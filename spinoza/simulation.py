@@ -166,17 +166,14 @@ def rig_geometry(rig: Rig) -> RigGeometry:
 def ideal_scan(world: World, rig: Rig, T_world_robot: Pose2, resolution: float) -> RangeScan:
     """The reference range sensor: the true nearest surface along each of the reference camera's
     columns, as bearing and range from the robot's centre (robot frame)."""
-    cam = rig.camera("ref")
+    layout = ideal_layout(rig)
     pose = T_world_robot
-    xn = (np.arange(cam.width) - cam.cx) / cam.fx
-    ox, oy = pose.apply(np.array(cam.position[:2]))
-    azimuth = pose.theta - np.arctan(xn)
-    distance = world.ray_distances((float(ox), float(oy)), azimuth, SCAN_MAX_RANGE)
+    ox, oy = pose.apply(layout.origin[0])
+    azimuth = pose.theta + layout.bearing
+    distance = world.ray_distances((float(ox), float(oy)), azimuth, layout.max_range)
     valid = np.isfinite(distance)
     hits = np.column_stack([ox + distance * np.cos(azimuth), oy + distance * np.sin(azimuth)])
-    local = pose.inverse().apply(np.where(valid[:, None], hits, 0.0))
-    rng = np.where(valid, np.hypot(local[:, 0], local[:, 1]), np.nan)
-    bearing = np.where(valid, np.arctan2(local[:, 1], local[:, 0]), np.nan)
+    bearing, rng = sensors.to_robot(pose, hits, valid)
     return RangeScan(bearing=bearing, range=rng, resolution=resolution)
 
 
@@ -328,11 +325,6 @@ class Simulation:
 
     def frames(self) -> int:
         return 0 if self.agent is None else self.agent.frames
-
-    @property
-    def scan_layout(self) -> sensors.BeamLayout | None:
-        """The carried range sensor's beams (robot frame), None for the cameras."""
-        return scan_layout(self.config.carried, self.scenario)
 
     # -- internals -----------------------------------------------------------------------------------
     def _require_world(self) -> World:

@@ -382,7 +382,7 @@ def _directions(heading: np.ndarray) -> np.ndarray:
     return np.column_stack([np.cos(heading), np.sin(heading)])
 
 
-def _to_robot(pose: Pose2, points: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def to_robot(pose: Pose2, points: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Bearing and range (float64[N], rad and m from the robot's centre) of world ``points``
     (float64[N, 2]); NaN where not ``valid``."""
     local = pose.inverse().apply(np.where(valid[:, None], points, 0.0))
@@ -417,7 +417,7 @@ def laser_scan(
     seen = np.isfinite(hits.t)
     measured = np.maximum(np.where(seen, hits.t + noise, config.max_range), 0.0)
     # every beam keeps its bearing: one that met nothing is free space along it to the reach's end
-    bearing, distance = _to_robot(pose, start + measured[:, None] * direction, np.ones_like(seen))
+    bearing, distance = to_robot(pose, start + measured[:, None] * direction, np.ones_like(seen))
     distance = np.where(seen, distance, np.nan)
     return RangeScan(bearing=bearing, range=distance, resolution=resolution, no_return_range=config.max_range)
 
