@@ -338,6 +338,12 @@ def _weak_spot_findings(results: Results) -> list[str]:
         if len(ranked) < 2:
             continue
         (best, best_stat), (worst, worst_stat) = ranked[0], ranked[-1]
+        if round(best_stat.mean, 3) == round(worst_stat.mean, 3):  # no variant holds less, as shown
+            out.append(
+                f"{metric.label[:1].upper()}{metric.label[1:]} ({metric.unit}, over the worlds that have "
+                f"them): every variant holds the same, {best_stat.text(3)}."
+            )
+            continue
         out.append(
             f"{metric.label[:1].upper()}{metric.label[1:]} ({metric.unit}, over the worlds that have them): "
             f"{worst} holds least, {worst_stat.text(3)}, against {best}'s {best_stat.text(3)}."

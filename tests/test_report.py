@@ -103,6 +103,10 @@ def test_the_text_states_what_the_table_says(page: str) -> None:
     assert textured.notna().all()  # every world has textured faces
     if textured.min() < textured.max():
         assert f"{textured.idxmin()} holds least, {textured.min():.3f}" in text
+    blank = frame.groupby("sensor").blank_faces_blocked.mean()
+    if blank.round(3).nunique() == 1:  # a tie names no variant as holding least
+        assert f"Blank faces held (share of face cells blocked, over the worlds that have them): every " \
+            f"variant holds the same, {blank.iloc[0]:.3f}" in text  # fmt: skip
     assert 'id="weak-spots"' in page
 
 
