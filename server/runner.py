@@ -677,8 +677,10 @@ def field_figure(name: str, data: Published) -> tuple[np.ndarray, figures.Colour
     """What the figure of ``depth``, ``distance`` or ``cost`` shows: the values (row 0 at the top),
     their colour scale (quantity, unit, range, what black means) and a note.
 
-    Depth runs from 0 to :data:`DEPTH_RANGE` m, nearer lighter; distance from 0 to its largest value;
-    the cost is the planner's or the explorer's wave (weighted m). With no plan the cost figure shows
+    Depth runs from 0 to :data:`DEPTH_RANGE` m, nearer lighter; distance from 0 to its largest value
+    (the costmap's clearance reach, 2 m, where nothing is nearer); the cost is the planner's wave to
+    the goal, or the explorer's search from the robot out to the nearest unknown cell (weighted m;
+    black beyond: not searched). With no plan the cost figure shows
     what a plan would pay per metre of travel in each cell, ``alpha(o)`` of the distance to
     obstacles, from 1 to ``alpha_max`` (black: impassable), titled "no plan".
     """
@@ -691,16 +693,27 @@ def field_figure(name: str, data: Published) -> tuple[np.ndarray, figures.Colour
         distance = distance_field(data)[::-1]
         finite = distance[np.isfinite(distance)]
         high = float(finite.max()) if finite.size else 1.0
-        scale = figures.ColourScale("distance to obstacles (m)", 0.0, high, none_label="no obstacle mapped")
+        reach = data.costmap.config.clearance_reach
+        title = (
+            "distance to obstacles (m)"
+            if math.isinf(reach)
+            else f"distance to obstacles within {reach:g} m (m)"
+        )
+        scale = figures.ColourScale(title, 0.0, high, none_label="no obstacle mapped")
         return distance, scale, None
     if name == "cost":
         if data.wave is not None:
             wave = data.wave[::-1]
             finite = wave[np.isfinite(wave)]
             high = float(finite.max()) if finite.size else 1.0
-            towards = "the goal" if data.wave_kind == "goal" else "unknown space"
-            title = f"cost to {towards} (weighted m)"
-            return wave, figures.ColourScale(title, 0.0, high, none_label="unreachable"), None
+            if data.wave_kind == "goal":
+                scale = figures.ColourScale(
+                    "cost to the goal (weighted m)", 0.0, high, none_label="unreachable"
+                )
+            else:
+                title = "cost from the robot to unknown space (weighted m)"
+                scale = figures.ColourScale(title, 0.0, high, none_label="not searched")
+            return wave, scale, None
         multiplier = data.costmap.multiplier[::-1]
         alpha_max = max(data.planner_config.alpha_max, 1.0)
         scale = figures.ColourScale("no plan: cost per metre (x)", 1.0, alpha_max, none_label="impassable")

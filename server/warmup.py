@@ -6,9 +6,9 @@ numba compiles a kernel at its first call and caches the result on disk (``cache
 source file; later processes load it in milliseconds. On a fresh clone nothing is cached, and the
 first start of the service compiled every kernel while its port stayed closed (about two minutes on
 2 cores). The warm-up runs what the service runs: the closed loop on ``lab`` exploring for a few
-stereo frames (render, stereo, planar map, grid update, distance transform, exploration wave, path
-descent), then planning to a goal. ``tests/test_warmup.py`` checks that the service's start and its
-first commands compile nothing after it.
+stereo frames (render, stereo, planar map, grid update, distance transform, the search for the
+nearest unknown cell), then planning to a goal. ``tests/test_warmup.py`` checks that the service's
+start and its first commands compile nothing after it.
 
 :func:`uncached_kernels` tells, without compiling, which kernels have no valid cache: ``spinoza
 serve`` uses it to say that a start will compile them.

@@ -270,6 +270,7 @@ class StageConfigs:
                 planner=planner,
                 short_term_keep=config.short_term_keep,
                 mark_predicted=config.plan_around_tracks,
+                clearance_reach=max(costmaps.CLEARANCE_REACH, planner.safe_distance),
             ),
             goto=dataclasses.replace(config.goto, body_radius=spec.radius),
         )
@@ -584,7 +585,9 @@ class Agent:
         )
         if tracker is not None:
             short_term = short_term.with_predicted(self._predicted_discs(pose, observation.time))
-        self.costmap = costmaps.build(self.grid, self.stages.grid, short_term, self.stages.costmap)
+        self.costmap = costmaps.build(
+            self.grid, self.stages.grid, short_term, self.stages.costmap, self.costmap
+        )
         self.frames += 1
 
     def _near_memory(

@@ -60,6 +60,7 @@ Task = Literal["explore", "goal"]
 TASKS: tuple[str, ...] = get_args(Task)
 DEFAULT_MAX_SIM_TIME = 1200.0  # s, as `spinoza run`
 SERIES_EVERY = 5.0  # s simulated between samples of explored_over_time
+MAX_SNAPSHOTS = 64  # grids an Episode keeps for the figures of exploration in progress, at most
 EXPLORED_MARK = 0.9  # explored_90_time: the first frame with this explored fraction
 # keys of a result that depend on the machine's speed, not on the spec (all else is deterministic)
 TIMING_KEYS = ("wall_time", "real_time_factor")
@@ -306,8 +307,10 @@ class Episode:
     """One run of a spec, stepped by :meth:`step` or :meth:`run` (module docstring).
 
     ``scenario`` the loaded scenario when the caller has it (else loaded from the spec);
-    ``keep_snapshots``: keep the grid at every sample of ``explored_over_time`` (:attr:`snapshots`),
-    for the figures of exploration in progress. Raises ScenarioError for a bad scenario, ParamError
+    ``keep_snapshots``: keep the grid at samples of ``explored_over_time`` (:attr:`snapshots`), for
+    the figures of exploration in progress: every sample, or every 2nd, 4th, ... once more than
+    :data:`MAX_SNAPSHOTS` would be kept, so that a long run in a large building holds a bounded
+    number of grids, evenly spread over its time. Raises ScenarioError for a bad scenario, ParamError
     for a bad parameter and GoalError for a goal outside the world, before any step.
     """
 
@@ -335,6 +338,7 @@ class Episode:
         self.trajectory: list[tuple[float, ...]] = []
         self.keep_snapshots = keep_snapshots
         self.snapshots: list[Snapshot] = []
+        self._snapshot_stride = 1  # samples of the series per snapshot kept
         self.series_t: list[float] = []
         self.series_explored: list[float] = []
         self.explored_90_time: float | None = None
@@ -405,9 +409,12 @@ class Episode:
             return
         self.series_t.append(round(now, 3))
         self.series_explored.append(round(self._explored, 4))
-        if self.keep_snapshots:
+        if self.keep_snapshots and (len(self.series_t) - 1) % self._snapshot_stride == 0:
             # the grid's values are read-only and replaced on every update: kept without a copy
             self.snapshots.append(Snapshot(now, self.agent.grid.values, self._explored))
+            if len(self.snapshots) > MAX_SNAPSHOTS:  # every other one goes: still evenly spread
+                self.snapshots = self.snapshots[::2]
+                self._snapshot_stride *= 2
 
     def result(self) -> dict[str, Any]:
         """The run's summary (:meth:`Monitor.summary <spinoza.metrics.Monitor.summary>`) and the

@@ -191,8 +191,8 @@ def test_bad_keep_time_is_refused() -> None:
 
 
 def test_the_loop_builds_one_costmap_per_frame(monkeypatch: pytest.MonkeyPatch) -> None:
-    calls = {"build": 0, "chamfer": 0}
-    build, chamfer = costmaps.build, costmaps.obstacle_distance
+    calls = {"build": 0, "chamfer": 0, "update": 0}
+    build, chamfer, update = costmaps.build, costmaps.obstacle_distance, costmaps.update_obstacle_distance
 
     def counted_build(*args: object, **kwargs: object) -> costmaps.Costmap:
         calls["build"] += 1
@@ -202,8 +202,13 @@ def test_the_loop_builds_one_costmap_per_frame(monkeypatch: pytest.MonkeyPatch) 
         calls["chamfer"] += 1
         return chamfer(*args, **kwargs)  # type: ignore[arg-type]
 
+    def counted_update(*args: object, **kwargs: object) -> tuple[np.ndarray, object]:
+        calls["update"] += 1
+        return update(*args, **kwargs)  # type: ignore[arg-type]
+
     monkeypatch.setattr(costmaps, "build", counted_build)
     monkeypatch.setattr(costmaps, "obstacle_distance", counted_chamfer)
+    monkeypatch.setattr(costmaps, "update_obstacle_distance", counted_update)
     import spinoza.navigation.planning as planning
 
     planned = {"n": 0}
@@ -213,10 +218,18 @@ def test_the_loop_builds_one_costmap_per_frame(monkeypatch: pytest.MonkeyPatch) 
     agent = sim.agent
     assert agent is not None
     agent.start_exploring()
+    clearances_equal = []
     for _ in range(100):
         sim.step()
-    # one at reset (the empty map) and one per frame (the first frame's at reset too), no more
-    assert agent.frames == 11
+        if agent.frames != len(clearances_equal) + 1:
+            continue
+        cm = agent.costmap  # each frame's, updated from the last: the whole grid's floats
+        full = chamfer(cm.blocked, cm.resolution, cm.config.clearance_reach)
+        clearances_equal.append(np.array_equal(cm.clearance, full))
+    # one at reset (the empty map) and one per frame (the first frame's at reset too), no more: the
+    # empty map's over the whole grid, every later one updated from the last frame's
     assert calls["build"] == agent.frames + 1
-    assert calls["chamfer"] == calls["build"]
+    assert calls["chamfer"] == 1 and calls["update"] == calls["build"] - 1
+    assert len(clearances_equal) >= 8 and all(clearances_equal)
+    assert agent.costmap.config.clearance_reach == costmaps.CLEARANCE_REACH
     assert planned["n"] == 0  # the planner and the explorer never recompute the distance field

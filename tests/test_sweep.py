@@ -5,6 +5,7 @@ the others complete, and bad input refused before anything runs; the run spec, i
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 from pathlib import Path
@@ -260,3 +261,19 @@ def test_a_run_episode_gives_the_summary_its_series_and_its_provenance() -> None
     assert series["explored"][-1] == pytest.approx(result["explored_fraction"], abs=1e-4)
     assert result["completion_time"] is None and result["completion_distance"] is None  # not done in 6 s
     assert result["status"] == "moving" and math.isclose(result["sim_time"], 6.0)
+
+
+def test_a_long_run_keeps_a_bounded_evenly_spread_set_of_grids(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(experiment, "MAX_SNAPSHOTS", 4)
+    # the sensor that renders nothing it needs (the reference range sensor) keeps the run short
+    spec = experiment.RunSpec("calibration", sensor="ideal", max_sim_time=60.0)
+    episode = experiment.Episode(spec, keep_snapshots=True)
+    episode.run()
+    times = [snap.time for snap in episode.snapshots]
+    samples = len(episode.series_t)
+    assert samples >= 9  # 60 s at one sample per 5 s: the set was thinned at least twice
+    assert 2 <= len(times) <= 4 and times[0] == episode.series_t[0]
+    steps = [b - a for a, b in itertools.pairwise(times)]
+    assert (
+        all(math.isclose(step, steps[0]) for step in steps) and steps[0] >= 4 * experiment.SERIES_EVERY - 1e-9
+    )

@@ -4,15 +4,19 @@ Tests never time things; this module does, for ``spinoza bench``. Each target re
 
 * ``plan``: the planner's stages at 1024x1024 beside scipy's Dijkstra and scikit-image's
   ``MCP_Geometric`` (see :mod:`spinoza.bench.plan`), and the grid's 128-column update.
-* ``loop``: exploring ``lab`` headless: frames per wall-second and the wall time.
+* ``loop``: exploring ``lab``, ``office`` and Willow Garage's floor headless (:data:`LOOP_WORLDS`):
+  wall ms per stereo frame (median, 95th percentile) and the real-time factor.
 * ``localise``: the localiser's milliseconds per stereo frame exploring ``lab`` with the realistic
   odometry, beside the rest of the agent's frame in the same run, and the grid's size.
 * ``serve``: a bounded load check of ``spinoza serve`` on loopback (50 clients polling the state at
   10 Hz for 20 s): p99 latency and the simulation's real-time factor.
 * ``stereo``: our matcher (trinocular and binocular, with validation) against ``cv2.StereoBM``
-  (blockSize 5, one pair, numDisparities rounded up to a multiple of 16) on the same rendered frame,
-  at 128x120 with 20 disparities and at 640x480 with 64; StereoBM once on one thread (the reference
-  conditions of DESIGN 7) and once with OpenCV's default threads. Then accuracy: density and
+  (blockSize 5, one pair) on the same rendered frame, at 128x120 with 20 disparities and at 640x480
+  with 64. Like with like: both sides on one thread, then both on the machine's threads (our SAD
+  row blocks and OpenCV's pool alike); StereoBM needs a multiple of 16 disparities, so against our
+  20 it runs its two nearest settings, 16 and 32, and each ratio's key names both sides' disparities
+  and threads. The matcher's compile time is apart from the timings: its first call in a fresh
+  process with an empty numba cache and with this machine's. Then accuracy: density and
   bad-pixel rate (|d - d_true| > 1 among valid pixels) on rendered frames of the shipped worlds
   against the renderer's truth, binocular and trinocular, and on Middlebury Tsukuba.
 
@@ -23,18 +27,23 @@ Tests never time things; this module does, for ``spinoza bench``. Each target re
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import functools
 import json
 import math
+import os
+import shutil
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import cv2
-import numba
 import numpy as np
 from tqdm import tqdm
 
@@ -43,7 +52,7 @@ from spinoza.conventions import VIEW_OFFSETS
 from spinoza.perception import calibration, stereo
 from spinoza.perception.frames import stereo_views
 from spinoza.sim.render import Renderer, RigConfig, RigFrame, make_rig
-from spinoza.sim.scenario import load_scenario, shipped_scenarios
+from spinoza.sim.scenario import Scenario, load_scenario, shipped_scenarios
 from spinoza.sim.world import World
 from spinoza.simulation import rig_geometry
 
@@ -113,35 +122,110 @@ TSUKUBA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "tsuk
 ACCURACY_POSES = 4  # rendered frames per world for the accuracy report
 
 
+def stereobm_disparities(disparities: int) -> list[int]:
+    """StereoBM's settings nearest ``disparities``: it needs a multiple of 16, so the one below (at
+    least 16) and the one above, or just ``disparities`` when it is one."""
+    below, above = max(16, 16 * (disparities // 16)), 16 * math.ceil(disparities / 16)
+    return sorted({below, above})
+
+
+@contextlib.contextmanager
+def threads_for_both(threads: int) -> Iterator[None]:
+    """Our matcher (its SAD row blocks and OpenCV's LoG) and OpenCV's StereoBM on ``threads``
+    threads each, restored on exit: a ratio compares like with like."""
+    sad, cv = stereo.SAD_THREADS, cv2.getNumThreads()
+    stereo.SAD_THREADS = threads
+    cv2.setNumThreads(threads)
+    try:
+        yield
+    finally:
+        stereo.SAD_THREADS = sad
+        cv2.setNumThreads(cv)
+
+
 def _stereo_speed(
     frame: RigFrame, geometry: stereo.RigGeometry, disparities: int, repeats: int
 ) -> dict[str, Any]:
+    """Our matcher against StereoBM on one frame, at 1 thread and at the machine's threads, ours
+    over our disparity range and StereoBM over its nearest settings; every ratio's key names both
+    sides' disparities and threads."""
     config = stereo.StereoConfig(disparities=disparities)
     ref, tri = stereo_views(frame.images, "trinocular", VIEW_OFFSETS)
     _, bino = stereo_views(frame.images, "binocular", VIEW_OFFSETS)
-    ours_tri = median_ms(lambda: stereo.match(ref, tri, config, geometry), repeats)
-    ours_bino = median_ms(lambda: stereo.match(ref, bino, config, geometry), repeats)
-    bm = cv2.StereoBM_create(  # type: ignore[attr-defined]
-        numDisparities=16 * math.ceil(disparities / 16), blockSize=5
-    )
     left, right = frame.images["left"], frame.images["ref"]
-    threads = cv2.getNumThreads()
-    cv2.setNumThreads(1)
-    try:
-        bm_one = median_ms(lambda: bm.compute(left, right), repeats)
-    finally:
-        cv2.setNumThreads(threads)
-    bm_default = median_ms(lambda: bm.compute(left, right), repeats)
+    peers = {d: cv2.StereoBM_create(numDisparities=d, blockSize=5) for d in stereobm_disparities(disparities)}  # type: ignore[attr-defined]
+    ms: dict[str, float] = {}
+    ratios: dict[str, float] = {}
+    for threads in sorted({1, stereo.SAD_THREADS}):
+        unit = "thread" if threads == 1 else "threads"
+        with threads_for_both(threads):
+            ours = {
+                "trinocular": median_ms(lambda: stereo.match(ref, tri, config, geometry), repeats),
+                "binocular": median_ms(lambda: stereo.match(ref, bino, config, geometry), repeats),
+            }
+            theirs = {
+                d: median_ms(functools.partial(bm.compute, left, right), repeats) for d, bm in peers.items()
+            }
+        for views, t in ours.items():
+            ms[f"{views}_{disparities}_disparities_{threads}_{unit}"] = round(t, 3)
+        for d, t in theirs.items():
+            ms[f"stereobm_{d}_disparities_{threads}_{unit}"] = round(t, 3)
+            for views, t_ours in ours.items():
+                key = f"{views}_{disparities}_disparities_over_stereobm_{d}_disparities_{threads}_{unit}"
+                ratios[key] = round(t_ours / t, 3)
     h, w = ref.shape
     return {
         "size": f"{w}x{h}x{disparities}",
-        "trinocular_ms": round(ours_tri, 3),
-        "binocular_ms": round(ours_bino, 3),
-        "stereobm_1_thread_ms": round(bm_one, 3),
-        "stereobm_default_threads_ms": round(bm_default, 3),
-        "trinocular_over_stereobm_1_thread": round(ours_tri / bm_one, 3),
-        "trinocular_over_stereobm_default": round(ours_tri / bm_default, 3),
+        "peer": f"cv2.StereoBM (OpenCV {cv2.__version__}, blockSize 5, one pair: left and reference)",
+        "ours": "spinoza.perception.stereo.match (LoG, 5x5 SAD, validation; trinocular: two pairs)",
+        "ms": ms,
+        "ratios": ratios,
     }
+
+
+COMPILE_PROBE = """
+import time
+import numpy as np
+t0 = time.perf_counter()
+from spinoza.perception import stereo
+t1 = time.perf_counter()
+rng = np.random.default_rng(0)
+ref = rng.integers(0, 255, (120, 128), dtype=np.uint8)
+views = [
+    stereo.View(np.roll(ref, -3, axis=1), (-1.0, 0.0)),
+    stereo.View(np.roll(ref, 3, axis=0), (0.0, -1.0)),
+]
+stereo.match(ref, views, stereo.StereoConfig())
+t2 = time.perf_counter()
+stereo.match(ref, views, stereo.StereoConfig())
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2)
+"""
+
+
+def stereo_compile_seconds() -> dict[str, float]:
+    """The matcher's first call in a fresh process with an empty numba cache (compiling every
+    kernel) and with the cache this machine already holds (loading them), apart from the timings."""
+    out: dict[str, float] = {}
+    root = str(Path(__file__).resolve().parents[2])
+    for name, cache in (("cold_cache", tempfile.mkdtemp(prefix="spinoza-numba-")), ("warm_cache", None)):
+        env = dict(os.environ, PYTHONPATH=root)
+        if cache is not None:
+            env["NUMBA_CACHE_DIR"] = cache
+        done = subprocess.run(
+            [sys.executable, "-c", COMPILE_PROBE],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=600,
+        )
+        _, first, second = (float(v) for v in done.stdout.split())
+        out[f"first_call_{name}_s"] = round(first, 3)
+        out[f"second_call_{name}_ms"] = round(1000 * second, 3)
+        if cache is not None:
+            shutil.rmtree(cache, ignore_errors=True)
+    return out
 
 
 def _render(scenario_name: str, config: RigConfig) -> tuple[RigFrame, stereo.RigGeometry]:
@@ -211,7 +295,7 @@ def bench_stereo(frames: int = 30) -> dict[str, Any]:
     return {
         "speed_128x120x20": _stereo_speed(*small, 20, frames),
         "speed_640x480x64": _stereo_speed(*large, 64, max(frames // 3, 3)),
-        "numba_threads": numba.get_num_threads(),
+        "compile": stereo_compile_seconds(),
         "accuracy_rendered": worlds,
         "accuracy_tsukuba": tsukuba_accuracy(),
     }
@@ -242,27 +326,75 @@ def bench_plan(frames: int = 30) -> dict[str, Any]:
     return results
 
 
-def bench_loop(frames: int = 30) -> dict[str, Any]:
-    """The closed loop on ``lab``: exploring it headless, frames per wall-second and wall time."""
+WILLOW = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ros-map-willow" / "willow-full.pgm"
+WILLOW_RESOLUTION = 0.1  # m per pixel of willow-full.pgm (its Stage world file: 540 px over 54 m)
+LOOP_WORLDS: tuple[tuple[str, float], ...] = (("lab", 1200.0), ("office", 1200.0), ("willow", 120.0))
+"""The worlds ``bench loop`` explores and the simulated seconds it gives each at most: the two
+shipped ones to the end, Willow Garage's floor (54 x 58.7 m) for its first two minutes."""
+
+
+def _loop_scenario(name: str) -> Scenario | None:
+    if name == "willow":
+        return load_scenario(WILLOW, resolution=WILLOW_RESOLUTION) if WILLOW.is_file() else None
+    return load_scenario(name)
+
+
+def loop_frames(scenario: Scenario, max_sim_time: float) -> dict[str, Any]:
+    """Explore ``scenario`` headless for at most ``max_sim_time`` simulated seconds, timing every
+    stereo frame: the wall time from one frame's observation to the next (its render, stereo, map,
+    costmap and re-plan, and the control periods between), with the grid's size."""
     from spinoza.agent import Mode
     from spinoza.simulation import Simulation
 
     sim = Simulation.with_agent()
-    sim.reset(load_scenario("lab"))
+    sim.reset(scenario)
     agent = sim.agent
     assert agent is not None and sim.world is not None
     agent.start_exploring()
-    while agent.mode == Mode.EXPLORE and sim.world.time < 1200.0:
+    frame_ms: list[float] = []
+    frames = agent.frames
+    t_last = time.perf_counter()
+    while agent.mode == Mode.EXPLORE and sim.world.time < max_sim_time:
         sim.step()
+        if agent.frames != frames:
+            now = time.perf_counter()
+            frame_ms.append((now - t_last) * 1000.0)
+            t_last, frames = now, agent.frames
+    ms = np.array(frame_ms[1:])  # the first frame loads the renderer's scene and numba's caches
+    rows, cols = agent.classes().shape
     return {
-        "scenario": "lab",
         "status": str(agent.status),
         "sim_time_s": round(sim.world.time, 1),
         "wall_time_s": round(sim.wall_time, 2),
         "frames": agent.frames,
-        "frames_per_wall_second": round(agent.frames / sim.wall_time, 1),
+        "grid_cells": f"{rows} x {cols} ({rows * cols} cells at {agent.costmap.resolution:g} m)",
+        "frame_ms_median": round(float(np.median(ms)), 2) if ms.size else None,
+        "frame_ms_p95": round(float(np.percentile(ms, 95)), 2) if ms.size else None,
         "real_time_factor": round(sim.world.time / sim.wall_time, 1),
     }
+
+
+def bench_loop(frames: int = 30) -> dict[str, Any]:
+    """The closed loop exploring headless in :data:`LOOP_WORLDS`, one process: wall ms per stereo
+    frame (median and 95th percentile) and the real-time factor of each, and willow's median over
+    lab's (a frame's cost should not grow with the building)."""
+    out: dict[str, Any] = {}
+    for name, max_sim_time in LOOP_WORLDS:
+        scenario = _loop_scenario(name)
+        out[name] = (
+            "skipped: ../shared/data/ros-map-willow is absent"
+            if scenario is None
+            else loop_frames(scenario, max_sim_time)
+        )
+    lab, willow = out.get("lab"), out.get("willow")
+    if (
+        isinstance(lab, dict)
+        and isinstance(willow, dict)
+        and lab["frame_ms_median"]
+        and willow["frame_ms_median"]
+    ):
+        out["willow_over_lab_median_frame"] = round(willow["frame_ms_median"] / lab["frame_ms_median"], 2)
+    return out
 
 
 LOCALISE_FRAMES = 120  # frames timed at least (a minute of exploring)

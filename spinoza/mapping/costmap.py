@@ -19,7 +19,10 @@ Its layers, in the order they are combined:
    mark their cells for the planner with ``CostmapConfig.mark_predicted``.
 3. **Inflation layer**: the exact (1, sqrt 2) chamfer distance ``o`` to the nearest blocked cell and the
    multiplier ``alpha(o)`` (:mod:`spinoza.mapping.inflation`): impassable closer than the robot's
-   radius plus the clearance margin, ``alpha_max`` there, falling to 1 at the safe distance.
+   radius plus the clearance margin, ``alpha_max`` there, falling to 1 at the safe distance. The
+   agent caps ``o`` at :data:`CLEARANCE_REACH` (every reader compares it with less) and updates it
+   from the last frame's around the cells that changed, so a frame's inflation costs what the robot
+   saw change, not the building's area.
 
 :meth:`Costmap.cost` gives the combined layers as Nav2's named uint8 costs (:data:`FREE_SPACE` ..
 :data:`LETHAL_OBSTACLE`, :data:`NO_INFORMATION`), for display and for tests on tiny grids.
@@ -37,7 +40,7 @@ import numpy as np
 
 from spinoza.geometry import Pose2
 from spinoza.mapping import grid
-from spinoza.mapping.inflation import PlannerConfig, alpha, obstacle_distance
+from spinoza.mapping.inflation import PlannerConfig, alpha, obstacle_distance, update_obstacle_distance
 
 # Nav2's cost values (nav2_costmap_2d/cost_values.hpp)
 FREE_SPACE: Final = 0
@@ -45,6 +48,9 @@ INSCRIBED_INFLATED_OBSTACLE: Final = 253  # the robot's centre here puts its dis
 LETHAL_OBSTACLE: Final = 254
 NO_INFORMATION: Final = 255
 MAX_NON_OBSTACLE: Final = 252  # the dearest cost a cell the robot may stand on gets
+# m: the agent's clearance is exact up to here (its readers compare it with 0.6 m at most: the safe
+# distance; the report's distance figure shows up to 2 m)
+CLEARANCE_REACH: Final = 2.0
 
 
 @dataclass(frozen=True)
@@ -58,17 +64,28 @@ class CostmapConfig:
         mark_short_term: the short-term layer's readings mark their cells blocked.
         mark_predicted: the short-term layer's predicted discs mark their cells blocked, so the
             planner routes around where moving things will be.
+        clearance_reach: m (at least the planner's safe distance): the clearance is exact up to it
+            and reads it beyond. Finite, a costmap built from the previous frame's recomputes its
+            inflation layer only around the cells whose class changed (:func:`build`); ``inf``
+            computes it over the whole grid each time.
     """
 
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     short_term_keep: float = 0.0
     mark_short_term: bool = False
     mark_predicted: bool = False
+    clearance_reach: float = math.inf
 
     def __post_init__(self) -> None:
         keep = self.short_term_keep
         if not (isinstance(keep, int | float) and math.isfinite(keep) and keep >= 0):
             raise ValueError(f"short_term_keep must be a finite number of seconds >= 0, not {keep!r}")
+        reach = self.clearance_reach
+        if not (isinstance(reach, int | float) and reach >= self.planner.safe_distance):
+            raise ValueError(
+                f"clearance_reach must be a number of metres >= the safe distance "
+                f"{self.planner.safe_distance:g} m, not {reach!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -214,7 +231,8 @@ class Costmap:
     Attributes:
         resolution: m per cell; ``origin``: (x, y) m of cell (0, 0)'s lower-left corner.
         blocked, unknown: bool[R, C], disjoint: the obstacle layer (and marked short-term readings).
-        clearance: float64[R, C] ``o``, m to the nearest blocked cell (``inf`` if none).
+        clearance: float64[R, C] ``o``, m to the nearest blocked cell (``inf`` if none), capped at
+            ``config.clearance_reach``.
         multiplier: float64[R, C] ``alpha(o)``, ``inf`` where the robot cannot stand.
         short_term: the short-term layer the costmap was built with.
         config: what it was built with.
@@ -265,13 +283,13 @@ class Costmap:
         """This costmap with ``cells`` (bool[R, C]) also blocked (and no longer unknown), its inflation
         layer recomputed: a caller's own obstacles over the frame's costmap (the frame's is unchanged)."""
         blocked = self.blocked | cells
-        clearance = obstacle_distance(blocked, self.config.planner.resolution)
+        clearance, multiplier = _inflation(blocked, self.config, self)
         return replace(
             self,
             blocked=blocked,
             unknown=self.unknown & ~cells,
             clearance=clearance,
-            multiplier=alpha(clearance, self.config.planner),
+            multiplier=multiplier,
         )
 
     def cost(self) -> np.ndarray:
@@ -330,13 +348,38 @@ def predicted_cells(
     return out
 
 
+def _inflation(
+    blocked: np.ndarray, config: CostmapConfig, previous: Costmap | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The inflation layer (clearance, multiplier) of ``blocked``: from ``previous`` where its
+    config and shape are the same and the reach is finite (only around the changed cells), else
+    over the whole grid. Either way the same floats."""
+    planner, reach = config.planner, config.clearance_reach
+    if previous is None or previous.config != config or previous.shape != blocked.shape or reach == math.inf:
+        clearance = obstacle_distance(blocked, planner.resolution, reach)
+        return clearance, alpha(clearance, planner)
+    clearance, window = update_obstacle_distance(
+        previous.clearance, previous.blocked, blocked, planner.resolution, reach
+    )
+    if window is None:
+        return clearance, previous.multiplier
+    multiplier = previous.multiplier.copy()
+    multiplier[window] = alpha(clearance[window], planner)
+    return clearance, multiplier
+
+
 def build(
     occupancy: grid.OccupancyGrid,
     grid_config: grid.GridConfig,
     short_term: ShortTermLayer,
     config: CostmapConfig,
+    previous: Costmap | None = None,
 ) -> Costmap:
-    """The frame's costmap from the occupancy grid and the short-term layer (the module docstring)."""
+    """The frame's costmap from the occupancy grid and the short-term layer (the module docstring).
+
+    ``previous``: the last frame's costmap of the same grid; with a finite ``clearance_reach`` its
+    inflation layer is updated around the cells whose class changed instead of recomputed (the same
+    floats). The arrays of a costmap are never written after it is built, so two may share them."""
     classes = grid.classify(occupancy.values, grid_config)
     blocked = classes == grid.BLOCKED
     unknown = classes == grid.UNKNOWN
@@ -348,14 +391,14 @@ def build(
         marked = predicted_cells(short_term, occupancy.shape, occupancy.resolution, occupancy.origin)
         blocked = blocked | marked
         unknown = unknown & ~marked
-    clearance = obstacle_distance(blocked, config.planner.resolution)
+    clearance, multiplier = _inflation(blocked, config, previous)
     return Costmap(
         resolution=occupancy.resolution,
         origin=occupancy.origin,
         blocked=blocked,
         unknown=unknown,
         clearance=clearance,
-        multiplier=alpha(clearance, config.planner),
+        multiplier=multiplier,
         short_term=short_term,
         config=config,
     )

@@ -2,7 +2,8 @@
 cost multiplier.
 
 * :func:`obstacle_distance` ``o(i)``: the exact (1, sqrt 2) chamfer distance, in metres, from every
-  cell to the nearest blocked cell.
+  cell to the nearest blocked cell (optionally capped at a reach); :func:`update_obstacle_distance`
+  the same after a change, recomputed only around the cells that changed.
 * :func:`alpha` ``alpha(o)``: the cost multiplier, ``inf`` (impassable) closer than the robot radius,
   ``alpha_max`` at the radius, falling linearly to 1 at the safe distance.
 
@@ -121,7 +122,7 @@ def _chamfer(blocked: np.ndarray, resolution: float) -> np.ndarray:  # pragma: n
     return out
 
 
-def obstacle_distance(blocked: np.ndarray, resolution: float) -> np.ndarray:
+def obstacle_distance(blocked: np.ndarray, resolution: float, reach: float = math.inf) -> np.ndarray:
     """``o(i)``: the exact (1, sqrt 2) chamfer distance from each cell to the nearest blocked cell.
 
     The distance is the length of the shortest 8-connected chain of cells from the cell to a blocked
@@ -132,13 +133,71 @@ def obstacle_distance(blocked: np.ndarray, resolution: float) -> np.ndarray:
     Args:
         blocked: bool[R, C], True where the cell is an obstacle.
         resolution: m per cell (> 0).
+        reach: m (> 0): distances beyond it read ``reach``; those up to it are the same floats as
+            without it. A finite reach is what lets :func:`update_obstacle_distance` recompute only
+            around the cells that changed.
 
     Returns:
-        float64[R, C] metres: 0 on blocked cells, ``+inf`` everywhere if nothing is blocked.
+        float64[R, C] metres: 0 on blocked cells, ``+inf`` (or ``reach``) everywhere if nothing is
+        blocked.
     """
     res = _check_resolution(resolution)
     grid = _check_grid(blocked, "blocked")
-    return _chamfer(grid, res)
+    if reach == math.inf:
+        return _chamfer(grid, res)
+    return _capped(_chamfer(grid, 1.0), _check_reach(reach, res), res)
+
+
+def _check_reach(reach: float, resolution: float) -> float:
+    """The reach in cells; ValueError unless it is a number of metres > 0."""
+    if not _is_real(reach) or not reach > 0:
+        raise ValueError(f"reach must be a number of metres > 0, not {_show(reach)}")
+    return float(reach) / resolution
+
+
+def _capped(cells: np.ndarray, reach_cells: float, resolution: float) -> np.ndarray:
+    # in cell units, then times the resolution once: the uncapped path's floats (v * resolution)
+    return np.minimum(cells, reach_cells) * resolution
+
+
+def update_obstacle_distance(
+    clearance: np.ndarray, before: np.ndarray, blocked: np.ndarray, resolution: float, reach: float
+) -> tuple[np.ndarray, tuple[slice, slice] | None]:
+    """:func:`obstacle_distance` with a finite ``reach`` for ``blocked``, from ``clearance``, the same
+    for ``before`` (bool[R, C]), recomputed only where a cell may have changed.
+
+    A capped distance changes only within ``reach`` (Chebyshev, in cells, which never exceeds the
+    chamfer distance) of a cell whose class changed; the shortest chain to any blocked cell within
+    ``reach`` lies in the box spanned by the two cells. So the window of the changed cells grown by
+    ``reach`` is recomputed from the blocked cells of that window grown by ``reach`` again, and the
+    result is the same floats as :func:`obstacle_distance` over the whole grid (a test checks it).
+
+    Returns:
+        (float64[R, C] distances, the window recomputed as (rows, cols) slices, or None when nothing
+        changed; then the array is ``clearance`` itself, not a copy).
+    """
+    res = _check_resolution(resolution)
+    reach_cells = _check_reach(reach, res)
+    changed = np.asarray(before) != np.asarray(blocked)
+    rows = np.flatnonzero(changed.any(axis=1))
+    if rows.size == 0:
+        return clearance, None
+    cols = np.flatnonzero(changed.any(axis=0))
+    margin = math.ceil(reach_cells) + 1
+    n_rows, n_cols = blocked.shape
+
+    def grown(lo: int, hi: int, by: int, size: int) -> tuple[int, int]:
+        return max(lo - by, 0), min(hi + 1 + by, size)
+
+    r0, r1 = grown(int(rows[0]), int(rows[-1]), margin, n_rows)
+    c0, c1 = grown(int(cols[0]), int(cols[-1]), margin, n_cols)
+    s0, s1 = grown(r0, r1 - 1, margin, n_rows)
+    t0, t1 = grown(c0, c1 - 1, margin, n_cols)
+    source = np.ascontiguousarray(blocked[s0:s1, t0:t1], dtype=np.bool_)
+    window = _capped(_chamfer(source, 1.0)[r0 - s0 : r1 - s0, c0 - t0 : c1 - t0], reach_cells, res)
+    out = clearance.copy()
+    out[r0:r1, c0:c1] = window
+    return out, (slice(r0, r1), slice(c0, c1))
 
 
 # -- cost multiplier -------------------------------------------------------------------------------

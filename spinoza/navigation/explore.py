@@ -1,9 +1,13 @@
 """Exploration (paper 5.2, DESIGN 3 "Exploration"): go to the nearest reachable unknown region.
 
-The planner's wavefront is started at once from every unknown cell the robot could stand on
-(``d = 0`` there); following it from the robot leads to the nearest such cell, the cost weighting
-keeping the path away from obstacles. Exploration ends when no such cell can be reached, and then
-says how many unknown cells are left and why each is out of reach:
+The paper's wave starts at once from every unknown cell the robot could stand on (``d = 0`` there);
+following it from the robot leads to the nearest such cell, the cost weighting keeping the path away
+from obstacles. The same nearest cell and the same path, cell for cell, are found by searching from
+the robot over the wave's steps walked backwards, stopped at the nearest such cell, and descending a
+wave computed over the region searched (:func:`spinoza.navigation.planning.nearest_source`): a
+re-plan's work then follows the distance to the nearest unknown cell, not the building's size.
+Exploration ends when no such cell can be reached, and then says how many unknown cells are left and
+why each is out of reach:
 
 * ``too_close_to_obstacles``: within the robot radius of a blocked cell, so no place the robot could
   stand (and it was never seen well enough to call it clear or blocked);
@@ -79,7 +83,8 @@ class ExplorationStep:
     before it: the last cell of the way there whose footprint (the robot radius around it) holds no
     unknown cell, so that the robot's body stays in known space (just the robot's cell when the
     target is that close).
-    ``wave`` is the exploration wave (float64[R, C], weighted m, inf where no unknown is reachable).
+    ``search`` is the search from the robot that found it
+    (:func:`spinoza.navigation.planning.nearest_source`).
     """
 
     done: bool
@@ -87,8 +92,15 @@ class ExplorationStep:
     path: list[Cell]
     cost: float
     report: UnknownReport | None
-    wave: np.ndarray = field(compare=False, repr=False)
+    search: planning.NearestSource = field(compare=False, repr=False)
     multiplier: np.ndarray = field(compare=False, repr=False)
+
+    @property
+    def wave(self) -> np.ndarray:
+        """float64[R, C]: the search's weighted metres from the robot's cell, final up to ``cost``,
+        upper bounds or inf beyond (when ``done``, finite exactly on the cells the robot can reach);
+        made when asked for (a display), since the search itself stays near the robot."""
+        return self.search.reach
 
 
 def require_min_region(min_region: object) -> None:
@@ -134,13 +146,17 @@ def unknown_report_on(
     excluded: np.ndarray | None = None,
     travel_multiplier: np.ndarray | None = None,
     min_region: int = MIN_REGION,
+    reach: np.ndarray | None = None,
 ) -> UnknownReport:
     """:func:`unknown_report` over a cost multiplier already computed (float64[R, C]);
-    ``travel_multiplier`` and ``min_region`` as in :func:`explore_on`."""
+    ``travel_multiplier`` and ``min_region`` as in :func:`explore_on`. ``reach`` (float64[R, C],
+    finite exactly on the cells the robot can get to: a search from ``start`` that found no source)
+    saves searching again."""
     standable = np.isfinite(multiplier)
     travel = multiplier if travel_multiplier is None else travel_multiplier
     # the cells the robot can get to from where it stands, unknown cells being passable
-    reach = planning.wavefront(travel, [start], resolution) if np.isfinite(travel[start]) else None
+    if reach is None and np.isfinite(travel[start]):
+        reach = planning.wavefront(travel, [start], resolution)
     reachable = np.isfinite(reach) if reach is not None else np.zeros_like(standable)
     looked = np.zeros_like(unknown) if excluded is None else excluded & unknown
     too_close = unknown & ~standable & ~looked
@@ -191,24 +207,39 @@ def explore_on(
     if excluded is not None:
         sources &= ~np.asarray(excluded, dtype=bool)
     sources &= ~small_regions(sources, min_region)
-    wave = planning.wavefront(travel, sources, cfg.resolution)
     row, col = start
-    if not (0 <= row < wave.shape[0] and 0 <= col < wave.shape[1]):
-        raise ValueError(f"start {start} is outside the grid of shape {wave.shape}")
-    path = planning.descend(wave, start, travel, cfg.resolution) if np.isfinite(wave[start]) else None
-    if path is None:
-        report = unknown_report_on(multiplier, unknown, start, cfg.resolution, excluded, travel, min_region)
-        return ExplorationStep(True, None, [], float("inf"), report, wave, travel)
+    if not (0 <= row < travel.shape[0] and 0 <= col < travel.shape[1]):
+        raise ValueError(f"start {start} is outside the grid of shape {travel.shape}")
+    nearest = planning.nearest_source(travel, sources, start, cfg.resolution)
+    path = nearest.path
+    if not path:
+        report = unknown_report_on(
+            multiplier, unknown, start, cfg.resolution, excluded, travel, min_region, reach=nearest.reach
+        )
+        return ExplorationStep(True, None, [], float("inf"), report, nearest, travel)
     # the frontier: the last cell of the way from which the robot's whole footprint is known space
-    footprint = math.ceil(cfg.robot_radius / cfg.resolution)
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * footprint + 1, 2 * footprint + 1))
     # (the unknown cells the robot's own body covers now do not count: it is already standing there)
-    own = disc_mask(wave.shape, (row, col), footprint + 1)
-    beyond = unknown & ~own
-    near_unknown = cv2.dilate(beyond.astype(np.uint8), kernel).astype(bool)
-    first = next((i for i, cell in enumerate(path) if near_unknown[cell]), len(path) - 1)
+    footprint = math.ceil(cfg.robot_radius / cfg.resolution)
+    near_unknown = _near_unknown_along(path, unknown, start, footprint)
+    first = next((i for i, near in enumerate(near_unknown) if near), len(path) - 1)
     frontier = path[: max(first, 1)]
-    return ExplorationStep(False, path[-1], frontier, float(wave[start]), None, wave, travel)
+    return ExplorationStep(False, path[-1], frontier, nearest.cost, None, nearest, travel)
+
+
+def _near_unknown_along(path: list[Cell], unknown: np.ndarray, start: Cell, footprint: int) -> list[bool]:
+    """For each cell of ``path``: whether an unknown cell lies within ``footprint`` cells of it, the
+    cells within ``footprint + 1`` of ``start`` (the robot's own body) not counted. Computed on the
+    path's bounding box grown by the footprint, so its cost follows the path, not the grid."""
+    rows = [r for r, _ in path]
+    cols = [c for _, c in path]
+    r0, r1 = max(min(rows) - footprint, 0), min(max(rows) + footprint + 1, unknown.shape[0])
+    c0, c1 = max(min(cols) - footprint, 0), min(max(cols) + footprint + 1, unknown.shape[1])
+    window = unknown[r0:r1, c0:c1].copy()
+    own = disc_mask(window.shape, (start[0] - r0, start[1] - c0), footprint + 1)
+    window &= ~own
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * footprint + 1, 2 * footprint + 1))
+    near = cv2.dilate(window.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return [bool(near[r - r0, c - c0]) for r, c in path]
 
 
 class ExplorerState(StrEnum):

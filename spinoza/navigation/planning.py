@@ -48,8 +48,10 @@ Decisions written down here:
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -70,11 +72,13 @@ from spinoza.mapping.inflation import (
 __all__ = [
     "IMPASSABLE",
     "NEIGHBOURS",
+    "NearestSource",
     "Plan",
     "PlannerConfig",
     "alpha",
     "descend",
     "explore_field",
+    "nearest_source",
     "obstacle_distance",
     "path_cost",
     "path_length",
@@ -84,6 +88,7 @@ __all__ = [
 ]
 
 SQRT2 = math.sqrt(2.0)
+TIE_TOLERANCE = 1e-9  # relative: sources and ways this near the least cost count as tied with it
 
 # The eight neighbours (d_row, d_col) in the fixed order that breaks ties in descend: the four
 # orthogonal ones first (counter-clockwise from +col), then the diagonals.
@@ -339,6 +344,236 @@ def wavefront(
         stop = (r + 1) * width + c + 1
     d = _dijkstra(_padded(mult, IMPASSABLE).ravel(), width, sources, res, res * SQRT2, stop)
     return d.reshape(rows + 2, width)[1:-1, 1:-1].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_source(
+    mult: np.ndarray,
+    is_source: np.ndarray,
+    start: int,
+    straight: float,
+    diagonal: float,
+    d: np.ndarray,
+    parent: np.ndarray,
+    pos: np.ndarray,
+) -> tuple[int, np.ndarray, int]:  # pragma: no cover - compiled
+    """Dijkstra from ``start`` over the reversed steps, stopped once a source is settled.
+
+    mult: float64[R, C]; is_source: bool[R, C]; start: flat index. A step from ``j`` to its
+    neighbour ``i`` costs ``mult[j] * step``: the step of the wave from ``i`` into ``j``, walked
+    backwards, so that the distance settled at a source is the wave's ``d(start)`` from that source.
+    The corner rule is the wave's (both side cells passable).
+
+    d (float64[R * C], all inf), parent (int32[R * C]) and pos (int32[R * C], all -1) are the
+    caller's scratch: only the cells the search touches are written, so its work follows the region
+    searched, not the grid; the caller resets those.
+
+    Once the first source is settled at ``D``, the search goes on settling every cell within
+    ``D * (1 + TIE_TOLERANCE)``: the region that holds every shortest way from the nearest sources
+    (those tied with it) to the start.
+
+    Returns:
+        (found, touched, n): the first source settled (flat index) or -1 when none can be reached
+        (then every reachable cell is settled), and the flat indices of the ``n`` cells touched
+        (``pos`` is -2 on those settled).
+    """
+    rows, cols = mult.shape
+    flat_mult = mult.ravel()
+    flat_source = is_source.ravel()
+    keys = np.empty(64)
+    nodes = np.empty(64, dtype=np.int32)
+    touched = np.empty(64, dtype=np.int64)
+    d[start] = 0.0
+    keys[0] = 0.0
+    nodes[0] = start
+    pos[start] = 0
+    touched[0] = start
+    n_touched = 1
+    size = 1
+    found = -1
+    settle_to = np.inf
+    dr = (0, 1, 0, -1)
+    dc = (1, 0, -1, 0)
+    while size > 0:
+        j = nodes[0]
+        dj = keys[0]
+        if dj > settle_to:
+            break
+        pos[j] = -2  # settled
+        size -= 1
+        if size > 0:
+            keys[0] = keys[size]
+            nodes[0] = nodes[size]
+            _sift_down(keys, nodes, pos, size)
+        if flat_source[j] and found < 0:
+            found = j
+            settle_to = dj + dj * TIE_TOLERANCE
+        leave = flat_mult[j]
+        jr, jc = j // cols, j % cols
+        for t in range(8):
+            if t < 4:
+                ir, ic = jr + dr[t], jc + dc[t]
+                step = straight
+            else:
+                a, b = t - 4, (t - 3) & 3
+                ir, ic = jr + dr[a] + dr[b], jc + dc[a] + dc[b]
+                step = diagonal
+            if ir < 0 or ir >= rows or ic < 0 or ic >= cols:
+                continue
+            if t >= 4 and (
+                flat_mult[(jr + dr[a]) * cols + jc + dc[a]] == np.inf
+                or flat_mult[(jr + dr[b]) * cols + jc + dc[b]] == np.inf
+            ):
+                continue
+            i = ir * cols + ic
+            if flat_mult[i] == np.inf or pos[i] == -2:
+                continue
+            nd = dj + leave * step
+            if nd < d[i]:
+                if d[i] == np.inf:
+                    if n_touched == touched.size:
+                        touched = np.concatenate((touched, np.empty(touched.size, dtype=np.int64)))
+                    touched[n_touched] = i
+                    n_touched += 1
+                d[i] = nd
+                parent[i] = j
+                p = pos[i]
+                if p < 0:
+                    p = size
+                    size += 1
+                    if size > keys.size:  # the heap grows with the region searched, not the grid
+                        keys = np.concatenate((keys, np.empty(keys.size)))
+                        nodes = np.concatenate((nodes, np.empty(nodes.size, dtype=np.int32)))
+                keys[p] = nd
+                nodes[p] = i
+                _sift_up(keys, nodes, pos, p)
+    return found, touched, n_touched
+
+
+_SEARCH_SCRATCH = threading.local()
+
+
+def _search_scratch(size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-thread (d, parent, pos) for :func:`_nearest_source`, made once per grid size: d all inf
+    and pos all -1 between searches (each search resets the cells it touched)."""
+    scratch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = getattr(_SEARCH_SCRATCH, "arrays", None)
+    if scratch is None or scratch[0].size != size:
+        scratch = (np.full(size, np.inf), np.empty(size, dtype=np.int32), np.full(size, -1, dtype=np.int32))
+        _SEARCH_SCRATCH.arrays = scratch
+    return scratch
+
+
+@dataclass(frozen=True)
+class NearestSource:
+    """The result of :func:`nearest_source`.
+
+    Attributes:
+        cost: the wave's ``d(start)`` from the nearest source (weighted m), ``inf`` if none is reached.
+        path: cells from ``start`` to that source, both included (empty if none is reached); its
+            :func:`path_cost` is ``cost``.
+        shape: the grid's (rows, cols).
+        cells, distances: the flat indices (int64[K]) of the cells the search reached and their
+            weighted metres from ``start`` (float64[K]): final on the cells settled before the
+            source (all of the reachable ones when no source is reached), upper bounds on the rest.
+    """
+
+    cost: float
+    path: list[Cell]
+    shape: tuple[int, int]
+    cells: np.ndarray = field(compare=False, repr=False)
+    distances: np.ndarray = field(compare=False, repr=False)
+
+    @property
+    def source(self) -> Cell | None:
+        return self.path[-1] if self.path else None
+
+    @functools.cached_property
+    def reach(self) -> np.ndarray:
+        """float64[R, C]: :attr:`distances` on the grid, ``inf`` where the search did not reach
+        (made on first use: the search itself never touches the whole grid)."""
+        out = np.full(self.shape[0] * self.shape[1], math.inf)
+        out[self.cells] = self.distances
+        return out.reshape(self.shape)
+
+
+def nearest_source(
+    cost_multiplier: np.ndarray, sources: np.ndarray, start: Cell, resolution: float
+) -> NearestSource:
+    """The nearest source of the many-source wave, searched from ``start`` and stopped there.
+
+    The same answer as :func:`wavefront` from every source followed by the exact :func:`descend`
+    from ``start`` (the multiplier's rule): the same path, cell for cell, ties included, and its
+    cost. But the search grows from the start and stops once it has settled the nearest source
+    (and what is tied with it, :data:`TIE_TOLERANCE`), and the descent's wave is computed over that
+    region alone (:func:`_wave_descent`), so the work follows the distance to the nearest source,
+    not the grid's size or the sources' number. ``cost`` is the search's sum, which runs in the
+    opposite order to the wave's: equal to rounding (1e-12 relative), not bit for bit.
+
+    Args:
+        cost_multiplier: float64[R, C], each value > 0 or ``inf`` (the wave's step rule: a step into
+            a cell costs its multiplier times the step's length).
+        sources: bool[R, C]; sources with an infinite multiplier are none (as in :func:`wavefront`).
+        start: ``(row, col)``.
+        resolution: m per cell (> 0).
+    """
+    res = _check_resolution(resolution)
+    mult = np.ascontiguousarray(cost_multiplier, dtype=np.float64)
+    if mult.ndim != 2 or mult.size == 0:
+        raise ValueError(f"cost_multiplier must be a non-empty 2-D grid [rows, cols], got shape {mult.shape}")
+    mask = np.ascontiguousarray(_check_grid(sources, "sources"))
+    _check_same_shape(mult.shape, mask, "sources", "cost_multiplier")
+    r, c = _check_cell(start, mult.shape, "start")
+    rows, cols = mult.shape
+    if not np.isfinite(mult[r, c]):
+        return NearestSource(math.inf, [], (rows, cols), np.zeros(0, dtype=np.int64), np.zeros(0))
+    d, parent, pos = _search_scratch(mult.size)
+    found, touched, n = _nearest_source(mult, mask, r * cols + c, res, res * SQRT2, d, parent, pos)
+    cells = touched[:n].copy()
+    distances = d[cells]
+    settled = pos[cells] == -2
+    d[cells] = np.inf  # the scratch as it was: inf and -1 everywhere
+    pos[cells] = -1
+    if found < 0:
+        return NearestSource(math.inf, [], (rows, cols), cells, distances)
+    path = _wave_descent(mult, mask, (r, c), cells[settled], res)
+    return NearestSource(float(distances[cells == found][0]), path, (rows, cols), cells, distances)
+
+
+DESCENT_SENTINEL = 1e300  # weighted m: a passable cell outside the searched region, never lower
+
+
+def _wave_descent(
+    mult: np.ndarray, sources: np.ndarray, start: Cell, region: np.ndarray, resolution: float
+) -> list[Cell]:
+    """The exact descent (:func:`descend` with the multiplier) from ``start`` on the many-source
+    wave, computed within ``region`` (flat indices: every cell within the tie tolerance of the
+    nearest source's distance from the start, as :func:`_nearest_source` settles them).
+
+    Every shortest way from a nearest source to the start, and from a nearest source to any cell of
+    such a way, lies in the region, so the wave from the region's sources over the region alone has
+    the whole grid's floats on every cell the descent visits or weighs at its least key; elsewhere
+    its values are upper bounds, which the descent never takes. Cells of the window outside the
+    region that the robot could enter hold :data:`DESCENT_SENTINEL` rather than inf, so that the
+    corner rule (a diagonal step needs both side cells passable) reads what the whole wave's would.
+    The work is the region's bounding box, not the grid."""
+    rows, cols = mult.shape
+    region_rows, region_cols = np.divmod(region, cols)
+    r0, r1 = max(int(region_rows.min()) - 1, 0), min(int(region_rows.max()) + 2, rows)
+    c0, c1 = max(int(region_cols.min()) - 1, 0), min(int(region_cols.max()) + 2, cols)
+    window = (slice(r0, r1), slice(c0, c1))
+    inside = np.zeros((r1 - r0, c1 - c0), dtype=bool)
+    inside[region_rows - r0, region_cols - c0] = True
+    mult_window = mult[window]
+    wave = wavefront(
+        np.where(inside, mult_window, IMPASSABLE),
+        sources[window] & inside,
+        resolution,
+        stop_at=(start[0] - r0, start[1] - c0),
+    )
+    wave = np.where(np.isfinite(wave), wave, np.where(np.isfinite(mult_window), DESCENT_SENTINEL, IMPASSABLE))
+    path = descend(wave, (start[0] - r0, start[1] - c0), mult_window, resolution)
+    assert path is not None  # the start is in the region and reaches a source within it
+    return [(row + r0, col + c0) for row, col in path]
 
 
 # -- descent ---------------------------------------------------------------------------------------

@@ -549,21 +549,29 @@ def _cast_column(ox, oy, hx, hy, scene, light, full_height, open_interval, hits,
                 t_next_y += dt_y
             if ix < 0 or ix >= nx or iy < 0 or iy >= ny:
                 break
+    # pair each solid's entry with its next exit; ``open_interval`` lists the intervals still open
+    # (a few at once), so the work follows the hits, not the number of solids in the world
     n_iv = 0
+    n_open = 0
     for k in range(n):
         sid = int(hits[1, k])
-        if open_interval[sid] < 0:
+        slot = -1
+        for j in range(n_open):
+            if int(iv[2, open_interval[j]]) == sid:
+                slot = j
+                break
+        if slot < 0:
             iv[0, n_iv] = hits[0, k]
             iv[1, n_iv] = math.inf
             for f in range(1, HIT_FIELDS):
                 iv[f + 1, n_iv] = hits[f, k]
-            open_interval[sid] = n_iv
+            open_interval[n_open] = n_iv
+            n_open += 1
             n_iv += 1
         else:
-            iv[1, open_interval[sid]] = hits[0, k]
-            open_interval[sid] = -1
-    for k in range(n_iv):
-        open_interval[int(iv[2, k])] = -1
+            iv[1, open_interval[slot]] = hits[0, k]
+            n_open -= 1
+            open_interval[slot] = open_interval[n_open]
     return n_iv
 
 
@@ -710,13 +718,11 @@ def _render_level(ox, oy, oz, yaw, xn, yn, px_x, px_y, ss, supersample_all, scen
     and noise) and out_depth float32[H, W] (Z at the pixel centre, m; inf where nothing is seen).
     """
     n_cols, n_rows = xn.shape[0], yn.shape[0]
-    solid_height = scene[5]
-    n_solids = max(solid_height.shape[0], 1)
     full_height = planes[2]
     key = np.empty((n_rows, n_cols), dtype=np.int64)
     cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
     for col in numba.prange(n_cols):
-        open_interval = np.full(n_solids, -1, dtype=np.int64)
+        open_interval = np.empty(MAX_HITS_PER_COLUMN, dtype=np.int64)
         hits = np.empty((HIT_FIELDS, MAX_HITS_PER_COLUMN))
         iv = np.empty((IV_FIELDS, MAX_HITS_PER_COLUMN))
         length = math.sqrt(1.0 + xn[col] * xn[col])
@@ -749,7 +755,7 @@ def _render_level(ox, oy, oz, yaw, xn, yn, px_x, px_y, ss, supersample_all, scen
             any_edge = any_edge or edge[row]
         if not any_edge:
             continue
-        open_interval = np.full(n_solids, -1, dtype=np.int64)
+        open_interval = np.empty(MAX_HITS_PER_COLUMN, dtype=np.int64)
         hits = np.empty((HIT_FIELDS, MAX_HITS_PER_COLUMN))
         iv = np.empty((IV_FIELDS, MAX_HITS_PER_COLUMN))
         total = np.zeros(n_rows)
