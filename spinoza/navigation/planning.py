@@ -17,7 +17,9 @@ The pipeline, each step a public function so that it can be tested on its own:
    (or, on request, back along the wave: see below).
 
 :func:`plan` chains them for one goal; :func:`explore_field` is the paper's 5.2 many-source wave from
-every unknown cell the robot could stand on.
+every unknown cell the robot could stand on, and :func:`nearest_source` gives that wave's descent
+from the robot (its cost and its path, cell for cell) by a search that grows from the robot and stops
+at the nearest source, so that exploring costs what lies around the robot, not the building.
 
 Decisions written down here:
 
