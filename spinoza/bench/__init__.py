@@ -33,7 +33,6 @@ import functools
 import json
 import math
 import os
-import shutil
 import statistics
 import subprocess
 import sys
@@ -118,7 +117,8 @@ def bench_render(frames: int = 30) -> dict[str, Any]:
     }
 
 
-TSUKUBA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "tsukuba"
+SHARED_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"  # ../shared/data
+TSUKUBA = SHARED_DATA / "tsukuba"
 ACCURACY_POSES = 4  # rendered frames per world for the accuracy report
 
 
@@ -208,23 +208,22 @@ def stereo_compile_seconds() -> dict[str, float]:
     kernel) and with the cache this machine already holds (loading them), apart from the timings."""
     out: dict[str, float] = {}
     root = str(Path(__file__).resolve().parents[2])
-    for name, cache in (("cold_cache", tempfile.mkdtemp(prefix="spinoza-numba-")), ("warm_cache", None)):
-        env = dict(os.environ, PYTHONPATH=root)
-        if cache is not None:
-            env["NUMBA_CACHE_DIR"] = cache
-        done = subprocess.run(
-            [sys.executable, "-c", COMPILE_PROBE],
-            env=env,
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=600,
-        )
-        _, first, second = (float(v) for v in done.stdout.split())
-        out[f"first_call_{name}_s"] = round(first, 3)
-        out[f"second_call_{name}_ms"] = round(1000 * second, 3)
-        if cache is not None:
-            shutil.rmtree(cache, ignore_errors=True)
+    with tempfile.TemporaryDirectory(prefix="spinoza-numba-") as empty_cache:
+        for name, cache in (("cold_cache", empty_cache), ("warm_cache", None)):
+            env = dict(os.environ, PYTHONPATH=root)
+            if cache is not None:
+                env["NUMBA_CACHE_DIR"] = cache
+            done = subprocess.run(
+                [sys.executable, "-c", COMPILE_PROBE],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+                timeout=600,
+            )
+            _, first, second = (float(v) for v in done.stdout.split())
+            out[f"first_call_{name}_s"] = round(first, 3)
+            out[f"second_call_{name}_ms"] = round(1000 * second, 3)
     return out
 
 
@@ -326,7 +325,7 @@ def bench_plan(frames: int = 30) -> dict[str, Any]:
     return results
 
 
-WILLOW = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ros-map-willow" / "willow-full.pgm"
+WILLOW = SHARED_DATA / "ros-map-willow" / "willow-full.pgm"
 WILLOW_RESOLUTION = 0.1  # m per pixel of willow-full.pgm (its Stage world file: 540 px over 54 m)
 LOOP_WORLDS: tuple[tuple[str, float], ...] = (("lab", 1200.0), ("office", 1200.0), ("willow", 120.0))
 """The worlds ``bench loop`` explores and the simulated seconds it gives each at most: the two

@@ -356,7 +356,6 @@ def _nearest_source(
     straight: float,
     diagonal: float,
     d: np.ndarray,
-    parent: np.ndarray,
     pos: np.ndarray,
 ) -> tuple[int, np.ndarray, int]:  # pragma: no cover - compiled
     """Dijkstra from ``start`` over the reversed steps, stopped once a source is settled.
@@ -366,9 +365,9 @@ def _nearest_source(
     backwards, so that the distance settled at a source is the wave's ``d(start)`` from that source.
     The corner rule is the wave's (both side cells passable).
 
-    d (float64[R * C], all inf), parent (int32[R * C]) and pos (int32[R * C], all -1) are the
-    caller's scratch: only the cells the search touches are written, so its work follows the region
-    searched, not the grid; the caller resets those.
+    d (float64[R * C], all inf) and pos (int32[R * C], all -1) are the caller's scratch: only the
+    cells the search touches are written, so its work follows the region searched, not the grid;
+    the caller resets those.
 
     Once the first source is settled at ``D``, the search goes on settling every cell within
     ``D * (1 + TIE_TOLERANCE)``: the region that holds every shortest way from the nearest sources
@@ -438,7 +437,6 @@ def _nearest_source(
                     touched[n_touched] = i
                     n_touched += 1
                 d[i] = nd
-                parent[i] = j
                 p = pos[i]
                 if p < 0:
                     p = size
@@ -455,12 +453,12 @@ def _nearest_source(
 _SEARCH_SCRATCH = threading.local()
 
 
-def _search_scratch(size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-thread (d, parent, pos) for :func:`_nearest_source`, made once per grid size: d all inf
-    and pos all -1 between searches (each search resets the cells it touched)."""
-    scratch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = getattr(_SEARCH_SCRATCH, "arrays", None)
+def _search_scratch(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-thread (d, pos) for :func:`_nearest_source`, made once per grid size: d all inf and pos
+    all -1 between searches (each search resets the cells it touched)."""
+    scratch: tuple[np.ndarray, np.ndarray] | None = getattr(_SEARCH_SCRATCH, "arrays", None)
     if scratch is None or scratch[0].size != size:
-        scratch = (np.full(size, np.inf), np.empty(size, dtype=np.int32), np.full(size, -1, dtype=np.int32))
+        scratch = (np.full(size, np.inf), np.full(size, -1, dtype=np.int32))
         _SEARCH_SCRATCH.arrays = scratch
     return scratch
 
@@ -528,8 +526,8 @@ def nearest_source(
     rows, cols = mult.shape
     if not np.isfinite(mult[r, c]):
         return NearestSource(math.inf, [], (rows, cols), np.zeros(0, dtype=np.int64), np.zeros(0))
-    d, parent, pos = _search_scratch(mult.size)
-    found, touched, n = _nearest_source(mult, mask, r * cols + c, res, res * SQRT2, d, parent, pos)
+    d, pos = _search_scratch(mult.size)
+    found, touched, n = _nearest_source(mult, mask, r * cols + c, res, res * SQRT2, d, pos)
     cells = touched[:n].copy()
     distances = d[cells]
     settled = pos[cells] == -2
