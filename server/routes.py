@@ -248,13 +248,14 @@ def _png(image: Any) -> Response:
 
 @router.get("/map", response_model=MapResponse)
 def get_map(runner: RunnerDep) -> Response:
-    """The grid's classes (compact JSON: no spaces)."""
+    """The grid's classes over its known extent (compact JSON: no spaces)."""
     data = runner.published()
-    classes = grid.classify(data.grid.values, data.grid_config)
-    rows, cols = data.grid.shape
+    known = grid.known_extent(data.grid, data.grid_config)
+    classes = grid.classify(known.values, data.grid_config)
+    rows, cols = known.shape
     body = {
-        "resolution": data.grid.resolution,
-        "origin": list(data.grid.origin),
+        "resolution": known.resolution,
+        "origin": list(known.origin),
         "width": cols,
         "height": rows,
         "occupancy": classes.tolist(),
@@ -264,13 +265,15 @@ def get_map(runner: RunnerDep) -> Response:
 
 @router.get("/map.png", response_class=Response)
 def get_map_png(runner: RunnerDep) -> Response:
-    return _png(grid.to_png(runner.published().grid))
+    data = runner.published()
+    return _png(grid.to_png(grid.known_extent(data.grid, data.grid_config)))
 
 
 def _ros_files(runner: Runner) -> tuple[bytes, bytes]:
     data = runner.published()
     with tempfile.TemporaryDirectory(prefix="spinoza-map-") as tmp:
-        pgm, yaml_path = grid.to_ros(data.grid, Path(tmp) / "map", config=data.grid_config)
+        known = grid.known_extent(data.grid, data.grid_config)
+        pgm, yaml_path = grid.to_ros(known, Path(tmp) / "map", config=data.grid_config)
         return pgm.read_bytes(), yaml_path.read_bytes()
 
 

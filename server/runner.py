@@ -434,7 +434,7 @@ class Runner:
         assert world is not None and agent is not None
         match cmd:
             case SetGoal(x=x, y=y):
-                agent.set_goal(x, y)
+                self.sim.set_goal(x, y)
             case ClearGoal():
                 if agent.mode == Mode.GOTO:
                     agent.stop()

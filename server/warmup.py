@@ -76,7 +76,7 @@ def warm_up() -> list[str]:
     agent.start_exploring()
     while agent.frames < WARMUP_FRAMES and agent.mode == Mode.EXPLORE:
         sim.step()
-    agent.set_goal(*WARMUP_GOAL)
+    sim.set_goal(*WARMUP_GOAL)
     for _ in range(WARMUP_GOAL_STEPS):
         sim.step()
     return [name for name, kernel in kernels().items() if kernel.overloads]

@@ -2,8 +2,9 @@
 
 An :class:`Agent` knows only what the robot could know: what it was told of itself at
 :meth:`Agent.reset` (:class:`RobotSpec`: its size and speed, its cameras' calibration, the map's
-extent, where it starts) and, every control period, an :class:`Observation` (the time, the odometry
-increment, and every ``frame_every`` periods the rig's images or a range scan). It owns the
+cell size, where it starts; not the world's size) and, every control period, an
+:class:`Observation` (the time, the odometry increment, and every ``frame_every`` periods the rig's
+images or a range scan). It owns the
 perception, the occupancy grid, the costmap, the goal navigator, the explorer, the path follower
 and its pose estimates: ``T_odom_robot``, the odometry integrated, and ``T_map_robot =
 T_map_odom * T_odom_robot``, corrected by the localiser when it runs
@@ -12,7 +13,8 @@ goal and the path are in the map frame. Its modules import nothing of the simula
 import-linter contract in ``pyproject.toml`` says so, and ``make test`` checks it.
 
 Per frame, in data-flow order (DESIGN 3): perception (stereo and the planar map, or a scan), the
-localiser's correction (when on), the grid update at the corrected pose, one costmap
+localiser's correction (when on), the map grown to hold what the frame can reach, the grid update
+at the corrected pose, one costmap
 (:func:`spinoza.mapping.costmap.build`), then the re-plan of the goto or the exploration. Every
 control period the follower turns the path into a command, the safety stop reading the costmap's
 short-term layer.
@@ -37,7 +39,7 @@ from spinoza.geometry import Pose2, wrap_angle
 from spinoza.mapping import costmap as costmaps
 from spinoza.mapping import grid, scan_match, tracking
 from spinoza.mapping.costmap import CostmapConfig, ShortTermLayer
-from spinoza.mapping.grid import GridConfig, OccupancyGrid
+from spinoza.mapping.grid import GridConfig
 from spinoza.mapping.localisation import LocalisationConfig, LocalisationReport, Localiser
 from spinoza.mapping.tracking import TrackerConfig, Tracks
 from spinoza.navigation import control, explore, looking, planning, yielding
@@ -71,6 +73,12 @@ PREDICTION_TIMES = np.array([0.0, 0.5, 1.0, 1.5])
 # rig's nearest range
 NEAR_REACH = 0.8
 NEAR_SPREAD = 3
+# m of unknown cells the map holds beyond the grid's range about the robot (Agent._map_reach): room
+# for exploration's sources past what a frame maps, and for the planner's clearance (0.6 m)
+MAP_MARGIN = 0.5
+# cells: the most a map may hold (a 4096 x 4096 grid, 204.8 m a side at 0.05 m); a goal that would
+# grow it beyond is refused
+MAX_MAP_CELLS = 4096 * 4096
 # foot pixels (stereo.floor_foot) the agent counts before it judges whether the floor is textured:
 # about three frames of the 128-column rig
 FLOOR_FOOT_MIN = 2000
@@ -132,12 +140,12 @@ class Observation:
 class RobotSpec:
     """What the robot is told of itself and its map at the start.
 
-    ``map_size`` (width, height) m and ``resolution`` (m per cell) of the map it builds, its corner
-    at the odometry frame's origin; ``T_odom_start`` where the robot starts in that frame;
-    ``radius`` (m) and ``max_speed`` (m/s) of its body; ``rig`` its cameras.
+    ``resolution`` (m per cell) of the map it builds, its cells on the lattice of the odometry
+    frame's origin; ``T_odom_start`` where the robot starts in that frame; ``radius`` (m) and
+    ``max_speed`` (m/s) of its body; ``rig`` its cameras. Not the world's size: the map grows with
+    what the robot sees (:meth:`Agent.observe`).
     """
 
-    map_size: tuple[float, float]
     resolution: float
     T_odom_start: Pose2
     radius: float
@@ -289,7 +297,11 @@ class Agent:
         self.spec = spec
         self.stages = StageConfigs.derive(self.config, spec)
         self.perceiver = Perceiver(spec.rig, self.config.views, self.config.stereo, self.config.near_offset)
-        self.grid = OccupancyGrid.empty(spec.map_size, self.stages.grid)
+        start = spec.T_odom_start
+        reach = self._map_reach()
+        self.grid = grid.covering(
+            (start.x - reach, start.y - reach), (start.x + reach, start.y + reach), self.stages.grid
+        )
         self.costmap = costmaps.build(self.grid, self.stages.grid, ShortTermLayer(), self.stages.costmap)
         self.T_odom_robot = spec.T_odom_start
         self.localiser = self._new_localiser(Pose2(0.0, 0.0, 0.0))
@@ -344,11 +356,25 @@ class Agent:
 
     # -- commands ------------------------------------------------------------------------------------
     def set_goal(self, x: float, y: float) -> None:
-        """Go to (x, y) (m, map frame). ValueError when the point is not inside the map."""
-        spec = self._require_spec()
-        width, height = spec.map_size
-        if not (math.isfinite(x) and math.isfinite(y) and 0 <= x <= width and 0 <= y <= height):
-            raise ValueError(f"goal ({x}, {y}) is outside the world [0, {width:g}] x [0, {height:g}]")
+        """Go to (x, y) (m, map frame); the map grows to hold it. ValueError, and nothing changes,
+        when it is not finite or so far that the map would hold more than :data:`MAX_MAP_CELLS`
+        (the robot does not know the world's bounds: the simulation checks a goal against them,
+        :meth:`spinoza.simulation.Simulation.set_goal`)."""
+        self._require_spec()
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"goal ({x}, {y}) is not a finite point")
+        reach = self._map_reach()
+        pose = self.T_map_robot
+        lo = (min(x, pose.x) - reach, min(y, pose.y) - reach)
+        hi = (max(x, pose.x) + reach, max(y, pose.y) + reach)
+        c0, c1 = grid.chunk_span(lo[0], hi[0], self.grid.resolution)
+        r0, r1 = grid.chunk_span(lo[1], hi[1], self.grid.resolution)
+        rows, cols = self.grid.shape
+        if max(rows, r1 - r0) * max(cols, c1 - c0) > MAX_MAP_CELLS:
+            raise ValueError(
+                f"goal ({x:g}, {y:g}) is too far: the map would hold more than {MAX_MAP_CELLS} cells"
+            )
+        self._cover((x, y), reach)
         self.goal = (float(x), float(y))
         self.navigator = GoalNavigator(self.costmap.world_to_cell(x, y), self.stages.goto)
         self.mode, self.status, self.unreachable = Mode.GOTO, Status.MOVING, None
@@ -443,7 +469,34 @@ class Agent:
         config = self.config.localisation
         if config is None or self.spec is None:
             return None
-        return Localiser(config, self.spec.map_size, self.spec.resolution, self.spec.radius, T_map_odom)
+        return Localiser(config, self.spec.resolution, self.spec.radius, T_map_odom)
+
+    def _map_reach(self) -> float:
+        """m about the robot the map must hold: all a frame maps (the grid's range) and a margin of
+        unknown cells beyond it for exploration's sources and the inflation layer."""
+        return self.stages.grid.max_range + MAP_MARGIN
+
+    def _cover(self, point: tuple[float, float], reach: float) -> None:
+        """Grow the map by whole chunks (:func:`grid.grown_to_cover`) to hold the square of half-side
+        ``reach`` (m) about ``point`` (m, map frame), and with it every array the agent keeps per
+        cell; the costmap is rebuilt over the new cells. The last plan and exploration step, over
+        the old cells, are dropped (the frame's re-plan makes new ones)."""
+        x, y = point
+        self.grid, growth = grid.grown_to_cover(
+            self.grid, (x - reach, y - reach), (x + reach, y + reach), self.stages.grid
+        )
+        if not growth.grew:
+            return
+        self.seen_free = growth.pad(self.seen_free, 0)
+        self.explorer.grown(growth)
+        if self.navigator is not None:
+            self.navigator.grown(growth)
+        if self.lookout is not None:
+            self.lookout.grown(growth, self.grid.origin)
+        self.plan = None
+        self.costmap = costmaps.build(
+            self.grid, self.stages.grid, self.costmap.short_term, self.stages.costmap
+        )
 
     def _new_lookout(self) -> Lookout | None:
         if self.config.looking is None:
@@ -488,6 +541,7 @@ class Agent:
             )
             pose = localiser.correct(self.T_odom_robot, samples)
             self.last = dataclasses.replace(self.last, T_map_robot=pose)
+        self._cover((pose.x, pose.y), self._map_reach())
         ok = planar.valid & np.isfinite(planar.range)
         heading = pose.theta + np.where(ok, planar.bearing, 0.0)
         rng = np.where(ok, planar.range, 0.0)
@@ -686,6 +740,10 @@ class Agent:
             return self._turn_towards(self.goal)  # no plan yet: look where the goal is
         if self.mode not in (Mode.GOTO, Mode.EXPLORE) or len(self.path_world) == 0:
             return Command(0.0, 0.0)
+        explorer = self.explorer
+        if self.mode == Mode.EXPLORE and explorer.at_frontier and explorer.step is not None:
+            assert explorer.step.target is not None
+            return self._look_at(explorer.step.target)  # the frontier stays reached: finish the look
         pose = self.T_map_robot
         free, _ = control.points_ahead(pose, self.costmap.short_term.points, self.stages.control)
         to_goal = self.mode == Mode.GOTO  # a goal, or the standable cell nearest it: both to be reached
@@ -729,8 +787,9 @@ class Agent:
             if self.mode == Mode.GOTO:
                 self.mode, self.status = Mode.IDLE, Status.REACHED
                 self._clear_path()
-            elif self.explorer.step is not None and self.explorer.step.target is not None:
-                return self._look_at(self.explorer.step.target)
+            elif explorer.step is not None and explorer.step.target is not None:
+                explorer.arrived()
+                return self._look_at(explorer.step.target)
             return Command(0.0, 0.0)
         return command
 
@@ -775,7 +834,7 @@ class Agent:
             return math.inf, None
         rows, cols = rows + r0, cols + c0
         res, (ox, oy) = self.costmap.resolution, self.costmap.origin
-        centres = np.column_stack([ox + (cols + 0.5) * res, oy + (rows + 0.5) * res])
+        centres = np.column_stack([grid.axis_position(cols, ox, res), grid.axis_position(rows, oy, res)])
         free, nearest = control.points_ahead(pose, centres, cfg)
         if nearest is None:
             return math.inf, None

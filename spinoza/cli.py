@@ -282,8 +282,9 @@ def _write_run_outputs(out: Path, episode: Episode) -> list[str]:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise CliError(f"--out: cannot create {out}: {error.strerror}") from None
-    pgm, yaml_path = grid.to_ros(agent.grid, out / "map", "trinary", agent.stages.grid)
-    imageio.write_png(out / "map.png", grid.to_png(agent.grid))
+    known = grid.known_extent(agent.grid, agent.stages.grid)  # the map grows: export what is known
+    pgm, yaml_path = grid.to_ros(known, out / "map", "trinary", agent.stages.grid)
+    imageio.write_png(out / "map.png", grid.to_png(known))
     with open(out / "trajectory.csv", "w", encoding="utf-8") as f:
         f.write("t,x,y,theta,odom_x,odom_y,odom_theta,map_x,map_y,map_theta\n")
         f.writelines(",".join(f"{v:.4f}" for v in row) + "\n" for row in episode.trajectory)

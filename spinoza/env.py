@@ -50,7 +50,14 @@ from spinoza.mapping import grid
 from spinoza.mapping.grid import GridConfig, OccupancyGrid
 from spinoza.perception.frames import RangeScan, planar_from_scan
 from spinoza.sim.scenario import Scenario, load_scenario
-from spinoza.simulation import Simulation, SimulationConfig, ideal_scan, scan_layout, sensor_setup
+from spinoza.simulation import (
+    Simulation,
+    SimulationConfig,
+    ideal_scan,
+    require_in_world,
+    scan_layout,
+    sensor_setup,
+)
 
 CONTACT_PENALTY = 10.0  # reward lost per contact the robot causes
 EXPLORED = 0.95  # Explore-v0 ends when this share of the reachable free cells is covered
@@ -251,9 +258,7 @@ class GotoEnv(SpinozaEnv):
     def _start_task(self, options: dict[str, Any]) -> None:
         goal = options.get("goal", DEFAULT_GOAL)
         x, y = float(goal[0]), float(goal[1])
-        width, height = self.scenario.size
-        if not (math.isfinite(x) and math.isfinite(y) and 0 <= x <= width and 0 <= y <= height):
-            raise ValueError(f"goal ({x}, {y}) is outside the world [0, {width:g}] x [0, {height:g}]")
+        require_in_world(self.scenario.size, x, y)
         self.goal = (x, y)
         self._distance = self._true_distance()
 

@@ -296,11 +296,13 @@ def apply_params(config: AgentConfig, params: Iterable[tuple[str, object]]) -> A
 @dataclass
 class Snapshot:
     """The map at one instant of a run: ``time`` (s simulated), the grid's ``values`` (uint8[R, C],
-    row 0 at the map's minimum y) and ``explored`` (the explored fraction then)."""
+    row 0 at the map's minimum y), ``explored`` (the explored fraction then) and ``origin`` (m, the
+    grid's cell (0, 0) corner then: the map grows)."""
 
     time: float
     values: np.ndarray = field(repr=False)
     explored: float
+    origin: tuple[float, float] = (0.0, 0.0)
 
 
 class Episode:
@@ -327,7 +329,7 @@ class Episode:
         self.agent, self.world = agent, world
         if spec.goal is not None:
             try:
-                agent.set_goal(spec.goal[0], spec.goal[1])
+                self.sim.set_goal(spec.goal[0], spec.goal[1])
             except ValueError as error:
                 raise GoalError(str(error)) from None
         else:
@@ -384,12 +386,12 @@ class Episode:
         key = (world.world_token, world.static_version)
         if key != self._truth_key:
             resolution = agent.grid.resolution
-            start = agent.grid.world_to_cell(self.scenario.robot.start[0], self.scenario.robot.start[1])
+            start = metrics.raster_cell(self.scenario.robot.start, resolution)
             truth = world.raster(resolution)
             self._reachable = metrics.reachable_free(truth, start, self.scenario.robot.radius, resolution)
             self._truth_key = key
         total = int(self._reachable.sum())
-        known = agent.classes() >= 0
+        known = self.sim.agent_classes() >= 0
         return float((known & self._reachable).sum() / total) if total else 0.0
 
     def _sample(self) -> None:
@@ -411,7 +413,8 @@ class Episode:
         self.series_explored.append(round(self._explored, 4))
         if self.keep_snapshots and (len(self.series_t) - 1) % self._snapshot_stride == 0:
             # the grid's values are read-only and replaced on every update: kept without a copy
-            self.snapshots.append(Snapshot(now, self.agent.grid.values, self._explored))
+            grid = self.agent.grid
+            self.snapshots.append(Snapshot(now, grid.values, self._explored, grid.origin))
             if len(self.snapshots) > MAX_SNAPSHOTS:  # every other one goes: still evenly spread
                 self.snapshots = self.snapshots[::2]
                 self._snapshot_stride *= 2

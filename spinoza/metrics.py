@@ -177,6 +177,12 @@ def _disc(radius_cells: float) -> np.ndarray:
     return (np.hypot(yy, xx) <= radius_cells + 1e-9).astype(np.uint8)
 
 
+def raster_cell(point: tuple[float, ...], resolution: float) -> tuple[int, int]:
+    """The (row, col) of the truth raster's cell (cell (0, 0) at the world's origin, ``resolution``
+    m a side) that holds ``point`` ((x, y, ...) m)."""
+    return math.floor(point[1] / resolution), math.floor(point[0] / resolution)
+
+
 def reachable_free(
     truth_blocked: np.ndarray, start_cell: tuple[int, int], radius: float, resolution: float
 ) -> np.ndarray:
@@ -605,7 +611,7 @@ class Monitor:
         when = world.edits[-1].time if edits else world.time  # a REST edit is seen a step after it
         change = MapChange(when, edits, np.column_stack([rows, cols]), truth[rows, cols])
         if not new_frame:
-            change.take_right(rightly_classed(agent.classes(), truth, self._near_truth))
+            change.take_right(rightly_classed(sim.agent_classes(), truth, self._near_truth))
         self.changes.append(change)
 
     def _count_views(self, sim: Simulation, T_world_robot: Pose2) -> None:
@@ -617,7 +623,7 @@ class Monitor:
         assert world is not None and agent is not None and scenario is not None
         assert self._truth is not None and self._near_truth is not None
         half_fov = math.radians(scenario.rig.hfov_deg) / 2
-        right = rightly_classed(agent.classes(), self._truth, self._near_truth)
+        right = rightly_classed(sim.agent_classes(), self._truth, self._near_truth)
         for change in waiting:
             pending = np.flatnonzero(change.pending)
             view = cells_in_view(world, T_world_robot, change.cells[pending], agent.grid.resolution, half_fov)
@@ -632,9 +638,9 @@ class Monitor:
         assert world is not None and scenario is not None and agent is not None
         occupancy = agent.grid
         truth = world.raster(occupancy.resolution)
-        start = occupancy.world_to_cell(scenario.robot.start[0], scenario.robot.start[1])
+        start = raster_cell(scenario.robot.start, occupancy.resolution)
         reachable = reachable_free(truth, start, scenario.robot.radius, occupancy.resolution)
-        classes = agent.classes()
+        classes = sim.agent_classes()
         score = map_score(classes, truth, reachable, occupancy.resolution)
         static_solids = world.snapshot().static_solids
         thin = thin_obstacles(classes, static_solids, world.size, occupancy.resolution)

@@ -663,11 +663,16 @@ def write_figure_data(out: Path, episode: Episode) -> list[str]:
                 chosen.append(snap)
     written = [FIGURE_DATA, FIGURE_META]
     if chosen:
-        arrays["progress_values"] = np.stack([s.values for s in chosen])
+        final = agent.grid  # the map grows: each snapshot laid over the last grid's cells
+        progress = [
+            grids.placed(s.values, s.origin, final.resolution, final.shape, grids.INITIAL_VALUE, final.origin)
+            for s in chosen
+        ]
+        arrays["progress_values"] = np.stack(progress)
         arrays["progress_times"] = np.array([s.time for s in chosen])
         arrays["progress_explored"] = np.array([s.explored for s in chosen])
-        for i, snap in enumerate(chosen, start=1):
-            picture = grids.to_png(grids.OccupancyGrid(snap.values, agent.grid.resolution, agent.grid.origin))
+        for i, values in enumerate(progress, start=1):
+            picture = grids.to_png(grids.OccupancyGrid(values, final.resolution, final.origin))
             imageio.write_png(out / f"progress_{i}.png", picture)
             written.append(f"progress_{i}.png")
     np.savez_compressed(out / FIGURE_DATA, **arrays)  # type: ignore[arg-type]

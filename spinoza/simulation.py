@@ -45,6 +45,7 @@ from spinoza import calibrate
 from spinoza.agent import Agent, AgentConfig, AgentState, Command, Observation, RobotSpec
 from spinoza.conventions import VIEW_OFFSETS
 from spinoza.geometry import Pose2, wrap_angle
+from spinoza.mapping import grid
 from spinoza.perception import calibration
 from spinoza.perception.frames import CameraRig, RangeScan, Views
 from spinoza.perception.stereo import RigGeometry
@@ -197,6 +198,13 @@ def scan_layout(carried: str, scenario: Scenario | None) -> sensors.BeamLayout |
     return ideal_layout(make_rig(RigConfig.from_spec(scenario.rig)))
 
 
+def require_in_world(size: tuple[float, float], x: float, y: float) -> None:
+    """ValueError unless the goal (x, y) (m) lies in the world ``[0, size[0]] x [0, size[1]]``."""
+    width, height = size
+    if not (math.isfinite(x) and math.isfinite(y) and 0 <= x <= width and 0 <= y <= height):
+        raise ValueError(f"goal ({x}, {y}) is outside the world [0, {width:g}] x [0, {height:g}]")
+
+
 class Simulation:
     """One episode over a scenario (module docstring). Deterministic: the same scenario and seed, the
     same run. ``agent`` None: the commands come from outside through :meth:`advance`."""
@@ -242,7 +250,6 @@ class Simulation:
             camera_rig = CameraRig(rig_geometry(self.rig), dict(VIEW_OFFSETS))
         start = self.world.robot_pose()
         self.spec = RobotSpec(
-            map_size=scenario.size,
             resolution=scenario.grid_resolution,
             T_odom_start=start,
             radius=scenario.robot.radius,
@@ -322,6 +329,28 @@ class Simulation:
 
     def agent_state(self) -> AgentState:
         return self._require_agent().state()
+
+    def set_goal(self, x: float, y: float) -> None:
+        """Send the agent to (x, y) (world m). ValueError, and nothing changes, when the point is not
+        inside the world: its bounds are the simulation's to check, the robot does not know them."""
+        require_in_world(self._require_world().size, x, y)
+        self._require_agent().set_goal(x, y)
+
+    def on_world(self, array: np.ndarray, fill: float | int | bool) -> np.ndarray:
+        """A per-cell array of the agent's map (its grid's cells) laid over the world's truth raster
+        at the grid's resolution (cell (0, 0) at the world's origin, :meth:`World.raster`), ``fill``
+        where the map has no cell: how the map is compared with the truth."""
+        world = self._require_world()
+        occupancy = self._require_agent().grid
+        res = occupancy.resolution
+        width, height = world.size
+        shape = (math.ceil(height / res - 1e-9), math.ceil(width / res - 1e-9))
+        return grid.placed(array, occupancy.origin, res, shape, fill)
+
+    def agent_classes(self) -> np.ndarray:
+        """int8[R, C]: the agent's grid classes on the world's truth raster (:meth:`on_world`),
+        unknown where its map has no cell."""
+        return self.on_world(self._require_agent().classes(), grid.UNKNOWN)
 
     def frames(self) -> int:
         return 0 if self.agent is None else self.agent.frames

@@ -82,8 +82,6 @@ def test_click_sets_a_goal_the_robot_reaches_and_a_drag_draws_an_obstacle(server
     from playwright.sync_api import sync_playwright
 
     ARTIFACTS.mkdir(exist_ok=True)
-    size = httpx.get(f"{server}/api/map").json()
-    width_m, height_m = size["width"] * size["resolution"], size["height"] * size["resolution"]
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1400, "height": 1000})
@@ -92,9 +90,8 @@ def test_click_sets_a_goal_the_robot_reaches_and_a_drag_draws_an_obstacle(server
         page.wait_for_timeout(1500)  # the first map and state have arrived
         box = page.locator("#map").bounding_box()
         assert box is not None
-
-        def pixel(x: float, y: float) -> tuple[float, float]:
-            return box["x"] + x / width_m * box["width"], box["y"] + (height_m - y) / height_m * box["height"]
+        world_size = httpx.get(f"{server}/api/world").json()["size"]
+        pixel = map_pixel(page, (world_size[0], world_size[1]))
 
         goal = (2.2, 2.0)  # free floor 1 m ahead of the lab's start
         page.mouse.click(*pixel(*goal))
@@ -196,16 +193,31 @@ def open_dashboard(browser: Any, server: str, scenario: str) -> Any:
     return page
 
 
+def view_bounds(page: Any) -> dict[str, float]:
+    """The map canvas's view (m): ``x0``, ``y0`` its lower-left corner, ``widthM``, ``heightM``; it
+    spans the world and the robot's map, which grows with what it sees."""
+    page.wait_for_function(
+        "() => { const d = window.spinozaDashboard, v = d.view(), w = d.world();"
+        " return v && w && v.x0 <= 0 && v.y0 <= 0 && v.x0 + v.widthM >= w.size[0]"
+        " && v.y0 + v.heightM >= w.size[1]; }"
+    )
+    view: dict[str, float] = page.evaluate("() => window.spinozaDashboard.view()")
+    return view
+
+
 def map_pixel(page: Any, world_size: tuple[float, float]) -> Any:
-    """World (x, y) m -> the screenshot's pixel (column, row) of the map canvas."""
+    """World (x, y) m -> the screenshot's pixel (column, row) of the map canvas (the view holds the
+    world of ``world_size``)."""
     box = page.locator("#map").bounding_box()
     assert box is not None
-    width_m, height_m = world_size
+    view = view_bounds(page)
+    assert view["x0"] <= 0 and view["x0"] + view["widthM"] >= world_size[0]
+    assert view["y0"] <= 0 and view["y0"] + view["heightM"] >= world_size[1]
 
     def pixel(x: float, y: float) -> tuple[int, int]:
         return (
-            round(box["x"] + x / width_m * box["width"]),
-            round(box["y"] + (height_m - y) / height_m * box["height"]),
+            round(box["x"] + (x - view["x0"]) / view["widthM"] * box["width"]),
+            round(box["y"] + (view["y0"] + view["heightM"] - y) / view["heightM"] * box["height"]),
         )
 
     return pixel

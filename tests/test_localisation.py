@@ -19,7 +19,6 @@ from spinoza.mapping.surfaces import SurfaceMap
 
 BOX = [("x", 0.1), ("x", 3.9), ("y", 0.1), ("y", 2.9)]  # a 4 x 3 m room's inner faces
 BEARINGS = np.linspace(-0.7, 0.7, 128)
-SIZE = (4.0, 3.0)
 
 
 def frame(pose: Pose2, config: scan_match.MatchConfig) -> tuple[scan_match.Readings, np.ndarray]:
@@ -80,7 +79,7 @@ def test_the_unknown_cells_near_a_point_are_those_neither_clear_nor_blocked() ->
 
 def test_the_localiser_holds_the_pose_while_the_odometry_drifts() -> None:
     config = LocalisationConfig(match=scan_match.MatchConfig(max_range=3.0), surface_range=3.0)
-    localiser = Localiser(config, SIZE, 0.05, 0.0)
+    localiser = Localiser(config, 0.05, 0.0)
     truth = path(30)
     odometry = [truth[0]]
     for before, after in itertools.pairwise(truth):
@@ -104,7 +103,7 @@ def test_the_localiser_holds_the_pose_while_the_odometry_drifts() -> None:
 
 def test_a_kidnap_is_reported_lost_and_recovered_within_ten_frames() -> None:
     config = LocalisationConfig(match=scan_match.MatchConfig(max_range=3.0), surface_range=3.0)
-    localiser = Localiser(config, SIZE, 0.05, 0.0)
+    localiser = Localiser(config, 0.05, 0.0)
     odometry = path(45)
     # once round the room, the robot is moved 0.3 m and 10 degrees in its own frame, which the wheels
     # do not feel; then it drives on as before, past walls it has mapped
@@ -128,7 +127,7 @@ def test_a_kidnap_is_reported_lost_and_recovered_within_ten_frames() -> None:
 
 def test_a_poor_frame_does_not_enter_the_surface_map() -> None:
     config = LocalisationConfig(match=scan_match.MatchConfig(max_range=3.0), surface_range=3.0)
-    localiser = Localiser(config, SIZE, 0.05, 0.0)
+    localiser = Localiser(config, 0.05, 0.0)
     pose = Pose2(1.0, 1.0, 0.0)
     for _ in range(3):
         samples, ranges = frame(pose, config.match)

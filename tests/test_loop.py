@@ -4,6 +4,7 @@ determinism."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -15,7 +16,12 @@ from spinoza.navigation import planning
 from spinoza.sim.scenario import load_scenario, shipped_scenarios
 from spinoza.simulation import Simulation, SimulationConfig
 
-STATIC_WORLDS = [name for name in shipped_scenarios() if load_scenario(name).static]
+# lab-scale only: exploring a building-scale world to the end takes thousands of simulated seconds
+STATIC_WORLDS = [
+    name
+    for name in shipped_scenarios()
+    if (scenario := load_scenario(name)).static and not scenario.building_scale
+]
 
 
 @pytest.fixture(scope="module")
@@ -216,16 +222,19 @@ def test_a_goal_inside_an_obstacle_is_unreachable_with_its_reason_after_the_robo
     sim.reset(load_scenario("lab"))
     world = sim.world
     assert world is not None
-    truth = world.raster(agent.grid.resolution)
-    seen_blocked = (agent.classes() == grid.BLOCKED) & truth
+    res = agent.grid.resolution
+    truth = world.raster(res)
+    seen_blocked = (sim.agent_classes() == grid.BLOCKED) & truth
     rows, cols = np.nonzero(seen_blocked)
     assert rows.size > 0  # the first frame sees obstacles
-    x, y = agent.grid.cell_to_world(int(rows[0]), int(cols[0]))
+    x, y = (cols[0] + 0.5) * res, (rows[0] + 0.5) * res  # the truth raster's cell centre
     agent.set_goal(x, y)
     for _ in range(10 * agent.stages.goto.patience_frames - 1):
         sim.step()
         assert agent.status == "moving"  # patience: not given up before its frames have passed
-    while agent.mode == Mode.GOTO and world.time < 120.0:
+    # the robot does not know the world's bounds: until it has seen the walls, unknown space beyond
+    # them may lead round to the goal's far side, and it looks (306 s; 55 s when it was told them)
+    while agent.mode == Mode.GOTO and world.time < 450.0:
         sim.step()
     assert agent.status == "unreachable"
     assert agent.unreachable == "goal_blocked"
@@ -236,9 +245,25 @@ def test_a_goal_inside_an_obstacle_is_unreachable_with_its_reason_after_the_robo
 def test_a_goal_outside_the_world_is_refused() -> None:
     sim, agent = new_sim()
     sim.reset(load_scenario("lab"))
+    shape = agent.grid.shape
     with pytest.raises(ValueError, match="outside the world"):
-        agent.set_goal(50.0, 2.0)
-    assert agent.mode == "idle"
+        sim.set_goal(50.0, 2.0)
+    assert agent.mode == "idle" and agent.grid.shape == shape
+
+
+def test_the_robot_knows_no_bounds_but_refuses_a_goal_its_map_could_not_hold() -> None:
+    sim, agent = new_sim()
+    sim.reset(load_scenario("lab"))
+    shape = agent.grid.shape
+    with pytest.raises(ValueError, match="too far"):
+        agent.set_goal(5000.0, 2.0)
+    with pytest.raises(ValueError, match="not a finite point"):
+        agent.set_goal(math.nan, 2.0)
+    assert agent.mode == "idle" and agent.grid.shape == shape
+    agent.set_goal(15.0, 2.0)  # beyond lab's east wall (12 m): the map grows to hold it
+    x, y = agent.grid.cell_to_world(*agent.navigator.goal) if agent.navigator else (math.nan, math.nan)
+    assert abs(x - 15.0) <= agent.grid.resolution and abs(y - 2.0) <= agent.grid.resolution
+    assert agent.grid.size[0] > shape[1] * agent.grid.resolution
 
 
 def test_two_runs_with_one_seed_give_identical_trajectories_and_maps() -> None:

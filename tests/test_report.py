@@ -115,7 +115,9 @@ def test_a_run_writes_the_figure_data_the_report_reads() -> None:
     meta = json.loads((run / report.FIGURE_META).read_text())
     assert meta["scenario"] == "lab" and meta["raw_rig"] is False and meta["sim_time"] == sweeps.RUN_TIME
     with np.load(run / report.FIGURE_DATA) as data:
-        assert data["grid"].shape == data["clearance"].shape == (200, 240)
+        # the map grows with what is seen: the last grid holds the world's 240 x 200 cells, about
+        assert data["grid"].shape == data["clearance"].shape
+        assert data["grid"].shape[0] >= 200 and data["grid"].shape[1] >= 240
         assert data["raw_ref"].shape == data["rectified_ref"].shape == data["disparity"].shape
         np.testing.assert_array_equal(data["raw_ref"], data["rectified_ref"])  # the ideal rig
         times = data["progress_times"]

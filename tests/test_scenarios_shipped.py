@@ -52,6 +52,11 @@ START_CLEARANCE = 0.5  # m of free floor around the robot's disc at the start
 REACHABLE_FRACTION = 0.9
 
 SHIPPED = shipped_scenarios()
+# The building-scale worlds are closed by their buildings' walls, not by walls along the world's edge
+# (willow's frame lies just outside the world, campus's ground between its buildings is open), so
+# the two checks of a world walled along its edge leave them out; tests/test_worlds_large.py checks
+# their enclosure and reachable floor. Every other check here takes under a second on them.
+WALLED_AT_THE_EDGE = [name for name in SHIPPED if not load_scenario(name).building_scale]
 
 
 def _window(
@@ -134,6 +139,11 @@ def scenario(request: pytest.FixtureRequest) -> Scenario:
     return load_scenario(request.param)
 
 
+@pytest.fixture(scope="module", params=WALLED_AT_THE_EDGE)
+def walled_at_the_edge(request: pytest.FixtureRequest) -> Scenario:
+    return load_scenario(request.param)
+
+
 def test_the_required_worlds_are_shipped() -> None:
     assert set(REQUIRED) <= set(SHIPPED)
 
@@ -152,7 +162,8 @@ def test_seeds_are_distinct() -> None:
     assert len(set(seeds)) == len(seeds)
 
 
-def test_outer_walls_run_along_the_boundary(scenario: Scenario) -> None:
+def test_outer_walls_run_along_the_boundary(walled_at_the_edge: Scenario) -> None:
+    scenario = walled_at_the_edge
     blocked = _blocked(scenario, obstacles=False)
     ring = np.concatenate([blocked[0], blocked[-1], blocked[:, 0], blocked[:, -1]])
     assert ring.all(), f"{scenario.name}: the world's edge is not walled all round"
@@ -169,7 +180,8 @@ def test_start_has_clear_floor_around_it(scenario: Scenario) -> None:
         assert not overlaps_disc(obstacle, (x, y), reach), f"obstacles[{i}] is near the start"
 
 
-def test_free_space_is_reachable_from_the_start(scenario: Scenario) -> None:
+def test_free_space_is_reachable_from_the_start(walled_at_the_edge: Scenario) -> None:
+    scenario = walled_at_the_edge
     standable = _standable(scenario, scenario.robot.radius)
     start = _cell(scenario.robot.start[:2])
     assert standable[start], f"{scenario.name}: the robot cannot stand at its start"

@@ -119,15 +119,23 @@ def test_obstacles_add_list_move_delete(client: TestClient) -> None:
 
 
 def test_map_json_matches_the_png_and_ros_files(client: TestClient) -> None:
+    assert client.post("/api/sim", json={"running": False}).status_code == 200  # one map for all
     data = client.get("/api/map").json()
-    assert data["resolution"] == 0.05 and data["origin"] == [0.0, 0.0]
-    assert (data["width"], data["height"]) == (240, 200)
-    assert len(data["occupancy"]) == 200 and len(data["occupancy"][0]) == 240
+    assert data["resolution"] == 0.05
+    rows, cols = data["height"], data["width"]
+    assert len(data["occupancy"]) == rows and {len(row) for row in data["occupancy"]} == {cols}
     assert {v for row in data["occupancy"] for v in row} <= {-1, 0, 1}
+    # the known extent: its first and last rows and columns each hold a known cell
+    known = np.array(data["occupancy"]) >= 0
+    assert known[0].any() and known[-1].any() and known[:, 0].any() and known[:, -1].any()
+    runner = runner_of(client)
+    assert runner.agent is not None
+    whole = runner.agent.grid
+    assert rows < whole.shape[0] and cols < whole.shape[1]  # the unknown margin is left out
     png = client.get("/api/map.png")
     assert png.headers["content-type"] == "image/png" and png.content.startswith(PNG_MAGIC)
     pgm = client.get("/api/map.pgm").content
-    assert pgm.startswith(b"P5") and b"240 200" in pgm[:32]
+    assert pgm.startswith(b"P5") and f"{cols} {rows}".encode() in pgm[:32]
     assert "image: map.pgm" in client.get("/api/map.yaml").text
 
 
@@ -332,8 +340,9 @@ def test_an_unreachable_goal_reports_its_reason(client: TestClient) -> None:
     agent = runner.agent
     assert agent is not None
     # a goal in a cell the map calls blocked from the first frame on
-    rows, cols = np.nonzero(agent.classes() == 1)
-    x, y = agent.grid.cell_to_world(int(rows[0]), int(cols[0]))
+    rows, cols = np.nonzero(runner.sim.agent_classes() == 1)  # on the world's raster: inside it
+    res = agent.grid.resolution
+    x, y = float((cols[0] + 0.5) * res), float((rows[0] + 0.5) * res)
     assert client.post("/api/goal", json={"x": x, "y": y}).status_code == 200
     deadline = time.monotonic() + 60.0
     state = client.get("/api/state").json()

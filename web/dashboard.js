@@ -171,10 +171,23 @@
   }
 
   // -- coordinates ---------------------------------------------------------------------------------
+  // The view spans the robot's map (which grows with what it sees: the known extent) and the
+  // world's bounds, so that obstacles beyond the known map can be seen and edited.
+  function viewBounds() {
+    let x0 = map.origin[0], y0 = map.origin[1];
+    let x1 = x0 + map.width * map.resolution, y1 = y0 + map.height * map.resolution;
+    if (world && world.size) {
+      x0 = Math.min(x0, 0); y0 = Math.min(y0, 0);
+      x1 = Math.max(x1, world.size[0]); y1 = Math.max(y1, world.size[1]);
+    }
+    return { x0: x0, y0: y0, widthM: x1 - x0, heightM: y1 - y0 };
+  }
+
   function layoutCanvas() {
     if (!map) return;
-    const widthM = map.width * map.resolution;
-    const heightM = map.height * map.resolution;
+    const bounds = viewBounds();
+    const widthM = bounds.widthM;
+    const heightM = bounds.heightM;
     const cssWidth = Math.max(100, mapCanvas.parentElement.clientWidth);
     const maxHeight = Math.max(200, window.innerHeight * 0.75);
     let scale = cssWidth / widthM;
@@ -188,15 +201,15 @@
     }
     mapCanvas.style.width = w + "px";
     mapCanvas.style.height = h + "px";
-    view = { scale: scale, widthM: widthM, heightM: heightM, dpr: dpr };
+    view = { scale: scale, widthM: widthM, heightM: heightM, dpr: dpr, x0: bounds.x0, y0: bounds.y0 };
   }
 
   function toCanvas(x, y) {
-    return [(x - map.origin[0]) * view.scale, (view.heightM - (y - map.origin[1])) * view.scale];
+    return [(x - view.x0) * view.scale, (view.heightM - (y - view.y0)) * view.scale];
   }
 
   function toWorld(px, py) {
-    return [map.origin[0] + px / view.scale, map.origin[1] + view.heightM - py / view.scale];
+    return [view.x0 + px / view.scale, view.y0 + view.heightM - py / view.scale];
   }
 
   function eventPixels(event) {
@@ -396,9 +409,13 @@
     const dpr = view.dpr || 1;
     mapCtx.setTransform(dpr, 0, 0, dpr, 0, 0);
     mapCtx.clearRect(0, 0, mapCanvas.width, mapCanvas.height);
+    mapCtx.fillStyle = "rgb(140, 140, 140)";  // unknown, as the map's own unknown cells
+    mapCtx.fillRect(0, 0, view.widthM * view.scale, view.heightM * view.scale);
     if (mapImage) {
       mapCtx.imageSmoothingEnabled = false;
-      mapCtx.drawImage(mapImage, 0, 0, view.widthM * view.scale, view.heightM * view.scale);
+      const [left, top] = toCanvas(map.origin[0], map.origin[1] + map.height * map.resolution);
+      mapCtx.drawImage(mapImage, left, top, map.width * map.resolution * view.scale,
+                       map.height * map.resolution * view.scale);
     }
     const truth = $("show-truth").checked;
     if (truth) {
@@ -906,6 +923,7 @@
   // and drawing a given state (as if the stream had sent it)
   window.spinozaDashboard = {
     describe: describe, world: () => world, movers: () => movers,
+    view: () => (view ? { x0: view.x0, y0: view.y0, widthM: view.widthM, heightM: view.heightM } : null),
     state: () => state, showState: (s) => onState(s, true),
   };
   drawCoverage();

@@ -4,8 +4,9 @@ Tests never time things; this module does, for ``spinoza bench``. Each target re
 
 * ``plan``: the planner's stages at 1024x1024 beside scipy's Dijkstra and scikit-image's
   ``MCP_Geometric`` (see :mod:`spinoza.bench.plan`), and the grid's 128-column update.
-* ``loop``: exploring ``lab``, ``office`` and Willow Garage's floor headless (:data:`LOOP_WORLDS`):
-  wall ms per stereo frame (median, 95th percentile) and the real-time factor.
+* ``loop``: exploring ``lab``, ``office``, ``willow`` and ``campus`` headless (:data:`LOOP_WORLDS`):
+  wall ms per stereo frame (median, 95th percentile), the real-time factor, and the map's cells
+  against the world's bounding box.
 * ``localise``: the localiser's milliseconds per stereo frame exploring ``lab`` with the realistic
   odometry, beside the rest of the agent's frame in the same run, and the grid's size.
 * ``serve``: a bounded load check of ``spinoza serve`` on loopback (50 clients polling the state at
@@ -17,8 +18,8 @@ Tests never time things; this module does, for ``spinoza bench``. Each target re
   20 it runs its two nearest settings, 16 and 32, and each ratio's key names both sides' disparities
   and threads. The matcher's compile time is apart from the timings: its first call in a fresh
   process with an empty numba cache and with this machine's. Then accuracy: density and
-  bad-pixel rate (|d - d_true| > 1 among valid pixels) on rendered frames of the shipped worlds
-  against the renderer's truth, binocular and trinocular, and on Middlebury Tsukuba.
+  bad-pixel rate (|d - d_true| > 1 among valid pixels) on rendered frames of the lab-scale shipped
+  worlds against the renderer's truth, binocular and trinocular, and on Middlebury Tsukuba.
 
 * ``render``: one rig frame (three 128x120 images with true depth) on the default world ``lab`` from
   several poses along its free space; the median time, its share of the paper's 500 ms frame period,
@@ -290,7 +291,14 @@ def tsukuba_accuracy() -> dict[str, Any] | None:
 def bench_stereo(frames: int = 30) -> dict[str, Any]:
     small = _render("lab", RigConfig())
     large = _render("lab", RigConfig(image_size=(640, 480)))
-    worlds = {name: world_accuracy(name) for name in shipped_scenarios() if name != "calibration"}
+    # lab-scale worlds only: a building-scale world's random free poses (metrics.free_poses) fall
+    # mostly on floor the robot never reaches, campus's ground between its buildings, willow's grey
+    # outside its building
+    worlds = {
+        name: world_accuracy(name)
+        for name in shipped_scenarios()
+        if name != "calibration" and not load_scenario(name).building_scale
+    }
     return {
         "speed_128x120x20": _stereo_speed(*small, 20, frames),
         "speed_640x480x64": _stereo_speed(*large, 64, max(frames // 3, 3)),
@@ -325,17 +333,15 @@ def bench_plan(frames: int = 30) -> dict[str, Any]:
     return results
 
 
-WILLOW = SHARED_DATA / "ros-map-willow" / "willow-full.pgm"
-WILLOW_RESOLUTION = 0.1  # m per pixel of willow-full.pgm (its Stage world file: 540 px over 54 m)
-LOOP_WORLDS: tuple[tuple[str, float], ...] = (("lab", 1200.0), ("office", 1200.0), ("willow", 120.0))
+LOOP_WORLDS: tuple[tuple[str, float], ...] = (
+    ("lab", 1200.0),
+    ("office", 1200.0),
+    ("willow", 120.0),
+    ("campus", 120.0),
+)
 """The worlds ``bench loop`` explores and the simulated seconds it gives each at most: the two
-shipped ones to the end, Willow Garage's floor (54 x 58.7 m) for its first two minutes."""
-
-
-def _loop_scenario(name: str) -> Scenario | None:
-    if name == "willow":
-        return load_scenario(WILLOW, resolution=WILLOW_RESOLUTION) if WILLOW.is_file() else None
-    return load_scenario(name)
+lab-scale ones to the end, the building-scale ``willow`` (54 x 58.7 m) and ``campus`` (100 x 100 m)
+for their first two minutes."""
 
 
 def loop_frames(scenario: Scenario, max_sim_time: float) -> dict[str, Any]:
@@ -361,12 +367,16 @@ def loop_frames(scenario: Scenario, max_sim_time: float) -> dict[str, Any]:
             t_last, frames = now, agent.frames
     ms = np.array(frame_ms[1:])  # the first frame loads the renderer's scene and numba's caches
     rows, cols = agent.classes().shape
+    width, height = scenario.size
+    res = agent.costmap.resolution
     return {
         "status": str(agent.status),
         "sim_time_s": round(sim.world.time, 1),
         "wall_time_s": round(sim.wall_time, 2),
         "frames": agent.frames,
-        "grid_cells": f"{rows} x {cols} ({rows * cols} cells at {agent.costmap.resolution:g} m)",
+        "grid_cells": f"{rows} x {cols} ({rows * cols} cells at {res:g} m)",
+        # the map grows with what is seen: against the world's bounding box at the same cells
+        "world_cells": f"{math.ceil(height / res)} x {math.ceil(width / res)}",
         "frame_ms_median": round(float(np.median(ms)), 2) if ms.size else None,
         "frame_ms_p95": round(float(np.percentile(ms, 95)), 2) if ms.size else None,
         "real_time_factor": round(sim.world.time / sim.wall_time, 1),
@@ -375,24 +385,16 @@ def loop_frames(scenario: Scenario, max_sim_time: float) -> dict[str, Any]:
 
 def bench_loop(frames: int = 30) -> dict[str, Any]:
     """The closed loop exploring headless in :data:`LOOP_WORLDS`, one process: wall ms per stereo
-    frame (median and 95th percentile) and the real-time factor of each, and willow's median over
-    lab's (a frame's cost should not grow with the building)."""
+    frame (median and 95th percentile) and the real-time factor of each, and each building-scale
+    world's median over lab's (a frame's cost should not grow with the building)."""
     out: dict[str, Any] = {}
     for name, max_sim_time in LOOP_WORLDS:
-        scenario = _loop_scenario(name)
-        out[name] = (
-            "skipped: ../shared/data/ros-map-willow is absent"
-            if scenario is None
-            else loop_frames(scenario, max_sim_time)
-        )
-    lab, willow = out.get("lab"), out.get("willow")
-    if (
-        isinstance(lab, dict)
-        and isinstance(willow, dict)
-        and lab["frame_ms_median"]
-        and willow["frame_ms_median"]
-    ):
-        out["willow_over_lab_median_frame"] = round(willow["frame_ms_median"] / lab["frame_ms_median"], 2)
+        out[name] = loop_frames(load_scenario(name), max_sim_time)
+    lab = out["lab"]["frame_ms_median"]
+    for name in ("willow", "campus"):
+        median = out[name]["frame_ms_median"]
+        if lab and median:
+            out[f"{name}_over_lab_median_frame"] = round(median / lab, 2)
     return out
 
 

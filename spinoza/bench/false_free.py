@@ -145,7 +145,7 @@ def run(
     agent.start_exploring()
     monitor = metrics.Monitor()
     monitor.observe(sim)
-    previous = agent.grid.values.copy()
+    previous = sim.on_world(agent.grid.values, grid.INITIAL_VALUE)
     frames = agent.frames
     while agent.mode == Mode.EXPLORE and sim.world.time < TIME_LIMIT:
         sim.step()
@@ -153,7 +153,7 @@ def run(
         if agent.frames == frames:
             continue
         frames = agent.frames
-        now = agent.grid.values
+        now = sim.on_world(agent.grid.values, grid.INITIAL_VALUE)
         if attribute:
             down = np.argwhere((now < previous) & truth)
             if down.size:
@@ -162,7 +162,7 @@ def run(
                     events[cell].append((frames, int(previous[cell]), int(now[cell]), causes[k]))
         previous = now.copy()
     summary = monitor.summary(sim)
-    classes = agent.classes()
+    classes = sim.agent_classes()
     summary["false_free_depth"] = false_free_depth(classes, truth, res)
     summary["near_offset"] = near_offset
     summary["min_unknown_region"] = min_unknown_region

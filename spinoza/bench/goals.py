@@ -1,4 +1,5 @@
-"""Goals that do not give up, measured: fixed sets of seeded random goals on every static world.
+"""Goals that do not give up, measured: fixed sets of seeded random goals on every static lab-scale
+world (:func:`static_worlds`).
 
 For each world, :func:`goal_set` draws ``count`` points of free floor with a seeded generator: each at
 least :data:`GOAL_CLEARANCE` from any wall or obstacle, at most :data:`GOAL_REACH` from the robot's
@@ -45,8 +46,15 @@ class GoalRun:
 
 
 def static_worlds() -> list[str]:
-    """The shipped worlds where nothing moves (no movers, no events)."""
-    return [name for name in shipped_scenarios() if load_scenario(name).static]
+    """The shipped lab-scale worlds where nothing moves (no movers, no events): the building-scale
+    ones (:attr:`~spinoza.sim.scenario.Scenario.building_scale`) are left out, as from the other
+    lab-scale loops: each goal there would set up a whole building's simulation for a goal at most
+    :data:`GOAL_REACH` m from the start."""
+    return [
+        name
+        for name in shipped_scenarios()
+        if (scenario := load_scenario(name)).static and not scenario.building_scale
+    ]
 
 
 def goal_set(scenario: Scenario, count: int = GOAL_COUNT, seed: int = GOAL_SEED) -> list[tuple[float, float]]:
@@ -79,7 +87,7 @@ def run_goal(scenario: Scenario, goal: tuple[float, float], limit: float = GOAL_
     sim.reset(scenario)
     agent, world = sim.agent, sim.world
     assert agent is not None and world is not None
-    agent.set_goal(*goal)
+    sim.set_goal(*goal)
     while agent.mode == Mode.GOTO and world.time < limit:
         sim.step()
     pose = world.robot_pose()

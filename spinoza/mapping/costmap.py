@@ -260,8 +260,8 @@ class Costmap:
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
         """The cell (row, col) holding the point (m), clamped to the map."""
         rows, cols = self.shape
-        col = math.floor((x - self.origin[0]) / self.resolution)
-        row = math.floor((y - self.origin[1]) / self.resolution)
+        col = int(grid.axis_index(x, self.origin[0], self.resolution))
+        row = int(grid.axis_index(y, self.origin[1], self.resolution))
         return min(max(row, 0), rows - 1), min(max(col, 0), cols - 1)
 
     def clearance_at(self, points: np.ndarray) -> np.ndarray:
@@ -275,8 +275,8 @@ class Costmap:
     def cell_to_world(self, row: int, col: int) -> tuple[float, float]:
         """The centre (m) of cell (row, col)."""
         return (
-            self.origin[0] + (col + 0.5) * self.resolution,
-            self.origin[1] + (row + 0.5) * self.resolution,
+            float(grid.axis_position(col, self.origin[0], self.resolution)),
+            float(grid.axis_position(row, self.origin[1], self.resolution)),
         )
 
     def with_blocked(self, cells: np.ndarray) -> Costmap:
@@ -314,8 +314,8 @@ def cells_of(
     ``resolution`` (m) and ``origin`` (m, cell (0, 0)'s corner), and ``inside`` bool[N]: which of
     them lie on the grid."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
-    cols = np.floor((p[:, 0] - origin[0]) / resolution).astype(np.int64)
-    rows = np.floor((p[:, 1] - origin[1]) / resolution).astype(np.int64)
+    cols = grid.axis_index(p[:, 0], origin[0], resolution)
+    rows = grid.axis_index(p[:, 1], origin[1], resolution)
     inside = (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
     return rows, cols, inside
 
@@ -336,14 +336,14 @@ def predicted_cells(
     """bool[R, C]: the cells whose centre lies inside one of the layer's predicted discs."""
     out = np.zeros(shape, dtype=bool)
     for x, y, radius in layer.predicted:
-        c0 = max(int(np.floor((x - radius - origin[0]) / resolution)), 0)
-        c1 = min(int(np.floor((x + radius - origin[0]) / resolution)), shape[1] - 1)
-        r0 = max(int(np.floor((y - radius - origin[1]) / resolution)), 0)
-        r1 = min(int(np.floor((y + radius - origin[1]) / resolution)), shape[0] - 1)
+        c0 = max(int(grid.axis_index(x - radius, origin[0], resolution)), 0)
+        c1 = min(int(grid.axis_index(x + radius, origin[0], resolution)), shape[1] - 1)
+        r0 = max(int(grid.axis_index(y - radius, origin[1], resolution)), 0)
+        r1 = min(int(grid.axis_index(y + radius, origin[1], resolution)), shape[0] - 1)
         if c1 < c0 or r1 < r0:
             continue
-        cx = origin[0] + (np.arange(c0, c1 + 1) + 0.5) * resolution
-        cy = origin[1] + (np.arange(r0, r1 + 1) + 0.5) * resolution
+        cx = grid.axis_position(np.arange(c0, c1 + 1), origin[0], resolution)
+        cy = grid.axis_position(np.arange(r0, r1 + 1), origin[1], resolution)
         out[r0 : r1 + 1, c0 : c1 + 1] |= np.hypot(cx[None, :] - x, cy[:, None] - y) <= radius
     return out
 

@@ -83,6 +83,17 @@ fraction / simulated seconds: 4 m 0.83 / 0.91 / 175 s (before the planar map's n
 3 m 0.94 / 0.95 / 291 s, 2.5 m 0.93-0.94 / 0.95-0.97 / 190-380 s, 2 m 0.96 / 0.96 / 256 s,
 1.5 m 0.98 / 0.97 / 593 s. 2 m meets both 0.95 bars at a reasonable exploration time.
 
+The map grows with what is seen (Nav2's and slam_toolbox's maps grow likewise; the robot is not
+told the world's size): :func:`covering` makes a grid of whole chunks of :data:`CHUNK_CELLS` cells
+about a box, and :func:`grown_to_cover` adds whole chunks on the sides where a box (the agent's:
+the robot's pose and the grid's range about it) does not fit, keeping every cell's value and place.
+Every such grid lies on one lattice, the cells ``[k r, (k + 1) r)`` of the map frame, and computes
+its cells' edges from the cell's index on that lattice (:func:`lattice_split`,
+:func:`axis_index`, :func:`axis_position`), so that a frame maps the same cells to the same values,
+bit for bit, whatever the grid's extent: on a grid whose origin is (0, 0), exactly as before the
+map grew. :func:`placed` lays such a grid over another raster of the lattice (the world's truth
+raster, for the metrics), :func:`known_extent` cuts it to its known cells (what exports cover).
+
 A sonar's readings are cones, not rays: :func:`update_cones` maps them by Moravec and Elfes's rule
 with the same counters (the arc at the range marked, the cone's inside cleared; its docstring).
 
@@ -367,22 +378,200 @@ class OccupancyGrid:
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
         """The ``(row, col)`` of the cell holding the world point (x, y) (m); it may lie outside the
         grid (see :meth:`contains`). A point on a boundary belongs to the cell above / right of it."""
+        (ox, kc), (oy, kr) = self.lattice
         return (
-            math.floor((y - self.origin[1]) / self.resolution),
-            math.floor((x - self.origin[0]) / self.resolution),
+            math.floor((y - oy) / self.resolution) - kr,
+            math.floor((x - ox) / self.resolution) - kc,
         )
 
     def cell_to_world(self, row: int, col: int) -> tuple[float, float]:
         """The world position (x, y) in m of the centre of cell ``(row, col)``."""
+        (ox, kc), (oy, kr) = self.lattice
         return (
-            self.origin[0] + (col + 0.5) * self.resolution,
-            self.origin[1] + (row + 0.5) * self.resolution,
+            ox + (kc + col + 0.5) * self.resolution,
+            oy + (kr + row + 0.5) * self.resolution,
         )
+
+    @property
+    def lattice(self) -> tuple[tuple[float, int], tuple[float, int]]:
+        """The origin's x and y split by :func:`lattice_split`: cell ``(row, col)`` spans
+        ``ox + (kc + col) r`` to ``ox + (kc + col + 1) r`` in x (likewise y)."""
+        return lattice_split(self.origin[0], self.resolution), lattice_split(self.origin[1], self.resolution)
 
     def contains(self, row: int, col: int) -> bool:
         """True when ``(row, col)`` is a cell of this grid."""
         rows, cols = self.shape
         return 0 <= row < rows and 0 <= col < cols
+
+
+# -- a grid that grows with what is seen -----------------------------------------------------------
+
+CHUNK_CELLS: Final = 64  # cells a side of the chunks a grid grows by (3.2 m at 0.05 m)
+LATTICE_TOLERANCE: Final = 1e-6  # cells: how near a whole number of cells an origin must lie
+
+
+@dataclass(frozen=True)
+class Growth:
+    """How many cells a grid grew by on each side: ``below`` rows before row 0 (smaller y),
+    ``above`` rows after its last, ``left`` columns before column 0 (smaller x), ``right`` after its
+    last. Every array over the old grid's cells is :meth:`pad`-ded to fit the new one, and every
+    cell index :meth:`shift`-ed."""
+
+    below: int = 0
+    above: int = 0
+    left: int = 0
+    right: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("below", "above", "left", "right"):
+            value = getattr(self, name)
+            if not _is_int(value) or value < 0:
+                raise ValueError(f"Growth.{name} must be a whole number of cells >= 0, not {value!r}")
+
+    @property
+    def grew(self) -> bool:
+        return self != Growth()
+
+    def pad(self, array: np.ndarray, fill: float | int | bool) -> np.ndarray:
+        """``array`` (its first two axes a grid's rows and columns) grown to the new grid, the new
+        cells ``fill``; a new array, ``array`` is not changed."""
+        widths = [(self.below, self.above), (self.left, self.right)] + [(0, 0)] * (array.ndim - 2)
+        return np.pad(array, widths, mode="constant", constant_values=fill)
+
+    def shift(self, cell: tuple[int, int]) -> tuple[int, int]:
+        """The index in the new grid of ``cell`` (row, col) of the old one."""
+        return cell[0] + self.below, cell[1] + self.left
+
+
+def lattice_split(coordinate: float, resolution: float) -> tuple[float, int]:
+    """``(offset m, cells)`` with ``coordinate = offset + cells * resolution``: on the lattice (a whole
+    number of cells from 0, within :data:`LATTICE_TOLERANCE`) the offset is 0 and ``cells`` that
+    number, so that every grid on it computes a cell's edges as ``k * resolution`` from the cell's
+    own index ``k`` on the lattice, to the last bit, whatever the grid's extent (a grown grid maps a
+    frame exactly as a larger one would); off it, the coordinate itself and 0."""
+    index = round(coordinate / resolution)
+    if abs(coordinate / resolution - index) <= LATTICE_TOLERANCE:
+        return 0.0, int(index)
+    return coordinate, 0
+
+
+def axis_index(x: np.ndarray | float, origin: float, resolution: float) -> np.ndarray:
+    """int64[...]: along one axis, the index of the cell holding each of ``x`` (m) on a grid whose
+    first cell starts at ``origin`` (m), computed alike by every grid on the lattice
+    (:func:`lattice_split`)."""
+    offset, cells = lattice_split(origin, resolution)
+    return np.floor((np.asarray(x, dtype=np.float64) - offset) / resolution).astype(np.int64) - cells
+
+
+def axis_position(index: np.ndarray | float, origin: float, resolution: float, at: float = 0.5) -> np.ndarray:
+    """float64[...]: along one axis, the position (m) ``at`` of the way across each cell ``index`` of
+    a grid whose first cell starts at ``origin`` (0.5: its centre, 0: its lower edge), computed
+    alike by every grid on the lattice (:func:`lattice_split`)."""
+    offset, cells = lattice_split(origin, resolution)
+    return offset + (cells + np.asarray(index, dtype=np.float64) + at) * resolution
+
+
+def lattice_index(coordinate: float, resolution: float) -> int:
+    """The whole number of cells ``coordinate`` (m) lies from 0 on the lattice of cells of
+    ``resolution`` m; ValueError when it lies between two (a grid's origin off the map frame's
+    lattice cannot grow by whole cells, nor be laid over another grid)."""
+    index = round(coordinate / resolution)
+    if abs(coordinate / resolution - index) > LATTICE_TOLERANCE:
+        raise ValueError(
+            f"the coordinate {coordinate!r} m is not a whole number of {resolution:g} m cells from 0"
+        )
+    return int(index)
+
+
+def chunk_span(lo: float, hi: float, resolution: float, chunk: int = CHUNK_CELLS) -> tuple[int, int]:
+    """The first cell index and one past the last (cell ``i`` spans ``[i r, (i + 1) r)`` m) of the
+    whole chunks of ``chunk`` cells that cover the interval ``[lo, hi]`` (m, ``lo <= hi``)."""
+    first = math.floor(lo / resolution / chunk) * chunk
+    last = (math.floor(hi / resolution / chunk) + 1) * chunk
+    return first, last
+
+
+def covering(
+    lo: tuple[float, float], hi: tuple[float, float], config: GridConfig, chunk: int = CHUNK_CELLS
+) -> OccupancyGrid:
+    """A grid of ``config.initial`` cells (unknown) made of the whole chunks that cover the box from
+    ``lo`` to ``hi`` ((x, y) m, the map frame): its origin is a whole number of chunks from 0, so
+    every grid so made lies on one lattice and grows by whole chunks (:func:`grown_to_cover`)."""
+    res = config.resolution
+    c0, c1 = chunk_span(lo[0], hi[0], res, chunk)
+    r0, r1 = chunk_span(lo[1], hi[1], res, chunk)
+    values = np.full((r1 - r0, c1 - c0), config.initial, dtype=np.uint8)
+    values.setflags(write=False)
+    return OccupancyGrid(values, res, (c0 * res, r0 * res))
+
+
+def grown_to_cover(
+    occupancy: OccupancyGrid,
+    lo: tuple[float, float],
+    hi: tuple[float, float],
+    config: GridConfig,
+    chunk: int = CHUNK_CELLS,
+) -> tuple[OccupancyGrid, Growth]:
+    """``occupancy`` grown by whole chunks on the sides where it does not cover the box from ``lo``
+    to ``hi`` ((x, y) m), the new cells ``config.initial``, and how it grew (nothing grows, and the
+    same grid comes back, when the box is inside it). Its cells keep their values and their place in
+    the map frame: only their indices move (by the growth's ``below`` and ``left``)."""
+    res = occupancy.resolution
+    col0 = lattice_index(occupancy.origin[0], res)
+    row0 = lattice_index(occupancy.origin[1], res)
+    rows, cols = occupancy.shape
+    need_c0, need_c1 = chunk_span(lo[0], hi[0], res, chunk)
+    need_r0, need_r1 = chunk_span(lo[1], hi[1], res, chunk)
+    growth = Growth(
+        below=max(0, row0 - need_r0),
+        above=max(0, need_r1 - (row0 + rows)),
+        left=max(0, col0 - need_c0),
+        right=max(0, need_c1 - (col0 + cols)),
+    )
+    if not growth.grew:
+        return occupancy, growth
+    values = growth.pad(occupancy.values, config.initial)
+    values.setflags(write=False)
+    origin = ((col0 - growth.left) * res, (row0 - growth.below) * res)
+    return OccupancyGrid(values, res, origin), growth
+
+
+def placed(
+    array: np.ndarray,
+    origin: tuple[float, float],
+    resolution: float,
+    shape: tuple[int, int],
+    fill: float | int | bool,
+    target_origin: tuple[float, float] = (0.0, 0.0),
+) -> np.ndarray:
+    """``array`` (a per-cell array whose cell (0, 0)'s corner is at ``origin`` m) laid over a raster
+    of ``shape`` (rows, cols) at the same ``resolution`` whose cell (0, 0)'s corner is at
+    ``target_origin``: the cells they share copied, the raster's other cells ``fill``. Both origins
+    lie on the lattice (:func:`lattice_index`). How a map is compared with a world's truth raster."""
+    dc = lattice_index(origin[0], resolution) - lattice_index(target_origin[0], resolution)
+    dr = lattice_index(origin[1], resolution) - lattice_index(target_origin[1], resolution)
+    out = np.full((*shape, *array.shape[2:]), fill, dtype=array.dtype)
+    rows, cols = array.shape[:2]
+    r0, r1 = max(dr, 0), min(dr + rows, shape[0])
+    c0, c1 = max(dc, 0), min(dc + cols, shape[1])
+    if r0 < r1 and c0 < c1:
+        out[r0:r1, c0:c1] = array[r0 - dr : r1 - dr, c0 - dc : c1 - dc]
+    return out
+
+
+def known_extent(occupancy: OccupancyGrid, config: GridConfig | None = None) -> OccupancyGrid:
+    """``occupancy`` cut to the bounding box of its known cells (clear or blocked; the whole grid's
+    first cell when none is known), its origin moved with it: what exports cover."""
+    classes = classify(occupancy.values, config)
+    rows = np.flatnonzero((classes != UNKNOWN).any(axis=1))
+    cols = np.flatnonzero((classes != UNKNOWN).any(axis=0))
+    if rows.size == 0:
+        r0, r1, c0, c1 = 0, 1, 0, 1
+    else:
+        r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    res, (ox, oy) = occupancy.resolution, occupancy.origin
+    origin = (float(axis_position(c0, ox, res, 0.0)), float(axis_position(r0, oy, res, 0.0)))
+    return OccupancyGrid(occupancy.values[r0:r1, c0:c1], res, origin)
 
 
 def classify(values: np.ndarray, config: GridConfig | None = None) -> np.ndarray:
@@ -414,6 +603,8 @@ def _trace(
     y0,
     ox,
     oy,
+    kc,
+    kr,
     res,
     heading,
     t_near,
@@ -432,8 +623,10 @@ def _trace(
     The grid has ``rows`` x ``cols`` cells; ``flags`` uint8[wr, wc] is the window of it starting at cell
     ``(fr0, fc0)`` that holds every cell within reach (0 untouched, 1 cleared, 2 marked this frame),
     ``touched`` int64[K] the window's flat indices flagged so far (``n_touched`` of them). Distances along
-    the ray in m. With ``marking`` the cells meeting ``[t_near, t_mark]`` are marked and those left before
-    ``t_clear`` (``<= t_near``) cleared; without it the cells left before ``t_clear`` are cleared. With
+    the ray in m. Cell ``(row, col)`` spans ``ox + (kc + col) res`` to ``ox + (kc + col + 1) res`` in
+    x (likewise y with ``oy``, ``kr``; :func:`lattice_split`). With ``marking`` the cells meeting
+    ``[t_near, t_mark]`` are marked and those left before ``t_clear`` (``<= t_near``) cleared;
+    without it the cells left before ``t_clear`` are cleared. With
     ``guard`` (a value, ``<= 255``) the ray clears no cell beyond the first one whose ``values`` (before the
     frame) is ``>= guard`` and that it leaves more than ``guard_gap`` m before ``t_near`` (any, without
     ``marking``): that cell is still cleared, the ones behind it are not (they may still be marked).
@@ -448,8 +641,8 @@ def _trace(
     t_end = t_mark if marking else t_clear
     # clip the ray [0, t_end] to the grid's box (slab method)
     t_lo, t_hi = 0.0, t_end
-    x_min, x_max = ox, ox + cols * res
-    y_min, y_max = oy, oy + rows * res
+    x_min, x_max = ox + kc * res, ox + (kc + cols) * res
+    y_min, y_max = oy + kr * res, oy + (kr + rows) * res
     if dx != 0.0:
         ta, tb = (x_min - x0) / dx, (x_max - x0) / dx
         t_lo, t_hi = max(t_lo, min(ta, tb)), min(t_hi, max(ta, tb))
@@ -463,17 +656,17 @@ def _trace(
     if t_lo >= t_hi:
         return n_touched
     # the cell holding the first point, nudged inside the grid against rounding
-    col = min(max(math.floor((x0 + t_lo * dx - ox) / res), 0), cols - 1)
-    row = min(max(math.floor((y0 + t_lo * dy - oy) / res), 0), rows - 1)
+    col = min(max(math.floor((x0 + t_lo * dx - ox) / res) - kc, 0), cols - 1)
+    row = min(max(math.floor((y0 + t_lo * dy - oy) / res) - kr, 0), rows - 1)
     step_c, step_r = (1 if dx > 0.0 else -1), (1 if dy > 0.0 else -1)
     inf = math.inf
     if dx != 0.0:
-        t_next_x = (ox + (col + (1 if dx > 0.0 else 0)) * res - x0) / dx
+        t_next_x = (ox + (kc + col + (1 if dx > 0.0 else 0)) * res - x0) / dx
         t_delta_x = res / abs(dx)
     else:
         t_next_x, t_delta_x = inf, inf
     if dy != 0.0:
-        t_next_y = (oy + (row + (1 if dy > 0.0 else 0)) * res - y0) / dy
+        t_next_y = (oy + (kr + row + (1 if dy > 0.0 else 0)) * res - y0) / dy
         t_delta_y = res / abs(dy)
     else:
         t_next_y, t_delta_y = inf, inf
@@ -533,21 +726,22 @@ def _trace(
 
 
 @numba.njit(cache=True, nogil=True)
-def _window(x0, y0, max_range, ox, oy, res, rows, cols):  # pragma: no cover - compiled
+def _window(x0, y0, max_range, ox, oy, kc, kr, res, rows, cols):  # pragma: no cover - compiled
     """The rows ``[fr0, fr1)`` and columns ``[fc0, fc1)`` of a grid of ``rows`` x ``cols`` cells
-    (origin ``(ox, oy)``, ``res`` m a cell) within ``max_range`` of ``(x0, y0)``, plus a cell against
-    rounding: the only cells a frame's readings can reach (clipped to the grid; empty when none)."""
-    fc0 = min(max(math.floor((x0 - max_range - ox) / res) - 1, 0), cols)
-    fc1 = min(max(math.floor((x0 + max_range - ox) / res) + 2, 0), cols)
-    fr0 = min(max(math.floor((y0 - max_range - oy) / res) - 1, 0), rows)
-    fr1 = min(max(math.floor((y0 + max_range - oy) / res) + 2, 0), rows)
+    (its cells placed by ``ox, oy, kc, kr`` as :func:`_trace`'s, ``res`` m a cell) within
+    ``max_range`` of ``(x0, y0)``, plus a cell against rounding: the only cells a frame's readings
+    can reach (clipped to the grid; empty when none)."""
+    fc0 = min(max(math.floor((x0 - max_range - ox) / res) - kc - 1, 0), cols)
+    fc1 = min(max(math.floor((x0 + max_range - ox) / res) - kc + 2, 0), cols)
+    fr0 = min(max(math.floor((y0 - max_range - oy) / res) - kr - 1, 0), rows)
+    fr1 = min(max(math.floor((y0 + max_range - oy) / res) - kr + 2, 0), rows)
     return fr0, fr1, fc0, fc1
 
 
 @numba.njit(cache=True, nogil=True)
 def _update_kernel(
-    values, x0, y0, theta, ox, oy, res, bearing, near, far, valid, bound, soft_bound, floor_seen,
-    max_range, step, miss_step, margin, guard, guard_gap, known_lo, known_hi, floor_step,
+    values, x0, y0, theta, ox, oy, kc, kr, res, bearing, near, far, valid, bound, soft_bound,
+    floor_seen, max_range, step, miss_step, margin, guard, guard_gap, known_lo, known_hi, floor_step,
 ):  # fmt: skip # pragma: no cover - compiled
     """Trace every valid reading, then step each flagged cell once: uint8[rows, cols] in, a new one out.
 
@@ -567,7 +761,7 @@ def _update_kernel(
     """
     rows, cols = values.shape
     out = values.copy()
-    fr0, fr1, fc0, fc1 = _window(x0, y0, max_range, ox, oy, res, rows, cols)
+    fr0, fr1, fc0, fc1 = _window(x0, y0, max_range, ox, oy, kc, kr, res, rows, cols)
     wr, wc = fr1 - fr0, fc1 - fc0
     if wr <= 0 or wc <= 0:
         return out  # the robot is farther than max_range from every cell
@@ -594,6 +788,8 @@ def _update_kernel(
             y0,
             ox,
             oy,
+            kc,
+            kr,
             res,
             theta + bearing[i],
             near[i],
@@ -649,14 +845,14 @@ def _footprint(values: np.ndarray, grid: OccupancyGrid, x: float, y: float, radi
     """Set to :data:`VALUE_MIN`, in place, the cells wholly inside the disc and the cell holding (x, y)."""
     rows, cols = values.shape
     res = grid.resolution
-    ox, oy = grid.origin
-    c0 = max(math.floor((x - radius - ox) / res), 0)
-    c1 = min(math.floor((x + radius - ox) / res) + 1, cols)
-    r0 = max(math.floor((y - radius - oy) / res), 0)
-    r1 = min(math.floor((y + radius - oy) / res) + 1, rows)
+    (ox, kc), (oy, kr) = grid.lattice
+    c0 = max(math.floor((x - radius - ox) / res) - kc, 0)
+    c1 = min(math.floor((x + radius - ox) / res) - kc + 1, cols)
+    r0 = max(math.floor((y - radius - oy) / res) - kr, 0)
+    r1 = min(math.floor((y + radius - oy) / res) - kr + 1, rows)
     if c0 < c1 and r0 < r1:
-        xs = ox + np.arange(c0, c1 + 1) * res  # cell edges
-        ys = oy + np.arange(r0, r1 + 1) * res
+        xs = ox + (kc + np.arange(c0, c1 + 1)) * res  # cell edges
+        ys = oy + (kr + np.arange(r0, r1 + 1)) * res
         far_x = np.maximum(np.abs(xs[:-1] - x), np.abs(xs[1:] - x))  # farthest corner, per axis
         far_y = np.maximum(np.abs(ys[:-1] - y), np.abs(ys[1:] - y))
         inside = far_y[:, None] ** 2 + far_x[None, :] ** 2 <= radius * radius
@@ -807,13 +1003,16 @@ def update(
     if steps_floor and seen is not None:
         _require_non_negative("floor_seen", seen, np.ones(b.shape, dtype=bool))
         seen_floor = seen
+    (ox, kc), (oy, kr) = grid.lattice
     values = _update_kernel(
         grid.values,
         float(pose.x),
         float(pose.y),
         float(pose.theta),
-        grid.origin[0],
-        grid.origin[1],
+        ox,
+        oy,
+        kc,
+        kr,
         grid.resolution,
         b,
         near,
@@ -836,15 +1035,15 @@ def update(
 
 @numba.njit(cache=True, nogil=True)
 def _cone_kernel(
-    values, x0, y0, theta, ox, oy, res, bearing, rng, valid, half_width, apex_offset, max_range,
-    arc_step, miss_step,
+    values, x0, y0, theta, ox, oy, kc, kr, res, bearing, rng, valid, half_width, apex_offset,
+    max_range, arc_step, miss_step,
 ):  # fmt: skip # pragma: no cover - compiled
     """Flag the cells of every valid cone (:func:`update_cones`), then step each flagged cell once:
     uint8[rows, cols] in, a new one out. Only the cells within ``max_range`` (plus a cell) of the
     robot's centre can be flagged: the per-frame flags cover that window."""
     rows, cols = values.shape
     out = values.copy()
-    fr0, fr1, fc0, fc1 = _window(x0, y0, max_range, ox, oy, res, rows, cols)
+    fr0, fr1, fc0, fc1 = _window(x0, y0, max_range, ox, oy, kc, kr, res, rows, cols)
     wr, wc = fr1 - fr0, fc1 - fc0
     if wr <= 0 or wc <= 0:
         return out
@@ -860,14 +1059,14 @@ def _cone_kernel(
         reach = slant + tolerance if marking else max_range - apex_offset
         if reach <= 0.0:
             continue
-        c0 = max(math.floor((ax - reach - ox) / res), fc0)
-        c1 = min(math.floor((ax + reach - ox) / res) + 1, fc1)
-        r0 = max(math.floor((ay - reach - oy) / res), fr0)
-        r1 = min(math.floor((ay + reach - oy) / res) + 1, fr1)
+        c0 = max(math.floor((ax - reach - ox) / res) - kc, fc0)
+        c1 = min(math.floor((ax + reach - ox) / res) - kc + 1, fc1)
+        r0 = max(math.floor((ay - reach - oy) / res) - kr, fr0)
+        r1 = min(math.floor((ay + reach - oy) / res) - kr + 1, fr1)
         for row in range(r0, r1):
-            cy = oy + (row + 0.5) * res - ay
+            cy = oy + (kr + row + 0.5) * res - ay
             for col in range(c0, c1):
-                cx = ox + (col + 0.5) * res - ax
+                cx = ox + (kc + col + 0.5) * res - ax
                 rho = math.sqrt(cx * cx + cy * cy)
                 # a centre at the apex itself is the cone's (it has no direction of its own)
                 off = 0.0 if rho < 1e-9 else math.atan2(cy, cx) - axis
@@ -881,8 +1080,8 @@ def _cone_kernel(
                     flags[fr, fc] = _CLEARED
         if marking:
             # the cell holding the axis point is on the arc, however narrow the cone is there
-            col = math.floor((ax + slant * math.cos(axis) - ox) / res)
-            row = math.floor((ay + slant * math.sin(axis) - oy) / res)
+            col = math.floor((ax + slant * math.cos(axis) - ox) / res) - kc
+            row = math.floor((ay + slant * math.sin(axis) - oy) / res) - kr
             if fr0 <= row < fr1 and fc0 <= col < fc1:
                 flags[row - fr0, col - fc0] = _MARKED
     for fr in range(wr):
@@ -959,9 +1158,10 @@ def update_cones(
         i = int(short[0])
         raise ValueError(f"range_[{i}] = {float(r[i])!r} is nearer than the cones' apex at {beam_origin!r} m")
     miss_step = _rule(cfg)[1]
+    (ox, kc), (oy, kr) = grid.lattice
     values = _cone_kernel(
-        grid.values, float(pose.x), float(pose.y), float(pose.theta), grid.origin[0], grid.origin[1],
-        grid.resolution, b, r, valid, float(beam_width) / 2, float(beam_origin), float(cfg.max_range),
+        grid.values, float(pose.x), float(pose.y), float(pose.theta), ox, oy, kc, kr, grid.resolution,
+        b, r, valid, float(beam_width) / 2, float(beam_origin), float(cfg.max_range),
         int(cfg.arc_step), int(miss_step),
     )  # fmt: skip
     if cfg.footprint_radius > 0:

@@ -39,6 +39,9 @@ from spinoza.validation import require_count, require_positive
 IDENTITY: Final = Pose2(0.0, 0.0, 0.0)
 # statuses of a search that found no pose to use: they count towards lost and stay out of the map
 REJECTED: Final = ("poor", "ambiguous")
+# m beyond the grid's range the surface map holds about the robot when it maps a frame: every
+# reading it enters lies inside it
+SURFACE_MARGIN: Final = 0.5
 
 
 @dataclass(frozen=True)
@@ -121,17 +124,16 @@ class Localiser:
     def __init__(
         self,
         config: LocalisationConfig,
-        map_size: tuple[float, float],
         resolution: float,
         footprint_radius: float,
         T_map_odom: Pose2 = IDENTITY,
     ) -> None:
-        """A localiser with an empty surface map of ``map_size`` (width, height m) at ``resolution``
-        (m per cell), its evidence cleared under the robot's disc of ``footprint_radius`` (m), and the
-        correction ``T_map_odom`` so far."""
+        """A localiser with an empty surface map at ``resolution`` (m per cell), which grows by
+        whole chunks to hold every frame's readings (:meth:`map_surfaces`), its evidence cleared
+        under the robot's disc of ``footprint_radius`` (m), and the correction ``T_map_odom`` so far."""
         self.config = config
         self.grid_config = config.surface_grid(resolution, footprint_radius)
-        self.surfaces = SurfaceMap.empty(map_size, self.grid_config)
+        self.surfaces = SurfaceMap.covering((0.0, 0.0), (0.0, 0.0), self.grid_config)
         self.T_map_odom = T_map_odom
         self._T_odom_last: Pose2 | None = None
         self._variance = (config.linear_floor**2, config.angular_floor**2)  # (m^2, rad^2) of the prediction
@@ -198,6 +200,11 @@ class Localiser:
         the surface map at ``T_map_robot``, unless the frame's match was poor or ambiguous."""
         if self.last is not None and self.last.status in REJECTED:
             return
+        reach = self.grid_config.max_range + SURFACE_MARGIN
+        x, y = T_map_robot.x, T_map_robot.y
+        self.surfaces = self.surfaces.grown_to_cover(
+            (x - reach, y - reach), (x + reach, y + reach), self.grid_config
+        )
         self.surfaces = surfaces.update(self.surfaces, T_map_robot, bearing, range_, valid, self.grid_config)
 
     def report(self) -> LocalisationReport:

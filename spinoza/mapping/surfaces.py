@@ -26,7 +26,16 @@ import numpy as np
 
 from spinoza.geometry import Pose2
 from spinoza.mapping import grid
-from spinoza.mapping.grid import BLOCKED_THRESHOLD, CLEAR_THRESHOLD, GridConfig, OccupancyGrid
+from spinoza.mapping.grid import (
+    BLOCKED_THRESHOLD,
+    CLEAR_THRESHOLD,
+    GridConfig,
+    OccupancyGrid,
+    axis_index,
+    axis_position,
+    covering,
+    grown_to_cover,
+)
 
 # hits a cell's mean point averages over (older ones fade by (MEAN_HITS - 1) / MEAN_HITS per hit)
 MEAN_HITS: Final = 20
@@ -44,6 +53,23 @@ class SurfaceMap:
     def empty(cls, size_m: tuple[float, float], config: GridConfig) -> SurfaceMap:
         evidence = OccupancyGrid.empty(size_m, config)
         return cls(evidence, np.zeros((*evidence.shape, 3)))
+
+    @classmethod
+    def covering(cls, lo: tuple[float, float], hi: tuple[float, float], config: GridConfig) -> SurfaceMap:
+        """An empty surface map of the whole chunks covering the box from ``lo`` to ``hi`` (m)
+        (:func:`spinoza.mapping.grid.covering`)."""
+        evidence = covering(lo, hi, config)
+        return cls(evidence, np.zeros((*evidence.shape, 3)))
+
+    def grown_to_cover(
+        self, lo: tuple[float, float], hi: tuple[float, float], config: GridConfig
+    ) -> SurfaceMap:
+        """This map grown by whole chunks to cover the box from ``lo`` to ``hi`` (m), the new cells
+        unknown and without points (itself when it covers it already)."""
+        evidence, growth = grown_to_cover(self.evidence, lo, hi, config)
+        if not growth.grew:
+            return self
+        return SurfaceMap(evidence, growth.pad(self.sums, 0.0))
 
     def points_near(self, centre: tuple[float, float], reach: float) -> np.ndarray:
         """float64[P, 2] (m, map frame): the mean points of the blocked cells within the square of
@@ -64,7 +90,8 @@ class SurfaceMap:
         the cell size (m): what :func:`spinoza.mapping.scan_match.likelihood_field` takes."""
         r0, r1, c0, c1 = _window(self.evidence, centre, reach)
         res = self.evidence.resolution
-        origin = (self.evidence.origin[0] + c0 * res, self.evidence.origin[1] + r0 * res)
+        ox, oy = self.evidence.origin
+        origin = (float(axis_position(c0, ox, res, 0.0)), float(axis_position(r0, oy, res, 0.0)))
         values = self.evidence.values[r0:r1, c0:c1]
         return (values > CLEAR_THRESHOLD) & (values < BLOCKED_THRESHOLD), origin, res
 
@@ -88,8 +115,8 @@ def update(
     x = pose.x + rng[hit] * np.cos(heading)
     y = pose.y + rng[hit] * np.sin(heading)
     res = evidence.resolution
-    rows = np.floor((y - evidence.origin[1]) / res).astype(np.int64)
-    cols = np.floor((x - evidence.origin[0]) / res).astype(np.int64)
+    rows = axis_index(y, evidence.origin[1], res)
+    cols = axis_index(x, evidence.origin[0], res)
     inside = (rows >= 0) & (rows < evidence.shape[0]) & (cols >= 0) & (cols < evidence.shape[1])
     rows, cols, x, y = rows[inside], cols[inside], x[inside], y[inside]
     fade = (MEAN_HITS - 1) / MEAN_HITS

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from spinoza.geometry import Pose2, wrap_angle
+from spinoza.mapping.grid import axis_index
 from spinoza.validation import require_count, require_non_negative, require_positive
 
 
@@ -236,10 +237,9 @@ def candidates(
         return out
     ever_clear = seen_free >= config.free_frames
     rows, cols = ever_clear.shape
-    ox, oy = origin
     reach = math.ceil(config.clear_margin / resolution - 1e-9)  # cells; 1e-9 against 0.1 / 0.05 rounding up
-    c = np.floor((points[index, 0] - ox) / resolution).astype(np.int64)
-    r = np.floor((points[index, 1] - oy) / resolution).astype(np.int64)
+    c = axis_index(points[index, 0], origin[0], resolution)
+    r = axis_index(points[index, 1], origin[1], resolution)
     all_clear = (r - reach >= 0) & (r + reach < rows) & (c - reach >= 0) & (c + reach < cols)
     for dr in range(-reach, reach + 1):
         for dc in range(-reach, reach + 1):

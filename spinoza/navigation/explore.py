@@ -44,6 +44,7 @@ import cv2
 import numpy as np
 
 from spinoza.geometry import wrap_angle
+from spinoza.mapping.grid import Growth
 from spinoza.navigation import planning
 
 Cell = tuple[int, int]
@@ -259,7 +260,11 @@ class Explorer:
     the nearest reachable unknown cell, leaving an inflated zone first
     (:func:`spinoza.navigation.escape.escape_multiplier`): an exploration never ends because the
     robot's own cell is inflated. :meth:`arrived` is told when the robot reached the frontier; it then
-    turns to face the target (:meth:`look_command`).
+    turns to face the target (:meth:`look_heading_error`). A frontier once reached stays reached
+    while the re-plans' paths end at it (:attr:`at_frontier`): the follower judges arrival along the
+    robot's heading (a frontier's end the safety stop keeps it from is as good as reached), so a
+    robot that turned away to look would otherwise be sent back to the path, turn to it, arrive
+    again, and never finish the look (Willow stood so from 5400 s, README "Building-scale worlds").
     """
 
     def __init__(
@@ -272,6 +277,7 @@ class Explorer:
         self.state = ExplorerState.TRAVELLING
         self.step: ExplorationStep | None = None
         self._faced = False
+        self._reached: Cell | None = None  # the end cell of the path whose frontier the robot reached
 
     def replan(
         self, multiplier: np.ndarray, travel: np.ndarray, unknown: np.ndarray, start: Cell
@@ -289,6 +295,32 @@ class Explorer:
         self.step = step
         self.state = ExplorerState.DONE if step.done else ExplorerState.TRAVELLING
         return step
+
+    def grown(self, growth: Growth) -> None:
+        """The map grew (:func:`spinoza.mapping.grid.grown_to_cover`): the cells looked at move with
+        it; the last step, over the old cells, is dropped (the frame's re-plan makes a new one), and
+        with it a look not yet judged."""
+        self.excluded = growth.pad(self.excluded, False)
+        self.step = None
+        self._faced = False
+        self._reached = None
+
+    def arrived(self) -> None:
+        """Told by the follower that the robot reached the current path's frontier."""
+        if self.step is not None and self.step.path:
+            self._reached = self.step.path[-1]
+
+    @property
+    def at_frontier(self) -> bool:
+        """Whether the current path ends at the frontier the robot reached (:meth:`arrived`) and a
+        target is left to look at: then the robot looks, whatever its heading."""
+        step = self.step
+        return (
+            step is not None
+            and step.target is not None
+            and bool(step.path)
+            and step.path[-1] == self._reached
+        )
 
     def look_heading_error(self, heading_to_target: float, theta: float) -> float:
         """The heading error (rad) to the target from the robot's heading ``theta``; within

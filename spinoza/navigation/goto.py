@@ -49,6 +49,7 @@ import cv2
 import numpy as np
 
 from spinoza.mapping.costmap import Costmap
+from spinoza.mapping.grid import Growth
 from spinoza.navigation import escape, planning
 from spinoza.navigation.explore import LOOK_EXCLUDE_CELLS, disc_mask
 
@@ -186,6 +187,18 @@ class GoalNavigator:
         self.excluded: np.ndarray | None = None  # bool[R, C]: unseen space that held the robot
         self.held_at: Cell | None = None  # the unseen cell that held the robot since the last frame
         self.held_frames = 0  # frames in a row in which unseen space held the robot
+
+    def grown(self, growth: Growth) -> None:
+        """The map grew (:func:`spinoza.mapping.grid.grown_to_cover`): every cell index moves with it
+        and the unseen space that held the robot is kept."""
+        self.goal = growth.shift(self.goal)
+        if self.progress_at is not None:
+            self.progress_at = growth.shift(self.progress_at)
+        if self.held_at is not None:
+            self.held_at = growth.shift(self.held_at)
+        if self.excluded is not None:
+            self.excluded = growth.pad(self.excluded, False)
+        self.unseen = None if self.unseen is None else growth.pad(self.unseen, False)
 
     def _unseen_near_goal(self, resolution: float) -> bool:
         """Whether the goal's cell or a cell within the robot's body of it is unseen space that held

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spinoza.geometry import Pose2, unicycle_arc, wrap_angles
+from spinoza.mapping.grid import Growth, axis_index, axis_position
 from spinoza.mapping.tracking import Track
 from spinoza.navigation.control import ARC_TIMES, Command, ControlConfig, turn_rate
 from spinoza.validation import require_positive
@@ -96,12 +97,13 @@ class LastInView:
         """The cells within ``reach`` (m) of (x, y) in x and y: their row and column slices and the
         centres' x (float64[C']) and y (float64[R']) (m)."""
         rows, cols = self.time.shape
-        c0 = max(0, math.floor((x - reach - self.origin[0]) / self.resolution))
-        c1 = min(cols, math.floor((x + reach - self.origin[0]) / self.resolution) + 1)
-        r0 = max(0, math.floor((y - reach - self.origin[1]) / self.resolution))
-        r1 = min(rows, math.floor((y + reach - self.origin[1]) / self.resolution) + 1)
-        xs = self.origin[0] + (np.arange(c0, max(c0, c1)) + 0.5) * self.resolution
-        ys = self.origin[1] + (np.arange(r0, max(r0, r1)) + 0.5) * self.resolution
+        (ox, oy), res = self.origin, self.resolution
+        c0 = max(0, int(axis_index(x - reach, ox, res)))
+        c1 = min(cols, int(axis_index(x + reach, ox, res)) + 1)
+        r0 = max(0, int(axis_index(y - reach, oy, res)))
+        r1 = min(rows, int(axis_index(y + reach, oy, res)) + 1)
+        xs = axis_position(np.arange(c0, max(c0, c1)), ox, res)
+        ys = axis_position(np.arange(r0, max(r0, r1)), oy, res)
         return slice(r0, max(r0, r1)), slice(c0, max(c0, c1)), xs, ys
 
 
@@ -226,6 +228,12 @@ class Lookout:
 
     def wary(self, pose: Pose2, now: float) -> bool:
         return self.config.wary(pose, now, self.last_track)
+
+    def grown(self, growth: Growth, origin: tuple[float, float]) -> None:
+        """The map grew (:func:`spinoza.mapping.grid.grown_to_cover`) and now starts at ``origin``
+        (m): its new cells were never in view."""
+        last = self.last_in_view
+        self.last_in_view = LastInView(growth.pad(last.time, NEVER), last.resolution, origin)
 
     def lost(self) -> np.ndarray:
         """float64[K, 3]: (x m, y m, s) of the tracks' last sightings before the newest frame (those

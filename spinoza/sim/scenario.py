@@ -55,6 +55,11 @@ Decisions beyond DESIGN 4, written down here:
   :data:`MAX_EVENTS` events, :data:`MAX_PAUSE` s for a start delay or a pause;
   a scenario file is a regular file of at most :data:`MAX_SCENARIO_BYTES` bytes, nested at most
   :data:`MAX_SCENARIO_DEPTH` deep (a device, a FIFO or a deeper file is refused with a message).
+* Scale: a world of more than :data:`BUILDING_SCALE_AREA` m^2 (``size[0] * size[1]``) is
+  *building-scale* (:attr:`Scenario.building_scale`: ``willow``, ``campus``). Nothing in the format
+  depends on it; the lab-scale test loops and benches (every static world explored to the end, the
+  rendered stereo accuracy of every world, the goal sets) skip such worlds, whose exploration takes
+  thousands of simulated seconds instead of hundreds.
 * Names and files: a *bare name* (no path separator, no suffix, such as ``lab``) always means the
   shipped scenario of that name, whatever the working directory holds; anything else is a file. A
   file without a suffix is named by a path (``./myworld``).
@@ -90,6 +95,8 @@ MAX_EVENTS = 1000
 MAX_PAUSE = 3600.0  # s: a mover's start delay or one pause
 MAX_SCENARIO_BYTES = 64 << 20  # a scenario at every count limit is a few MB
 MAX_SCENARIO_DEPTH = 16  # the format nests 6 deep (events[].obstacle.points[])
+# above it a world is building-scale: the largest lab-scale world is 16 x 10 m, Willow 54 x 58.7 m
+BUILDING_SCALE_AREA = 1000.0  # m^2
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -656,6 +663,12 @@ class Scenario(_Model):
                 paused.add(pause.at)
         self._check_events()
         return self
+
+    @property
+    def building_scale(self) -> bool:
+        """Whether the world is building-scale: its area ``size[0] * size[1]`` exceeds
+        :data:`BUILDING_SCALE_AREA` m^2 (module docstring)."""
+        return self.size[0] * self.size[1] > BUILDING_SCALE_AREA
 
     @property
     def static(self) -> bool:
