@@ -158,8 +158,16 @@ def _cells_of(spec: BoxSpec) -> np.ndarray:
 
 
 def _classes_at(client: TestClient, cells: np.ndarray) -> np.ndarray:
-    occupancy = np.array(client.get("/api/map").json()["occupancy"], dtype=np.int8)
-    return occupancy[cells[:, 0], cells[:, 1]]
+    """The map's classes at truth-raster ``cells``; the map covers its known extent, from its origin
+    (unknown, -1, where it has no cell)."""
+    body = client.get("/api/map").json()
+    occupancy = np.array(body["occupancy"], dtype=np.int8)
+    res, (ox, oy) = body["resolution"], body["origin"]
+    rows, cols = cells[:, 0] - round(oy / res), cells[:, 1] - round(ox / res)
+    inside = (rows >= 0) & (rows < occupancy.shape[0]) & (cols >= 0) & (cols < occupancy.shape[1])
+    out = np.full(len(cells), -1, dtype=np.int8)
+    out[inside] = occupancy[rows[inside], cols[inside]]
+    return out
 
 
 def test_a_deleted_obstacles_cells_turn_clear_and_a_dropped_boxs_blocked_once_the_robot_sees_them(
