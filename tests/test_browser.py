@@ -467,12 +467,14 @@ def test_the_map_has_a_scale_bar_of_its_scale_and_draws_the_tracks_of_its_legend
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         page = open_dashboard(browser, server, httpx.get(f"{server}/api/state").json()["scenario"])
         page.wait_for_selector("#scale-bar:not([hidden])")
+        view = view_bounds(page)  # once it holds the world (the paused map keeps it so), the scale holds
+        page.wait_for_timeout(200)  # the frame drawn at that view
         metres = float(page.locator("#scale-bar").get_attribute("data-metres") or "nan")
         assert page.locator("#scale-bar-label").text_content() == f"{metres:g} m"
         line = page.locator("#scale-bar-line").bounding_box()
         canvas = page.locator("#map").bounding_box()
         assert line is not None and canvas is not None
-        px_per_m = canvas["width"] / size[0]
+        px_per_m = canvas["width"] / view["widthM"]
         assert line["width"] == pytest.approx(metres * px_per_m, abs=1.5)
         assert line["width"] >= 60
         assert page.locator("#legend-track-moving .sw-track").count() == 1
