@@ -364,13 +364,9 @@ class Agent:
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError(f"goal ({x}, {y}) is not a finite point")
         reach = self._map_reach()
-        pose = self.T_map_robot
-        lo = (min(x, pose.x) - reach, min(y, pose.y) - reach)
-        hi = (max(x, pose.x) + reach, max(y, pose.y) + reach)
-        c0, c1 = grid.chunk_span(lo[0], hi[0], self.grid.resolution)
-        r0, r1 = grid.chunk_span(lo[1], hi[1], self.grid.resolution)
+        growth = grid.growth_to_cover(self.grid, (x - reach, y - reach), (x + reach, y + reach))
         rows, cols = self.grid.shape
-        if max(rows, r1 - r0) * max(cols, c1 - c0) > MAX_MAP_CELLS:
+        if (rows + growth.below + growth.above) * (cols + growth.left + growth.right) > MAX_MAP_CELLS:
             raise ValueError(
                 f"goal ({x:g}, {y:g}) is too far: the map would hold more than {MAX_MAP_CELLS} cells"
             )

@@ -505,6 +505,25 @@ def covering(
     return OccupancyGrid(values, res, (c0 * res, r0 * res))
 
 
+def growth_to_cover(
+    occupancy: OccupancyGrid, lo: tuple[float, float], hi: tuple[float, float], chunk: int = CHUNK_CELLS
+) -> Growth:
+    """How :func:`grown_to_cover` would grow ``occupancy`` to cover the box from ``lo`` to ``hi``
+    ((x, y) m), computed without making the grid (a caller can refuse a growth too large)."""
+    res = occupancy.resolution
+    col0 = lattice_index(occupancy.origin[0], res)
+    row0 = lattice_index(occupancy.origin[1], res)
+    rows, cols = occupancy.shape
+    need_c0, need_c1 = chunk_span(lo[0], hi[0], res, chunk)
+    need_r0, need_r1 = chunk_span(lo[1], hi[1], res, chunk)
+    return Growth(
+        below=max(0, row0 - need_r0),
+        above=max(0, need_r1 - (row0 + rows)),
+        left=max(0, col0 - need_c0),
+        right=max(0, need_c1 - (col0 + cols)),
+    )
+
+
 def grown_to_cover(
     occupancy: OccupancyGrid,
     lo: tuple[float, float],
@@ -516,20 +535,12 @@ def grown_to_cover(
     to ``hi`` ((x, y) m), the new cells ``config.initial``, and how it grew (nothing grows, and the
     same grid comes back, when the box is inside it). Its cells keep their values and their place in
     the map frame: only their indices move (by the growth's ``below`` and ``left``)."""
+    growth = growth_to_cover(occupancy, lo, hi, chunk)
+    if not growth.grew:
+        return occupancy, growth
     res = occupancy.resolution
     col0 = lattice_index(occupancy.origin[0], res)
     row0 = lattice_index(occupancy.origin[1], res)
-    rows, cols = occupancy.shape
-    need_c0, need_c1 = chunk_span(lo[0], hi[0], res, chunk)
-    need_r0, need_r1 = chunk_span(lo[1], hi[1], res, chunk)
-    growth = Growth(
-        below=max(0, row0 - need_r0),
-        above=max(0, need_r1 - (row0 + rows)),
-        left=max(0, col0 - need_c0),
-        right=max(0, need_c1 - (col0 + cols)),
-    )
-    if not growth.grew:
-        return occupancy, growth
     values = growth.pad(occupancy.values, config.initial)
     values.setflags(write=False)
     origin = ((col0 - growth.left) * res, (row0 - growth.below) * res)
