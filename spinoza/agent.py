@@ -44,7 +44,7 @@ from spinoza.mapping.localisation import LocalisationConfig, LocalisationReport,
 from spinoza.mapping.tracking import TrackerConfig, Tracks
 from spinoza.navigation import control, explore, looking, planning, yielding
 from spinoza.navigation.control import Command, ControlConfig
-from spinoza.navigation.explore import LOOK_HEADING_TOLERANCE, ExplorationStep, Explorer
+from spinoza.navigation.explore import LOOK_HEADING_TOLERANCE, ExplorationStep, Explorer, ExplorerState
 from spinoza.navigation.goto import GoalNavigator, GotoConfig, Unreachable, travel_multiplier
 from spinoza.navigation.looking import LastInView, LookConfig, Lookout
 from spinoza.navigation.yielding import YieldConfig
@@ -221,6 +221,9 @@ class AgentConfig:
     # cell, the paper's rule; 5 cut the guarded grid rule's time cost from +14 % to +5 % over 25
     # static runs: README, "False free cells"; spinoza.navigation.explore)
     min_unknown_region: int = explore.MIN_REGION
+    # frames in a row without a reachable unknown cell before exploration ends, the robot turning
+    # on the spot meanwhile (spinoza.navigation.explore.PATIENCE_FRAMES; 1: at once, the paper's rule)
+    explore_patience_frames: int = explore.PATIENCE_FRAMES
 
 
 @dataclass(frozen=True)
@@ -312,7 +315,12 @@ class Agent:
         self.goal: tuple[float, float] | None = None
         self.unreachable: Unreachable | None = None
         self.navigator: GoalNavigator | None = None
-        self.explorer = Explorer(self.grid.shape, self.stages.planner, self.config.min_unknown_region)
+        self.explorer = Explorer(
+            self.grid.shape,
+            self.stages.planner,
+            self.config.min_unknown_region,
+            self.config.explore_patience_frames,
+        )
         self.plan: planning.Plan | None = None
         self.approaching = False  # the path leads to the reachable cell nearest the goal, not to it
         self.path_world = np.zeros((0, 2))
@@ -382,6 +390,7 @@ class Agent:
         self.goal = None
         self.navigator = None
         self.mode, self.status, self.unreachable = Mode.EXPLORE, Status.MOVING, None
+        self.explorer.restart()
         self._replan()
 
     def stop(self) -> None:
@@ -395,6 +404,7 @@ class Agent:
         """Adopt new parameters mid-run: the map keeps its cells and the next frame re-plans with
         them. ValueError, and nothing changes, when they are invalid."""
         explore.require_min_region(config.min_unknown_region)
+        explore.require_count(config.explore_patience_frames, "explore_patience_frames", "frames")
         stages = None if self.spec is None else StageConfigs.derive(config, self.spec)
         perceiver = (
             None
@@ -407,6 +417,7 @@ class Agent:
             self.perceiver = perceiver
             self.explorer.config = stages.planner
             self.explorer.min_region = config.min_unknown_region
+            self.explorer.patience_frames = config.explore_patience_frames
             if self.lookout is None or self.lookout.config != config.looking:
                 self.lookout = self._new_lookout()
             current = self.localiser.config if self.localiser is not None else None
@@ -726,17 +737,20 @@ class Agent:
             travel = travel_multiplier(cm, start, None, self.stages.goto.body_radius)
             step_e = self.explorer.replan(cm.multiplier, travel, cm.unknown, start)
             if step_e.done:
-                self.mode, self.status = Mode.DONE, Status.EXPLORED
-                self._clear_path()
+                if self.explorer.done:
+                    self.mode, self.status = Mode.DONE, Status.EXPLORED
+                self._clear_path()  # until then the robot turns on the spot (_command)
                 return
             self._set_path(step_e.path)
 
     def _command(self) -> Command:
         if self.mode == Mode.GOTO and len(self.path_world) == 0 and self.goal is not None:
             return self._turn_towards(self.goal)  # no plan yet: look where the goal is
+        explorer = self.explorer
+        if self.mode == Mode.EXPLORE and explorer.state == ExplorerState.CHECKING:
+            return Command(0.0, explore.LOOK_AROUND_TURN)  # look all round before calling it done
         if self.mode not in (Mode.GOTO, Mode.EXPLORE) or len(self.path_world) == 0:
             return Command(0.0, 0.0)
-        explorer = self.explorer
         if self.mode == Mode.EXPLORE and explorer.at_frontier and explorer.step is not None:
             assert explorer.step.target is not None
             return self._look_at(explorer.step.target)  # the frontier stays reached: finish the look

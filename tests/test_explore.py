@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 from conftest import new_sim
 
+from spinoza.agent import Mode, Status
 from spinoza.navigation import explore, planning
 from spinoza.sim.scenario import load_scenario
+from spinoza.simulation import SimulationConfig
 
 CONFIG = planning.PlannerConfig(resolution=1.0, robot_radius=0.0, safe_distance=1.0, alpha_max=1.0)
 
@@ -109,3 +112,82 @@ def test_the_agent_takes_min_unknown_region_and_refuses_a_bad_one_changing_nothi
     assert agent.config is before and agent.explorer.min_region == 5
     agent.configure(dataclasses.replace(before, min_unknown_region=1))
     assert agent.explorer.min_region == 1
+
+
+def _walled_off(open_wall: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 5 x 10 grid split by a wall at column 5 (with a gap at row 2 when ``open_wall``), the
+    unknown cells beyond it: (multiplier, travel, unknown) for :meth:`Explorer.replan`."""
+    blocked = np.zeros((5, 10), dtype=bool)
+    blocked[:, 5] = True
+    if open_wall:
+        blocked[2, 5] = False
+    unknown = np.zeros((5, 10), dtype=bool)
+    unknown[:, 7:] = True
+    multiplier = planning.alpha(planning.obstacle_distance(blocked, CONFIG.resolution), CONFIG)
+    return multiplier, multiplier, unknown
+
+
+def test_exploration_ends_only_after_patience_frames_without_a_source_and_a_source_resets_the_count() -> None:
+    explorer = explore.Explorer((5, 10), CONFIG, patience_frames=3)
+    shut = _walled_off(open_wall=False)
+    checking, done = explore.ExplorerState.CHECKING, explore.ExplorerState.DONE
+    states = [explorer.replan(*shut, (2, 0)).done and explorer.state for _ in range(2)]
+    assert states == [checking] * 2 and not explorer.done
+    # the passage opens again (a frame's stray mark cleared): the count starts afresh
+    step = explorer.replan(*_walled_off(open_wall=True), (2, 0))
+    assert step.target == (2, 7) and explorer.state == explore.ExplorerState.TRAVELLING
+    assert explorer.fruitless == 0
+    # shut again: the last step is held while its target is unknown, until the patience runs out
+    assert explorer.replan(*shut, (2, 0)) is step and explorer.fruitless == 1
+    assert explorer.replan(*shut, (2, 0)) is step and explorer.fruitless == 2
+    assert explorer.replan(*shut, (2, 0)).done and explorer.state == done and explorer.done
+    explorer.restart()
+    assert not explorer.done and explorer.fruitless == 0
+
+
+def test_a_step_whose_target_was_looked_at_or_became_known_is_not_held() -> None:
+    multiplier, travel, unknown = _walled_off(open_wall=True)
+    explorer = explore.Explorer((5, 10), CONFIG, patience_frames=5)
+    step = explorer.replan(multiplier, travel, unknown, (2, 0))
+    explorer.look_heading_error(0.0, 0.0)  # faced for a frame: the look is made
+    shut = _walled_off(open_wall=False)
+    assert explorer.replan(*shut, (2, 0)).done and explorer.state == explore.ExplorerState.CHECKING
+    assert explorer.excluded[step.target]  # still unknown after the look: excluded
+    explorer = explore.Explorer((5, 10), CONFIG, patience_frames=5)
+    step = explorer.replan(multiplier, travel, unknown, (2, 0))
+    seen = shut[2].copy()
+    seen[step.target] = False  # the target became known on the way
+    assert explorer.replan(shut[0], shut[1], seen, (2, 0)).done
+    assert explorer.state == explore.ExplorerState.CHECKING
+
+
+@pytest.mark.parametrize("patience", [0, -2, 1.5, True])
+def test_patience_frames_must_be_a_whole_number_of_frames_at_least_1(patience: object) -> None:
+    with pytest.raises(ValueError, match="patience_frames"):
+        explore.Explorer((10, 10), CONFIG, patience_frames=patience)  # type: ignore[arg-type]
+
+
+def test_the_agent_turns_on_the_spot_while_checking_then_ends_the_exploration() -> None:
+    # the ideal range sensor: the exploration's end does not hang on stereo noise
+    sim, agent = new_sim(SimulationConfig(carried="ideal"), explore_patience_frames=4)
+    sim.reset(load_scenario("maze"), seed=1)
+    agent.start_exploring()
+    frames: list[tuple[explore.ExplorerState, float, float, float]] = []
+    seen = agent.frames
+    while agent.mode == Mode.EXPLORE and sim.time < 900:
+        sim.step()
+        if agent.frames != seen:
+            seen, pose = agent.frames, sim.T_world_robot
+            frames.append((agent.explorer.state, pose.x, pose.y, pose.theta))
+    assert agent.status == Status.EXPLORED and agent.explorer.fruitless == 4
+    states = [state for state, *_ in frames]
+    assert states[-4:] == [explore.ExplorerState.CHECKING] * 3 + [explore.ExplorerState.DONE]
+    assert states[-5] != explore.ExplorerState.CHECKING  # three fruitless frames, then the fourth ends it
+    # from the frame after the first fruitless one (the robot had to stop from the path's speed)
+    (_, x0, y0, th0), (_, x1, y1, th1) = frames[-3], frames[-1]
+    assert math.hypot(x1 - x0, y1 - y0) < 0.01, (x0, y0, x1, y1)  # on the spot
+    turned = (th1 - th0) % (2 * math.pi)
+    assert turned == pytest.approx(2 * 0.5 * explore.LOOK_AROUND_TURN, abs=0.1)
+    with pytest.raises(ValueError, match="explore_patience_frames"):
+        agent.configure(dataclasses.replace(agent.config, explore_patience_frames=0))
+    assert agent.explorer.patience_frames == 4

@@ -266,12 +266,13 @@ def test_a_run_episode_gives_the_summary_its_series_and_its_provenance() -> None
 def test_a_long_run_keeps_a_bounded_evenly_spread_set_of_grids(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(experiment, "MAX_SNAPSHOTS", 4)
     # the sensor that renders nothing it needs (the reference range sensor) keeps the run short
-    spec = experiment.RunSpec("calibration", sensor="ideal", max_sim_time=60.0)
+    spec = experiment.RunSpec("calibration", sensor="ideal", max_sim_time=40.0)
     episode = experiment.Episode(spec, keep_snapshots=True)
-    episode.run()
+    result = episode.run()
+    assert result["status"] == "moving"  # stopped by the limit, on a sample time, not by its end
     times = [snap.time for snap in episode.snapshots]
     samples = len(episode.series_t)
-    assert samples >= 9  # 60 s at one sample per 5 s: the set was thinned at least twice
+    assert samples >= 9  # 40 s at one sample per 5 s: the set was thinned at least twice
     assert 2 <= len(times) <= 4 and times[0] == episode.series_t[0]
     steps = [b - a for a, b in itertools.pairwise(times)]
     assert (

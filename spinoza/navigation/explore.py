@@ -6,8 +6,11 @@ from obstacles. The same nearest cell and the same path, cell for cell, are foun
 the robot over the wave's steps walked backwards, stopped at the nearest such cell, and descending a
 wave computed over the region searched (:func:`spinoza.navigation.planning.nearest_source`): a
 re-plan's work then follows the distance to the nearest unknown cell, not the building's size.
-Exploration ends when no such cell can be reached, and then says how many unknown cells are left and
-why each is out of reach:
+Exploration ends when no such cell has been reachable for :data:`PATIENCE_FRAMES` frames in a row
+(Nav2's planner patience; the goal navigator has its own). Meanwhile the robot keeps to its last
+step while that step's target is still unknown, and otherwise turns on the spot to look all round:
+a passage that one frame's stray marks closed opens again when the next frames' rays cross it. It
+then says how many unknown cells are left and why each is out of reach:
 
 * ``too_close_to_obstacles``: within the robot radius of a blocked cell, so no place the robot could
   stand (and it was never seen well enough to call it clear or blocked);
@@ -52,6 +55,12 @@ Cell = tuple[int, int]
 LOOK_HEADING_TOLERANCE = 0.2  # rad: facing an exploration target closely enough to look at it
 LOOK_EXCLUDE_CELLS = 8  # cells (0.4 m at 0.05 m): what one fruitless look rules out around its target
 MIN_REGION = 1  # cells: the smallest region of standable unknown cells that is a source (1: all)
+# frames in a row without a reachable source before exploration ends, the robot turning on the spot
+# at LOOK_AROUND_TURN meanwhile: 16 frames (8 s at 2 Hz) at 0.8 rad/s is a whole turn. One frame's
+# stray marks can close the one way out of where the robot stands (Willow, seed 14: a 0.7 m passage
+# shut for one frame at 666 s and exploration ended at 0.086 explored; the next frame opened it again)
+PATIENCE_FRAMES = 16
+LOOK_AROUND_TURN = 0.8  # rad/s
 
 
 @dataclass(frozen=True)
@@ -104,10 +113,15 @@ class ExplorationStep:
         return self.search.reach
 
 
+def require_count(value: object, name: str, unit: str) -> None:
+    """ValueError, naming ``name``, unless ``value`` is a whole number of ``unit`` >= 1."""
+    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+        raise ValueError(f"{name} must be a whole number of {unit} >= 1, not {value!r}")
+
+
 def require_min_region(min_region: object) -> None:
     """ValueError unless ``min_region`` is a whole number of cells >= 1."""
-    if not isinstance(min_region, int) or isinstance(min_region, bool) or min_region < 1:
-        raise ValueError(f"min_region must be a whole number of cells >= 1, not {min_region!r}")
+    require_count(min_region, "min_region", "cells")
 
 
 def small_regions(cells: np.ndarray, min_region: int) -> np.ndarray:
@@ -248,6 +262,7 @@ class ExplorerState(StrEnum):
 
     TRAVELLING = "travelling"  # following the path to the frontier before the target
     LOOKING = "looking"  # at the frontier, facing the target for a frame
+    CHECKING = "checking"  # no source reachable for fewer than PATIENCE_FRAMES frames: turning round
     DONE = "done"  # no reachable unknown cell the robot could stand on is left
 
 
@@ -265,14 +280,26 @@ class Explorer:
     robot's heading (a frontier's end the safety stop keeps it from is as good as reached), so a
     robot that turned away to look would otherwise be sent back to the path, turn to it, arrive
     again, and never finish the look (Willow stood so from 5400 s, README "Building-scale worlds").
+    A re-plan that finds no source ends the exploration only when ``patience_frames`` re-plans in a
+    row found none; any source found starts the count again. Until then the explorer holds its last
+    step while that step's target is still unknown and not yet looked at (so a passage that flickers
+    shut does not turn the robot away from its look: Willow, seed 14, turned back and forth so for
+    2300 s), and otherwise is ``checking``, the robot turning on the spot.
     """
 
     def __init__(
-        self, shape: tuple[int, int], config: planning.PlannerConfig, min_region: int = MIN_REGION
+        self,
+        shape: tuple[int, int],
+        config: planning.PlannerConfig,
+        min_region: int = MIN_REGION,
+        patience_frames: int = PATIENCE_FRAMES,
     ) -> None:
         require_min_region(min_region)
+        require_count(patience_frames, "patience_frames", "frames")
         self.config = config
         self.min_region = min_region  # cells (explore_on)
+        self.patience_frames = patience_frames
+        self.fruitless = 0  # re-plans in a row that found no source
         self.excluded = np.zeros(shape, dtype=bool)  # looked at, still unknown
         self.state = ExplorerState.TRAVELLING
         self.step: ExplorationStep | None = None
@@ -284,17 +311,41 @@ class Explorer:
     ) -> ExplorationStep:
         """One re-plan on the frame's costmap: ``multiplier`` (sources where finite), ``travel`` the
         multiplier the wave crosses, ``unknown`` bool[R, C], ``start`` the robot's cell."""
-        if self._faced and self.step is not None and self.step.target is not None:
-            target = self.step.target
+        kept = self.step
+        if self._faced and kept is not None and kept.target is not None:
+            target = kept.target
             if unknown[target]:
                 self.excluded |= unknown & disc_mask(unknown.shape, target, LOOK_EXCLUDE_CELLS)
+            kept = None  # looked at: done with, whatever came of it
         self._faced = False
         own = unknown.copy()
         own[start] = False  # the robot stands there: not a target
         step = explore_on(multiplier, own, start, self.config, self.excluded, travel, self.min_region)
-        self.step = step
-        self.state = ExplorerState.DONE if step.done else ExplorerState.TRAVELLING
+        if not step.done:
+            self.fruitless = 0
+            self.step, self.state = step, ExplorerState.TRAVELLING
+            return step
+        self.fruitless += 1
+        if self.fruitless >= self.patience_frames:
+            self.step, self.state = step, ExplorerState.DONE
+            return step
+        if kept is not None and kept.target is not None and unknown[kept.target]:
+            # hold the last plan while its target is still unknown, as Nav2's controller follows the
+            # last path while the planner fails: a passage one frame's marks shut is no reason to
+            # turn away from the look the robot was making
+            return kept
+        self.step, self.state = step, ExplorerState.CHECKING
         return step
+
+    def restart(self) -> None:
+        """A new exploration begins: its patience counts afresh (the cells looked at stay excluded)."""
+        self.fruitless = 0
+        self.state = ExplorerState.TRAVELLING
+
+    @property
+    def done(self) -> bool:
+        """Whether the exploration has ended: no source for :attr:`patience_frames` re-plans."""
+        return self.state == ExplorerState.DONE
 
     def grown(self, growth: Growth) -> None:
         """The map grew (:func:`spinoza.mapping.grid.grown_to_cover`): the cells looked at move with
