@@ -221,8 +221,9 @@ class AgentConfig:
     # cell, the paper's rule; 5 cut the guarded grid rule's time cost from +14 % to +5 % over 25
     # static runs: README, "False free cells"; spinoza.navigation.explore)
     min_unknown_region: int = explore.MIN_REGION
-    # frames in a row without a reachable unknown cell before exploration ends, the robot turning
-    # on the spot meanwhile (spinoza.navigation.explore.PATIENCE_FRAMES; 1: at once, the paper's rule)
+    # frames in a row without a reachable unknown cell before exploration ends; meanwhile the robot
+    # keeps to its last step while that step's target is unknown, else turns on the spot
+    # (spinoza.navigation.explore.PATIENCE_FRAMES; 1: at once, the paper's rule)
     explore_patience_frames: int = explore.PATIENCE_FRAMES
 
 
