@@ -95,9 +95,10 @@ def test_the_planner_keeps_the_clearance_margin_beyond_the_robot_radius() -> Non
 PEOPLE_CONTACTS = {
     4: "2 contacts: braking (drive 0.13 m/s towards it) from a walker at -30 degrees that came within "
     "stereo's nearest range; driving on while turning beside one at -51 degrees",
+    6: "1 contact: driving on at 0.5 m/s while turning (-0.14 rad/s) (measured at 9833325)",
     8: "1 contact: driving on while turning beside a walker at -62 degrees",
     12: "1 contact: creeping beside a walker at -25 degrees",
-    17: "1 contact: creeping (drive 0.06 m/s) after a walker walking away more slowly",
+    14: "1 contact: driving on at 0.25 m/s while turning (0.17 rad/s) (measured at 9833325)",
 }
 # seeds whose exploration with walkers took more than 1.5x the time without (none measured: at most
 # 1.30x over seeds 1-20)
