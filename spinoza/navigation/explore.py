@@ -55,8 +55,9 @@ Cell = tuple[int, int]
 LOOK_HEADING_TOLERANCE = 0.2  # rad: facing an exploration target closely enough to look at it
 LOOK_EXCLUDE_CELLS = 8  # cells (0.4 m at 0.05 m): what one fruitless look rules out around its target
 MIN_REGION = 1  # cells: the smallest region of standable unknown cells that is a source (1: all)
-# frames in a row without a reachable source before exploration ends, the robot turning on the spot
-# at LOOK_AROUND_TURN meanwhile: 16 frames (8 s at 2 Hz) at 0.8 rad/s is a whole turn. One frame's
+# frames in a row without a reachable source before exploration ends; meanwhile the explorer holds
+# its last step while that step's target is unknown, and otherwise the robot turns on the spot at
+# LOOK_AROUND_TURN: 16 frames (8 s at 2 Hz) at 0.8 rad/s is a whole turn. One frame's
 # stray marks can close the one way out of where the robot stands (Willow, seed 14: a 0.7 m passage
 # shut for one frame at 666 s and exploration ended at 0.086 explored; the next frame opened it again)
 PATIENCE_FRAMES = 16
