@@ -54,6 +54,23 @@ def test_images_depth_and_disparity_have_the_stereo_stage_shapes() -> None:
     )
 
 
+def test_a_level_rigs_cameras_render_in_one_call_as_they_do_one_by_one() -> None:
+    world = box_room(
+        "noise", [{"type": "box", "center": [3.0, 2.3], "size": [0.4, 0.6], "angle": 0.5, "texture": "wood"}]
+    )
+    together = Renderer(RIG)
+    assert [[cam.name for cam in group] for group in together._groups] == [["ref", "left", "top"]]
+    alone = Renderer(RIG)
+    alone._groups = [[cam] for cam in RIG.cameras]
+    a = together.render(world.snapshot(), np.random.default_rng(3))
+    b = alone.render(world.snapshot(), np.random.default_rng(3))
+    for name in ("ref", "left", "top"):
+        np.testing.assert_array_equal(a.images[name], b.images[name])
+        np.testing.assert_array_equal(a.depth[name], b.depth[name])
+    # the edges the supersampling found are each camera's own: the images differ between cameras
+    assert not np.array_equal(a.images["ref"], a.images["left"])
+
+
 def test_true_depth_on_the_central_rows_equals_pymunk_ray_distance() -> None:
     world = box_room(
         "plaster",

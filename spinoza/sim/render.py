@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -708,49 +708,57 @@ def _shade_ray(slope, pixel_angle, ox, oy, oz, hx, hy, n_iv, iv, scene, planes, 
 @numba.njit(cache=True, parallel=True, nogil=True)
 def _render_level(ox, oy, oz, yaw, xn, yn, px_x, px_y, ss, supersample_all, scene, planes, atlas, light,
                   out_value, out_depth):  # fmt: skip
-    """Render a level camera with optical centre (ox, oy, oz) m and heading ``yaw`` rad.
+    """Render level cameras of one heading ``yaw`` rad and one pixel grid, camera ``c`` with optical
+    centre (ox[c], oy[c], oz[c]) m (float64[N] each).
 
     xn: float64[W], yn: float64[H]: normalised coordinates (x - cx) / fx, (y - cy) / fy of the pixel
     centres; px_x, px_y: one pixel in those units. Every pixel centre is shaded once with a
     pixel-sized texture footprint (trilinear mip-mapping prefilters the texture); pixels where the
-    surface changes within the 3x3 neighbourhood (or all pixels, with ``supersample_all``) are
-    re-shaded as the box mean of ss x ss sub-samples. Writes out_value float32[H, W] (grey before gain
-    and noise) and out_depth float32[H, W] (Z at the pixel centre, m; inf where nothing is seen).
+    surface changes within the 3x3 neighbourhood of their camera's image (or all pixels, with
+    ``supersample_all``) are re-shaded as the box mean of ss x ss sub-samples. Writes out_value
+    float32[N, H, W] (grey before gain and noise) and out_depth float32[N, H, W] (Z at the pixel
+    centre, m; inf where nothing is seen). The cameras' columns share one parallel loop per pass
+    (a camera's pixels come out the same whether it is rendered alone or with others).
     """
+    n_cams = ox.shape[0]
     n_cols, n_rows = xn.shape[0], yn.shape[0]
     full_height = planes[2]
-    key = np.empty((n_rows, n_cols), dtype=np.int64)
+    key = np.empty((n_cams, n_rows, n_cols), dtype=np.int64)
     cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
-    for col in numba.prange(n_cols):
+    for job in numba.prange(n_cams * n_cols):
+        cam, col = job // n_cols, job % n_cols
+        cx, cy, cz = ox[cam], oy[cam], oz[cam]
         open_interval = np.empty(MAX_HITS_PER_COLUMN, dtype=np.int64)
         hits = np.empty((HIT_FIELDS, MAX_HITS_PER_COLUMN))
         iv = np.empty((IV_FIELDS, MAX_HITS_PER_COLUMN))
         length = math.sqrt(1.0 + xn[col] * xn[col])
         hx = (cos_yaw + xn[col] * sin_yaw) / length
         hy = (sin_yaw - xn[col] * cos_yaw) / length
-        n_iv = _cast_column(ox, oy, hx, hy, scene, light, full_height, open_interval, hits, iv)
+        n_iv = _cast_column(cx, cy, hx, hy, scene, light, full_height, open_interval, hits, iv)
         for row in range(n_rows):
             slope = -yn[row] / length
             value, t_hit, k = _shade_ray(
-                slope, px_x / length, ox, oy, oz, hx, hy, n_iv, iv, scene, planes, atlas
+                slope, px_x / length, cx, cy, cz, hx, hy, n_iv, iv, scene, planes, atlas
             )
-            out_value[row, col] = value
-            out_depth[row, col] = t_hit / length
-            key[row, col] = k
+            out_value[cam, row, col] = value
+            out_depth[cam, row, col] = t_hit / length
+            key[cam, row, col] = k
     if ss <= 1:
         return
-    for col in numba.prange(n_cols):
+    for job in numba.prange(n_cams * n_cols):
+        cam, col = job // n_cols, job % n_cols
+        cx, cy, cz = ox[cam], oy[cam], oz[cam]
         edge = np.zeros(n_rows, dtype=np.bool_)
         any_edge = False
         for row in range(n_rows):
             if supersample_all:
                 edge[row] = True
             else:
-                k0 = key[row, col]
+                k0 = key[cam, row, col]
                 for dr in range(-1, 2):
                     for dc in range(-1, 2):
                         r2, c2 = row + dr, col + dc
-                        if 0 <= r2 < n_rows and 0 <= c2 < n_cols and key[r2, c2] != k0:
+                        if 0 <= r2 < n_rows and 0 <= c2 < n_cols and key[cam, r2, c2] != k0:
                             edge[row] = True
             any_edge = any_edge or edge[row]
         if not any_edge:
@@ -764,7 +772,7 @@ def _render_level(ox, oy, oz, yaw, xn, yn, px_x, px_y, ss, supersample_all, scen
             length = math.sqrt(1.0 + x * x)
             hx = (cos_yaw + x * sin_yaw) / length
             hy = (sin_yaw - x * cos_yaw) / length
-            n_iv = _cast_column(ox, oy, hx, hy, scene, light, full_height, open_interval, hits, iv)
+            n_iv = _cast_column(cx, cy, hx, hy, scene, light, full_height, open_interval, hits, iv)
             pixel_angle = px_x / (ss * length)
             for row in range(n_rows):
                 if not edge[row]:
@@ -773,12 +781,12 @@ def _render_level(ox, oy, oz, yaw, xn, yn, px_x, px_y, ss, supersample_all, scen
                     y = yn[row] + (j - (ss - 1) / 2.0) / ss * px_y
                     slope = -y / length
                     value, _, _ = _shade_ray(
-                        slope, pixel_angle, ox, oy, oz, hx, hy, n_iv, iv, scene, planes, atlas
+                        slope, pixel_angle, cx, cy, cz, hx, hy, n_iv, iv, scene, planes, atlas
                     )
                     total[row] += value
         for row in range(n_rows):
             if edge[row]:
-                out_value[row, col] = total[row] / (ss * ss)
+                out_value[cam, row, col] = total[row] / (ss * ss)
 
 
 @dataclass(frozen=True)
@@ -880,6 +888,28 @@ def _plan_distorted(
     )
 
 
+def _level_groups(cameras: Sequence[Camera], plans: Mapping[str, _CameraPlan]) -> list[list[Camera]]:
+    """The cameras in groups rendered by one :func:`_render_level` call each: those whose level
+    cameras share one pixel grid (a level rig's three), in rig order; any other alone."""
+    groups: list[list[Camera]] = []
+    for cam in cameras:
+        plan = plans[cam.name]
+        for group in groups:
+            first = plans[group[0].name]
+            if (
+                first.ss == plan.ss
+                and first.px_x == plan.px_x
+                and first.px_y == plan.px_y
+                and np.array_equal(first.xn, plan.xn)
+                and np.array_equal(first.yn, plan.yn)
+            ):
+                group.append(cam)
+                break
+        else:
+            groups.append([cam])
+    return groups
+
+
 class Renderer:
     """Renders a :class:`Rig` from :class:`WorldSnapshot` values.
 
@@ -901,6 +931,7 @@ class Renderer:
             raise ValueError("supersample must be odd so that a sub-sample sits on every pixel centre")
         needed = {} if needed is None else needed
         self._plans = {cam.name: _plan(cam, ss, raw_ss, needed.get(cam.name)) for cam in rig.cameras}
+        self._groups = _level_groups(rig.cameras, self._plans)
         self._static_key: tuple[int, int] | None = None
         self._static_cache: tuple[_Geometry, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
@@ -932,16 +963,23 @@ class Renderer:
         ss = self.rig.config.supersample
         images: dict[str, np.ndarray] = {}
         depths: dict[str, np.ndarray] = {}
+        level: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for group in self._groups:
+            plan = self._plans[group[0].name]
+            centres = pose.apply(np.array([cam.position[:2] for cam in group], dtype=np.float64))
+            heights = np.array([cam.position[2] for cam in group], dtype=np.float64)
+            values = np.empty((len(group), len(plan.yn), len(plan.xn)), dtype=np.float32)
+            depths_level = np.empty_like(values)
+            _render_level(
+                np.ascontiguousarray(centres[:, 0]), np.ascontiguousarray(centres[:, 1]), heights,
+                pose.theta, plan.xn, plan.yn, plan.px_x, plan.px_y, plan.ss, self.supersample_all,
+                scene, planes, atlas_args, LIGHT_DIRECTION, values, depths_level,
+            )  # fmt: skip
+            for k, cam in enumerate(group):
+                level[cam.name] = (values[k], depths_level[k])
         for cam in self.rig.cameras:
             plan = self._plans[cam.name]
-            (ox, oy), pz = pose.apply(np.array(cam.position[:2])), cam.position[2]
-            value: np.ndarray = np.empty((len(plan.yn), len(plan.xn)), dtype=np.float32)
-            depth: np.ndarray = np.empty((len(plan.yn), len(plan.xn)), dtype=np.float32)
-            _render_level(
-                float(ox), float(oy), pz, pose.theta, plan.xn, plan.yn,
-                plan.px_x, plan.px_y, plan.ss, self.supersample_all, scene, planes, atlas_args,
-                LIGHT_DIRECTION, value, depth,
-            )  # fmt: skip
+            value, depth = level[cam.name]
             if plan.map_x is not None and plan.map_y is not None and plan.z_scale is not None:
                 value = cv2.remap(
                     value, plan.map_x, plan.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
