@@ -104,8 +104,12 @@ def lookahead_point(pose: Pose2, path: np.ndarray, lookahead: float) -> tuple[fl
 
 def path_heading_error(pose: Pose2, path: np.ndarray, config: ControlConfig) -> float:
     """The heading error (rad, (-pi, pi]) to the lookahead point of ``path`` (float[N, 2], not empty)."""
-    tx, ty = lookahead_point(pose, path, config.lookahead)
-    return wrap_angle(math.atan2(ty - pose.y, tx - pose.x) - pose.theta)
+    return heading_error_to(pose, *lookahead_point(pose, path, config.lookahead))
+
+
+def heading_error_to(pose: Pose2, x: float, y: float) -> float:
+    """The heading error (rad, (-pi, pi]) from ``pose`` to the point ``(x, y)`` (m)."""
+    return wrap_angle(math.atan2(y - pose.y, x - pose.x) - pose.theta)
 
 
 def obstacle_ahead(
@@ -170,7 +174,7 @@ def follow(
     if to_end <= config.goal_tolerance:
         return Command(0.0, 0.0, arrived=True)
     tx, ty = lookahead_point(pose, path, config.lookahead)
-    heading_error = path_heading_error(pose, path, config)
+    heading_error = heading_error_to(pose, tx, ty)
     if abs(heading_error) > config.turn_in_place:
         return Command(0.0, turn_rate(heading_error, config))
     # slow down near obstacles, stop inside the stopping distance; near the path's end the robot needs
