@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -225,6 +225,12 @@ class AgentConfig:
     # keeps to its last step while that step's target is unknown, else turns on the spot
     # (spinoza.navigation.explore.PATIENCE_FRAMES; 1: at once, the paper's rule)
     explore_patience_frames: int = explore.PATIENCE_FRAMES
+    # a re-plan that finds no source searches again through the cells the map holds in doubt (one
+    # net mark, seen free in explore.DISPUTED_SEEN_FREE frames), and the robot goes as near as it
+    # may and looks (off: the paper's search alone). Willow 0.765 explored with it, 0.746 without;
+    # off because walkers' trails are such cells too, and in `crowd` seed 17 a trip it made ended
+    # in a contact (README "Building-scale worlds")
+    explore_disputed: bool = False
 
 
 @dataclass(frozen=True)
@@ -603,8 +609,7 @@ class Agent:
                 planar.floor_edge,
                 held,
             )
-        if tracker is not None:
-            self.seen_free = tracking.count_seen_free(self.seen_free, before.values, self.grid.values)
+        self.seen_free = tracking.count_seen_free(self.seen_free, before.values, self.grid.values)
         if localiser is not None:
             surface = ok if held is None else ok & ~held  # a walker is no surface to match against
             localiser.map_surfaces(pose, planar.bearing, planar.range, surface)
@@ -736,13 +741,29 @@ class Agent:
         elif self.mode == Mode.EXPLORE:
             cm = self.costmap
             travel = travel_multiplier(cm, start, None, self.stages.goto.body_radius)
-            step_e = self.explorer.replan(cm.multiplier, travel, cm.unknown, start)
+            disputed = self._disputed_search(start) if self.config.explore_disputed else None
+            step_e = self.explorer.replan(cm.multiplier, travel, cm.unknown, start, disputed)
             if step_e.done:
                 if self.explorer.done:
                     self.mode, self.status = Mode.DONE, Status.EXPLORED
                 self._clear_path()  # until then the robot turns on the spot (_command)
                 return
             self._set_path(step_e.path)
+
+    def _disputed_search(self, start: tuple[int, int]) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
+        """The explorer's second search (:meth:`Explorer.replan`'s ``disputed``): the frame's costmap
+        with the grid's disputed cells passable, blocked by one net mark and seen free in
+        :data:`explore.DISPUTED_SEEN_FREE` frames (none the short-term layer marks now)."""
+        cm, values, cfg = self.costmap, self.grid.values, self.stages.grid
+
+        def search() -> tuple[np.ndarray, np.ndarray]:
+            cells = explore.disputed_cells(values, self.seen_free, int(cfg.blocked_threshold), int(cfg.step))
+            if self.stages.costmap.mark_short_term:
+                cells &= ~costmaps.short_term_cells(cm.short_term, cm.shape, cm.resolution, cm.origin)
+            relaxed = cm.without_blocked(cells)
+            return relaxed.multiplier, travel_multiplier(relaxed, start, None, self.stages.goto.body_radius)
+
+        return search
 
     def _command(self) -> Command:
         if self.mode == Mode.GOTO and len(self.path_world) == 0 and self.goal is not None:

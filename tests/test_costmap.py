@@ -76,6 +76,22 @@ def test_the_multiplier_is_the_inflation_layer_of_the_obstacle_layer() -> None:
     assert cm.blocked.sum() == 1 and cm.unknown.sum() == 1 and not (cm.blocked & cm.unknown).any()
 
 
+def test_a_costmap_without_some_blocked_cells_is_the_one_built_without_them() -> None:
+    rows = ["#.....#", "...#...", "......?", "##....."]
+    cm = costmaps.build(occupancy(rows), GRID, ShortTermLayer(), CONFIG)
+    cells = np.zeros(cm.shape, dtype=bool)
+    cells[2, 3] = True  # the middle '#' (rows are drawn top first)
+    relaxed = cm.without_blocked(cells)
+    opened = costmaps.build(
+        occupancy(["#.....#", ".......", "......?", "##....."]), GRID, ShortTermLayer(), CONFIG
+    )
+    np.testing.assert_array_equal(relaxed.blocked, opened.blocked)
+    np.testing.assert_array_equal(relaxed.clearance, opened.clearance)
+    np.testing.assert_array_equal(relaxed.multiplier, opened.multiplier)
+    np.testing.assert_array_equal(relaxed.unknown, cm.unknown)
+    assert cm.blocked[2, 3]  # the frame's own is unchanged
+
+
 def test_short_term_readings_expire_after_their_keep_time() -> None:
     layer = ShortTermLayer().add(np.array([[1.5, 1.5]]), 0.0, keep=1.0)
     layer = layer.add(np.array([[2.5, 0.5]]), 0.5, keep=1.0)

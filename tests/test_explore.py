@@ -10,6 +10,7 @@ import pytest
 from conftest import new_sim
 
 from spinoza.agent import Mode, Status
+from spinoza.mapping import costmap as costmaps
 from spinoza.navigation import explore, planning
 from spinoza.sim.scenario import load_scenario
 from spinoza.simulation import SimulationConfig
@@ -191,3 +192,104 @@ def test_the_agent_turns_on_the_spot_while_checking_then_ends_the_exploration() 
     with pytest.raises(ValueError, match="explore_patience_frames"):
         agent.configure(dataclasses.replace(agent.config, explore_patience_frames=0))
     assert agent.explorer.patience_frames == 4
+
+
+# -- the search through disputed cells ---------------------------------------------------------------
+
+
+def _refuse() -> tuple[np.ndarray, np.ndarray]:
+    """A second search that must not be asked for."""
+    raise AssertionError("asked for")
+
+
+def _room_behind_a_wall(open_wall: bool, room_cols: int = 48) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 40 x 60 grid split by a wall at column 10 (open at row 20 when ``open_wall``), ``room_cols``
+    columns of unknown cells from column 12: (multiplier, travel, unknown)."""
+    blocked = np.zeros((40, 60), dtype=bool)
+    blocked[:, 10] = True
+    if open_wall:
+        blocked[20, 10] = False
+    unknown = np.zeros((40, 60), dtype=bool)
+    unknown[:, 12 : 12 + room_cols] = True
+    multiplier = planning.alpha(planning.obstacle_distance(blocked, CONFIG.resolution), CONFIG)
+    return multiplier, multiplier, unknown
+
+
+def test_with_no_source_the_explorer_searches_through_disputed_cells_and_stops_before_them() -> None:
+    explorer = explore.Explorer((40, 60), CONFIG)
+    shut_multiplier, shut_travel, unknown = _room_behind_a_wall(open_wall=False)
+    opened, opened_travel, _ = _room_behind_a_wall(open_wall=True)
+    step = explorer.replan(shut_multiplier, shut_travel, unknown, (20, 0), lambda: (opened, opened_travel))
+    assert not step.done and step.target == (20, 12)  # through the disputed cell (20, 10)
+    # the frame's own costmap refuses (20, 10): the robot goes as near as it may, and looks
+    assert step.path == [(20, c) for c in range(10)]
+    assert explorer.state == explore.ExplorerState.TRAVELLING and explorer.fruitless == 0
+    # without the second search the same frame finds nothing
+    alone = explore.Explorer((40, 60), CONFIG)
+    assert alone.replan(shut_multiplier, shut_travel, unknown, (20, 0)).done
+
+    # on its way the step stands, the second search not made again, and no frame counts as fruitless
+    assert explorer.replan(shut_multiplier, shut_travel, unknown, (20, 5), _refuse) is step
+    assert explorer.fruitless == 0
+    # looked at and still unknown: excluded, and the next frame searches through the cells again
+    explorer.look_heading_error(0.0, 0.0)
+    again = explorer.replan(shut_multiplier, shut_travel, unknown, (20, 9), lambda: (opened, opened_travel))
+    assert explorer.excluded[20, 12] and again.target not in (None, (20, 12)) and not again.done
+
+
+def test_a_region_behind_disputed_cells_smaller_than_the_minimum_is_no_source() -> None:
+    cols = explore.DISPUTED_MIN_REGION // 40 - 1  # 40 rows of them: under the minimum
+    shut_multiplier, shut_travel, unknown = _room_behind_a_wall(open_wall=False, room_cols=cols)
+    opened, opened_travel, _ = _room_behind_a_wall(open_wall=True, room_cols=cols)
+    explorer = explore.Explorer((40, 60), CONFIG)
+    step = explorer.replan(shut_multiplier, shut_travel, unknown, (20, 0), lambda: (opened, opened_travel))
+    assert step.done and explorer.state == explore.ExplorerState.CHECKING
+    big_multiplier, big_travel, big_unknown = _room_behind_a_wall(open_wall=False, room_cols=cols + 1)
+    big_open, big_open_travel, _ = _room_behind_a_wall(open_wall=True, room_cols=cols + 1)
+    fresh = explore.Explorer((40, 60), CONFIG)
+    assert not fresh.replan(
+        big_multiplier, big_travel, big_unknown, (20, 0), lambda: (big_open, big_open_travel)
+    ).done
+
+
+def test_the_second_search_is_not_made_while_the_frames_own_finds_a_source() -> None:
+    explorer = explore.Explorer((40, 60), CONFIG)
+    step = explorer.replan(*_room_behind_a_wall(open_wall=True), (20, 0), _refuse)
+    assert step.target == (20, 12) and step.path[-1] == (20, 11)
+
+
+def test_disputed_cells_are_blocked_by_one_net_mark_and_seen_free_in_two_frames() -> None:
+    values = np.array([[158, 187, 188, 158, 128, 98]], dtype=np.uint8)
+    seen_free = np.array([[2, 9, 9, 1, 9, 9]], dtype=np.uint8)
+    disputed = explore.disputed_cells(values, seen_free, 158, 30)
+    np.testing.assert_array_equal(disputed, [[True, True, False, False, False, False]])
+
+
+def test_the_agent_counts_the_frames_each_cell_was_seen_free_without_the_tracker_too() -> None:
+    sim, agent = new_sim(tracker=None)
+    sim.reset(load_scenario("lab"), seed=1)
+    for _ in range(20):
+        sim.step()
+    assert agent.frames >= 2 and int(agent.seen_free.max()) >= 2
+
+
+def test_the_agents_second_search_opens_only_its_disputed_cells_and_is_off_by_default() -> None:
+    sim, agent = new_sim(explore_disputed=True)
+    sim.reset(load_scenario("lab"), seed=1)
+    for _ in range(20):
+        sim.step()
+    cm, start = agent.costmap, agent._start_cell()
+    blocked = np.argwhere(cm.blocked & (agent.grid.values < 188))
+    assert len(blocked) >= 2
+    (r1, c1), (r2, c2) = blocked[0], blocked[-1]
+    agent.seen_free[r1, c1], agent.seen_free[r2, c2] = 2, 1  # disputed, and seen free once only
+    multiplier, travel = agent._disputed_search(start)()
+    cells = explore.disputed_cells(agent.grid.values, agent.seen_free, 158, 30)
+    cells &= ~costmaps.short_term_cells(cm.short_term, cm.shape, cm.resolution, cm.origin)  # readings now
+    relaxed = cm.without_blocked(cells)
+    np.testing.assert_array_equal(multiplier, relaxed.multiplier)
+    assert (
+        relaxed.blocked.sum() < cm.blocked.sum() and not relaxed.blocked[r1, c1] and relaxed.blocked[r2, c2]
+    )
+    assert travel.shape == multiplier.shape
+    assert new_sim()[1].config.explore_disputed is False

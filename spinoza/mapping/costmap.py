@@ -292,6 +292,13 @@ class Costmap:
             multiplier=multiplier,
         )
 
+    def without_blocked(self, cells: np.ndarray) -> Costmap:
+        """This costmap with ``cells`` (bool[R, C]) no longer blocked (nor unknown), its inflation
+        layer updated: a search that may pass cells the map holds in doubt (the frame's is unchanged)."""
+        blocked = self.blocked & ~cells
+        clearance, multiplier = _inflation(blocked, self.config, self)
+        return replace(self, blocked=blocked, clearance=clearance, multiplier=multiplier)
+
     def cost(self) -> np.ndarray:
         """uint8[R, C] Nav2 costs: :data:`LETHAL_OBSTACLE` on blocked cells,
         :data:`INSCRIBED_INFLATED_OBSTACLE` where the robot cannot stand, :data:`NO_INFORMATION` on

@@ -9,7 +9,14 @@ re-plan's work then follows the distance to the nearest unknown cell, not the bu
 Exploration ends when no such cell has been reachable for :data:`PATIENCE_FRAMES` frames in a row
 (Nav2's planner patience; the goal navigator has its own). Meanwhile the robot keeps to its last
 step while that step's target is still unknown, and otherwise turns on the spot to look all round:
-a passage that one frame's stray marks closed opens again when the next frames' rays cross it. It
+a passage that one frame's stray marks closed opens again when the next frames' rays cross it.
+Before either, a re-plan that found no source searches again with the map's *disputed* cells
+passable (:func:`disputed_cells`: blocked by one net mark, crossed as free in
+:data:`DISPUTED_SEEN_FREE` frames), for a region of at least :data:`DISPUTED_MIN_REGION` standable
+unknown cells behind them, when the caller asks for it (``AgentConfig.explore_disputed``, off by
+default); the robot goes as near as the frame's own costmap lets it (:func:`within_reach`) and
+looks, and a phantom mark in a doorway is cleared by the rays that cross it. The exploration ends
+when no search finds a source. It
 then says how many unknown cells are left and why each is out of reach:
 
 * ``too_close_to_obstacles``: within the robot radius of a blocked cell, so no place the robot could
@@ -40,7 +47,8 @@ looks together (:class:`Explorer`): no world, no stereo.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
 import cv2
@@ -62,6 +70,16 @@ MIN_REGION = 1  # cells: the smallest region of standable unknown cells that is 
 # shut for one frame at 666 s and exploration ended at 0.086 explored; the next frame opened it again)
 PATIENCE_FRAMES = 16
 LOOK_AROUND_TURN = 0.8  # rad/s
+# A re-plan that finds no source searches again with the cells the map holds in doubt passable (a
+# *disputed* cell: blocked by one net mark, and crossed as free in at least DISPUTED_SEEN_FREE
+# frames), for a region of at least DISPUTED_MIN_REGION standable unknown cells (2.5 m^2 at
+# 0.05 m) behind them, and the robot goes as near as the map lets it and looks (Explorer). Willow,
+# seed 14, ended with 0.746 explored, its rooms shut by such marks in their doorways: with them
+# passable 0.858 of its floor was reachable; at the end of the small worlds' explorations no such
+# region is left (the largest 206 cells, `office` seed 1; at one frame seen free the outside of a
+# wall in `office` and `stripes`)
+DISPUTED_SEEN_FREE = 2
+DISPUTED_MIN_REGION = 1000
 
 
 @dataclass(frozen=True)
@@ -242,6 +260,26 @@ def explore_on(
     return ExplorationStep(False, path[-1], frontier, nearest.cost, None, nearest, travel)
 
 
+def disputed_cells(
+    values: np.ndarray, seen_free: np.ndarray, blocked_threshold: int, step: int
+) -> np.ndarray:
+    """bool[R, C]: the cells the map holds in doubt: blocked by one net mark (``values``, uint8[R, C],
+    in ``[blocked_threshold, blocked_threshold + step)``) and crossed as free in at least
+    :data:`DISPUTED_SEEN_FREE` frames (``seen_free``, uint8[R, C]): a phantom mark in a passage the
+    robot saw through from elsewhere, where a wall is rarely crossed."""
+    one_mark = (values >= blocked_threshold) & (values < blocked_threshold + step)
+    return one_mark & (seen_free >= DISPUTED_SEEN_FREE)
+
+
+def within_reach(step: ExplorationStep, travel: np.ndarray) -> ExplorationStep:
+    """``step`` (a search over a relaxed costmap) with its path cut before the first cell the
+    robot may not enter on ``travel`` (float64[R, C], the frame's own multiplier): as near as the map
+    lets it go; just its own cell when the first step is refused."""
+    path = step.path
+    first = next((i for i, cell in enumerate(path) if not np.isfinite(travel[cell])), len(path))
+    return replace(step, path=path[: max(first, 1)])
+
+
 def _near_unknown_along(path: list[Cell], unknown: np.ndarray, start: Cell, footprint: int) -> list[bool]:
     """For each cell of ``path``: whether an unknown cell lies within ``footprint`` cells of it, the
     cells within ``footprint + 1`` of ``start`` (the robot's own body) not counted. Computed on the
@@ -306,12 +344,24 @@ class Explorer:
         self.step: ExplorationStep | None = None
         self._faced = False
         self._reached: Cell | None = None  # the end cell of the path whose frontier the robot reached
+        self._through_disputed = False  # the step came from the search through disputed cells
 
     def replan(
-        self, multiplier: np.ndarray, travel: np.ndarray, unknown: np.ndarray, start: Cell
+        self,
+        multiplier: np.ndarray,
+        travel: np.ndarray,
+        unknown: np.ndarray,
+        start: Cell,
+        disputed: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
     ) -> ExplorationStep:
         """One re-plan on the frame's costmap: ``multiplier`` (sources where finite), ``travel`` the
-        multiplier the wave crosses, ``unknown`` bool[R, C], ``start`` the robot's cell."""
+        multiplier the wave crosses, ``unknown`` bool[R, C], ``start`` the robot's cell.
+        ``disputed`` gives the (multiplier, travel) of the costmap with its disputed cells passable
+        (:data:`DISPUTED_SEEN_FREE`), asked for only when the frame's own finds no source: then a
+        source there, in a region of at least :data:`DISPUTED_MIN_REGION` cells, is the step, its
+        path cut where the frame's ``travel`` stops the robot (:func:`within_reach`), and it stands
+        (without that search again) until its target is looked at or known, or the frame's own
+        search finds a source."""
         kept = self.step
         if self._faced and kept is not None and kept.target is not None:
             target = kept.target
@@ -322,6 +372,24 @@ class Explorer:
         own = unknown.copy()
         own[start] = False  # the robot stands there: not a target
         step = explore_on(multiplier, own, start, self.config, self.excluded, travel, self.min_region)
+        through_disputed = False
+        if (
+            step.done
+            and self._through_disputed
+            and kept is not None
+            and kept.target is not None
+            and unknown[kept.target]
+        ):
+            return kept  # on its way to look through disputed cells: the step stands
+        if step.done and disputed is not None:
+            relaxed_multiplier, relaxed_travel = disputed()
+            relaxed = explore_on(
+                relaxed_multiplier, own, start, self.config, self.excluded, relaxed_travel,
+                max(self.min_region, DISPUTED_MIN_REGION),
+            )  # fmt: skip
+            if not relaxed.done:
+                step, through_disputed = within_reach(relaxed, travel), True
+        self._through_disputed = through_disputed
         if not step.done:
             self.fruitless = 0
             self.step, self.state = step, ExplorerState.TRAVELLING
@@ -354,6 +422,7 @@ class Explorer:
         with it a look not yet judged."""
         self.excluded = growth.pad(self.excluded, False)
         self.step = None
+        self._through_disputed = False
         self._faced = False
         self._reached = None
 
