@@ -227,7 +227,7 @@ class AgentConfig:
     explore_patience_frames: int = explore.PATIENCE_FRAMES
     # a re-plan that finds no source searches again through the cells the map holds in doubt (one
     # net mark, seen free in explore.DISPUTED_SEEN_FREE frames), and the robot goes as near as it
-    # may and looks (off: the paper's search alone). Willow 0.765 explored with it, 0.746 without;
+    # may and looks (off: the paper's search alone). Willow 0.768 explored with it, 0.746 without;
     # off because walkers' trails are such cells too, and in `crowd` seed 17 a trip it made ended
     # in a contact (README "Building-scale worlds")
     explore_disputed: bool = False

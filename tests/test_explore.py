@@ -252,6 +252,16 @@ def test_a_region_behind_disputed_cells_smaller_than_the_minimum_is_no_source() 
     ).done
 
 
+def test_cells_looked_at_do_not_shrink_a_region_behind_disputed_cells_under_the_minimum() -> None:
+    cols = explore.DISPUTED_MIN_REGION // 40  # exactly the minimum
+    shut_multiplier, shut_travel, unknown = _room_behind_a_wall(open_wall=False, room_cols=cols)
+    opened, opened_travel, _ = _room_behind_a_wall(open_wall=True, room_cols=cols)
+    explorer = explore.Explorer((40, 60), CONFIG)
+    explorer.excluded[15:26, 12:20] = True  # looked at before, round the nearest cells
+    step = explorer.replan(shut_multiplier, shut_travel, unknown, (20, 0), lambda: (opened, opened_travel))
+    assert not step.done and step.target is not None and not explorer.excluded[step.target]
+
+
 def test_the_second_search_is_not_made_while_the_frames_own_finds_a_source() -> None:
     explorer = explore.Explorer((40, 60), CONFIG)
     step = explorer.replan(*_room_behind_a_wall(open_wall=True), (20, 0), _refuse)

@@ -383,9 +383,12 @@ class Explorer:
             return kept  # on its way to look through disputed cells: the step stands
         if step.done and disputed is not None:
             relaxed_multiplier, relaxed_travel = disputed()
+            # the region's size is counted before the cells looked at are left out, so that the
+            # looks' exclusions do not cut a room into pieces too small to search for
+            behind = own & ~small_regions(own & np.isfinite(relaxed_multiplier), DISPUTED_MIN_REGION)
             relaxed = explore_on(
-                relaxed_multiplier, own, start, self.config, self.excluded, relaxed_travel,
-                max(self.min_region, DISPUTED_MIN_REGION),
+                relaxed_multiplier, behind, start, self.config, self.excluded, relaxed_travel,
+                self.min_region,
             )  # fmt: skip
             if not relaxed.done:
                 step, through_disputed = within_reach(relaxed, travel), True
