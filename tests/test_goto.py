@@ -112,6 +112,10 @@ def test_approach_goes_to_the_reachable_cell_nearest_the_goal() -> None:
 def test_bad_patience_is_refused() -> None:
     with pytest.raises(ValueError, match="patience_frames"):
         GotoConfig(patience_frames=0)
+    for count in ("patience_frames", "progress_frames", "unknown_region_cells", "unseen_patience_frames"):
+        for bad in (0, 2.5, True):
+            with pytest.raises(ValueError, match=count):
+                GotoConfig(**{count: bad})
     for name, value in (("movement", -0.5), ("progress", float("nan")), ("body_radius", True)):
         with pytest.raises(ValueError, match=name):
             GotoConfig(**{name: value})

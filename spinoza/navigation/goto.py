@@ -51,7 +51,7 @@ import numpy as np
 from spinoza.mapping.costmap import Costmap
 from spinoza.mapping.grid import Growth
 from spinoza.navigation import escape, planning
-from spinoza.navigation.explore import LOOK_EXCLUDE_CELLS, disc_mask
+from spinoza.navigation.explore import LOOK_EXCLUDE_CELLS, disc_mask, require_count
 
 Cell = tuple[int, int]
 
@@ -75,7 +75,7 @@ class GotoConfig:
     ``unknown_region_cells``
     the fewest cells of an unknown region that stops the robot (about its footprint), and
     ``unseen_patience_frames`` the frames unseen space may hold it before it becomes an obstacle
-    (module docstring)."""
+    (module docstring). The counts are whole numbers >= 1 (ValueError naming the field)."""
 
     patience_frames: int = 6
     body_radius: float = 0.20
@@ -87,8 +87,13 @@ class GotoConfig:
     unseen_patience_frames: int = 2
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.patience_frames, int) and self.patience_frames >= 1):
-            raise ValueError(f"patience_frames must be an integer >= 1, not {self.patience_frames!r}")
+        for name, unit in (
+            ("patience_frames", "frames"),
+            ("progress_frames", "frames"),
+            ("unknown_region_cells", "cells"),
+            ("unseen_patience_frames", "frames"),
+        ):
+            require_count(getattr(self, name), name, unit)
         for name in ("body_radius", "progress", "movement"):
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, int | float) and value >= 0):
