@@ -609,7 +609,8 @@ class Agent:
                 planar.floor_edge,
                 held,
             )
-        self.seen_free = tracking.count_seen_free(self.seen_free, before.values, self.grid.values)
+        if tracker is not None or self.config.explore_disputed:  # their readers
+            self.seen_free = tracking.count_seen_free(self.seen_free, before.values, self.grid.values)
         if localiser is not None:
             surface = ok if held is None else ok & ~held  # a walker is no surface to match against
             localiser.map_surfaces(pose, planar.bearing, planar.range, surface)

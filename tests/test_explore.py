@@ -115,15 +115,18 @@ def test_the_agent_takes_min_unknown_region_and_refuses_a_bad_one_changing_nothi
     assert agent.explorer.min_region == 1
 
 
-def _walled_off(open_wall: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A 5 x 10 grid split by a wall at column 5 (with a gap at row 2 when ``open_wall``), the
-    unknown cells beyond it: (multiplier, travel, unknown) for :meth:`Explorer.replan`."""
-    blocked = np.zeros((5, 10), dtype=bool)
-    blocked[:, 5] = True
+def _walled_off(
+    open_wall: bool, shape: tuple[int, int] = (5, 10), wall: int = 5, unknown_cols: slice = slice(7, None)
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A grid of ``shape`` split by a wall at column ``wall`` (with a gap at the middle row when
+    ``open_wall``), the ``unknown_cols`` beyond it unknown: (multiplier, travel, unknown) for
+    :meth:`Explorer.replan`."""
+    blocked = np.zeros(shape, dtype=bool)
+    blocked[:, wall] = True
     if open_wall:
-        blocked[2, 5] = False
-    unknown = np.zeros((5, 10), dtype=bool)
-    unknown[:, 7:] = True
+        blocked[shape[0] // 2, wall] = False
+    unknown = np.zeros(shape, dtype=bool)
+    unknown[:, unknown_cols] = True
     multiplier = planning.alpha(planning.obstacle_distance(blocked, CONFIG.resolution), CONFIG)
     return multiplier, multiplier, unknown
 
@@ -204,15 +207,8 @@ def _refuse() -> tuple[np.ndarray, np.ndarray]:
 
 def _room_behind_a_wall(open_wall: bool, room_cols: int = 48) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A 40 x 60 grid split by a wall at column 10 (open at row 20 when ``open_wall``), ``room_cols``
-    columns of unknown cells from column 12: (multiplier, travel, unknown)."""
-    blocked = np.zeros((40, 60), dtype=bool)
-    blocked[:, 10] = True
-    if open_wall:
-        blocked[20, 10] = False
-    unknown = np.zeros((40, 60), dtype=bool)
-    unknown[:, 12 : 12 + room_cols] = True
-    multiplier = planning.alpha(planning.obstacle_distance(blocked, CONFIG.resolution), CONFIG)
-    return multiplier, multiplier, unknown
+    columns of unknown cells from column 12 (:func:`_walled_off`)."""
+    return _walled_off(open_wall, (40, 60), 10, slice(12, 12 + room_cols))
 
 
 def test_with_no_source_the_explorer_searches_through_disputed_cells_and_stops_before_them() -> None:
@@ -275,8 +271,10 @@ def test_disputed_cells_are_blocked_by_one_net_mark_and_seen_free_in_two_frames(
     np.testing.assert_array_equal(disputed, [[True, True, False, False, False, False]])
 
 
-def test_the_agent_counts_the_frames_each_cell_was_seen_free_without_the_tracker_too() -> None:
-    sim, agent = new_sim(tracker=None)
+def test_the_agent_counts_the_frames_each_cell_was_seen_free_for_the_second_search_without_the_tracker() -> (
+    None
+):
+    sim, agent = new_sim(tracker=None, explore_disputed=True)
     sim.reset(load_scenario("lab"), seed=1)
     for _ in range(20):
         sim.step()

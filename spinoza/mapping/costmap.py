@@ -282,22 +282,18 @@ class Costmap:
     def with_blocked(self, cells: np.ndarray) -> Costmap:
         """This costmap with ``cells`` (bool[R, C]) also blocked (and no longer unknown), its inflation
         layer recomputed: a caller's own obstacles over the frame's costmap (the frame's is unchanged)."""
-        blocked = self.blocked | cells
-        clearance, multiplier = _inflation(blocked, self.config, self)
-        return replace(
-            self,
-            blocked=blocked,
-            unknown=self.unknown & ~cells,
-            clearance=clearance,
-            multiplier=multiplier,
-        )
+        return self._with_obstacles(self.blocked | cells, self.unknown & ~cells)
 
     def without_blocked(self, cells: np.ndarray) -> Costmap:
         """This costmap with ``cells`` (bool[R, C]) no longer blocked (nor unknown), its inflation
         layer updated: a search that may pass cells the map holds in doubt (the frame's is unchanged)."""
-        blocked = self.blocked & ~cells
+        return self._with_obstacles(self.blocked & ~cells, self.unknown)
+
+    def _with_obstacles(self, blocked: np.ndarray, unknown: np.ndarray) -> Costmap:
+        """This costmap with another obstacle layer and unknown cells, its inflation layer updated
+        from this one's."""
         clearance, multiplier = _inflation(blocked, self.config, self)
-        return replace(self, blocked=blocked, clearance=clearance, multiplier=multiplier)
+        return replace(self, blocked=blocked, unknown=unknown, clearance=clearance, multiplier=multiplier)
 
     def cost(self) -> np.ndarray:
         """uint8[R, C] Nav2 costs: :data:`LETHAL_OBSTACLE` on blocked cells,
